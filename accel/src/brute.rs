@@ -1,0 +1,40 @@
+//! Brute force over every triangle, with the same f32 test as the structures: the
+//! exact f32 baseline every structure must equal bit for bit.
+
+use crate::geom::Triangles;
+use crate::intersect::{test_triangle, Hit, Ray};
+use crate::stats::BuildStats;
+use crate::structure::{Accel, StructureKind};
+
+pub struct Brute {
+    stats: BuildStats,
+}
+
+impl Brute {
+    pub fn build(tris: &Triangles) -> Brute {
+        Brute { stats: BuildStats { references: tris.len(), ..Default::default() } }
+    }
+}
+
+pub fn intersect_all(tris: &Triangles, ray: &Ray) -> Hit {
+    let mut best = Hit::NONE;
+    for i in 0..tris.len() as u32 {
+        test_triangle(tris, i, ray, &mut best);
+    }
+    best
+}
+
+impl Accel for Brute {
+    fn kind(&self) -> StructureKind {
+        StructureKind::Brute
+    }
+    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        intersect_all(tris, ray)
+    }
+    fn flat(&self) -> Option<&crate::layout::FlatTree> {
+        None
+    }
+    fn stats(&self) -> &BuildStats {
+        &self.stats
+    }
+}

@@ -1,0 +1,17 @@
+//! `accel`: triangle storage, the ray and its intersection tests, the one flat node
+//! layout shared by every acceleration structure, the structures themselves (linear
+//! octree as in the seed, improved octree, SAH kd-tree, BVH from obvhs) and their CPU
+//! traversal. Nothing here knows about wgpu, images or reports.
+
+pub mod geom;
+pub mod intersect;
+pub mod layout;
+pub mod stats;
+pub mod structure;
+pub mod brute;
+
+pub use geom::{Aabb, Triangles};
+pub use intersect::{Hit, Ray};
+pub use layout::{FlatTree, Node, NodeKind};
+pub use stats::BuildStats;
+pub use structure::{Accel, StructureKind};

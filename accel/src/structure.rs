@@ -1,0 +1,66 @@
+//! The list of structures and the one interface the renderers use.
+
+use crate::geom::Triangles;
+use crate::intersect::{Hit, Ray};
+use crate::layout::FlatTree;
+use crate::stats::BuildStats;
+
+/// Every structure, with its stable name (used in method names `cpu-cast:<name>`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum StructureKind {
+    Brute,
+    OctreeSeed,
+    Octree,
+    KdTree,
+    Bvh,
+    BvhObvhs,
+}
+
+impl StructureKind {
+    pub const ALL: [StructureKind; 6] = [
+        StructureKind::Brute,
+        StructureKind::OctreeSeed,
+        StructureKind::Octree,
+        StructureKind::KdTree,
+        StructureKind::Bvh,
+        StructureKind::BvhObvhs,
+    ];
+    pub fn name(&self) -> &'static str {
+        match self {
+            StructureKind::Brute => "brute",
+            StructureKind::OctreeSeed => "octree-seed",
+            StructureKind::Octree => "octree",
+            StructureKind::KdTree => "kdtree",
+            StructureKind::Bvh => "bvh",
+            StructureKind::BvhObvhs => "bvh-obvhs",
+        }
+    }
+    pub fn parse(s: &str) -> Option<StructureKind> {
+        Self::ALL.into_iter().find(|k| k.name() == s)
+    }
+    /// Structures stored in the shared flat layout (and so traversable on the GPU).
+    pub fn has_flat_layout(&self) -> bool {
+        !matches!(self, StructureKind::Brute | StructureKind::BvhObvhs)
+    }
+}
+
+/// A built acceleration structure over a fixed set of triangles.
+pub trait Accel: Send + Sync {
+    fn kind(&self) -> StructureKind;
+    /// Closest hit along `ray` in `(0, inf)` by the hit order of [`Hit::better_than`].
+    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit;
+    /// The shared flat layout, where the structure has one.
+    fn flat(&self) -> Option<&FlatTree>;
+    fn stats(&self) -> &BuildStats;
+}
+
+/// Builds `kind` over `tris` with its default parameters.
+pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
+    let t0 = std::time::Instant::now();
+    let mut a: Box<dyn Accel> = match kind {
+        StructureKind::Brute => Box::new(crate::brute::Brute::build(tris)),
+        _ => unreachable!("structure {} is wired in by its module", kind.name()),
+    };
+    let _ = (&mut a, t0);
+    a
+}
