@@ -12,7 +12,12 @@ pub struct Brute {
 
 impl Brute {
     pub fn build(tris: &Triangles) -> Brute {
-        Brute { stats: BuildStats { references: tris.len(), ..Default::default() } }
+        Brute {
+            stats: BuildStats {
+                references: tris.len(),
+                ..Default::default()
+            },
+        }
     }
 }
 

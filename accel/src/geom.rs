@@ -10,7 +10,10 @@ pub struct Aabb {
 }
 
 impl Aabb {
-    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     pub fn new(min: Vec3, max: Vec3) -> Self {
         Aabb { min, max }
@@ -23,13 +26,23 @@ impl Aabb {
         self.max = self.max.max(p);
     }
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
     pub fn intersection(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.max(o.min), max: self.max.min(o.max) }
+        Aabb {
+            min: self.min.max(o.min),
+            max: self.max.min(o.max),
+        }
     }
     pub fn extent(&self) -> Vec3 {
-        if self.is_empty() { Vec3::ZERO } else { self.max - self.min }
+        if self.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.max - self.min
+        }
     }
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
@@ -45,7 +58,13 @@ impl Aabb {
     }
     pub fn largest_axis(&self) -> usize {
         let e = self.extent();
-        if e.x >= e.y && e.x >= e.z { 0 } else if e.y >= e.z { 1 } else { 2 }
+        if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        }
     }
 }
 
@@ -84,11 +103,18 @@ impl Triangles {
     }
     #[inline(always)]
     pub fn verts(&self, tri: usize) -> [Vec3; 3] {
-        [self.vertex(tri, 0), self.vertex(tri, 1), self.vertex(tri, 2)]
+        [
+            self.vertex(tri, 0),
+            self.vertex(tri, 1),
+            self.vertex(tri, 2),
+        ]
     }
     pub fn bounds_of(&self, tri: usize) -> Aabb {
         let [a, b, c] = self.verts(tri);
-        Aabb { min: a.min(b).min(c), max: a.max(b).max(c) }
+        Aabb {
+            min: a.min(b).min(c),
+            max: a.max(b).max(c),
+        }
     }
     pub fn centroid(&self, tri: usize) -> Vec3 {
         let [a, b, c] = self.verts(tri);

@@ -20,11 +20,17 @@ pub struct Ray {
 
 impl Ray {
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
-        Ray { origin, dir, inv_dir: Vec3::ONE / dir }
+        Ray {
+            origin,
+            dir,
+            inv_dir: Vec3::ONE / dir,
+        }
     }
     /// Octant of the direction: bit k set when component k is negative.
     pub fn octant(&self) -> u32 {
-        (self.dir.x < 0.0) as u32 | ((self.dir.y < 0.0) as u32) << 1 | ((self.dir.z < 0.0) as u32) << 2
+        (self.dir.x < 0.0) as u32
+            | ((self.dir.y < 0.0) as u32) << 1
+            | ((self.dir.z < 0.0) as u32) << 2
     }
 }
 
@@ -39,7 +45,12 @@ pub struct Hit {
 
 impl Hit {
     pub const NONE_ID: u32 = u32::MAX;
-    pub const NONE: Hit = Hit { t: f32::INFINITY, u: 0.0, v: 0.0, prim: Hit::NONE_ID };
+    pub const NONE: Hit = Hit {
+        t: f32::INFINITY,
+        u: 0.0,
+        v: 0.0,
+        prim: Hit::NONE_ID,
+    };
     pub fn is_hit(&self) -> bool {
         self.prim != Hit::NONE_ID
     }
@@ -68,7 +79,11 @@ pub fn ray_box(ray: &Ray, min: Vec3, max: Vec3, t_max: f32) -> Option<f32> {
     let tf = t0.max(t1);
     let t_enter = tn.x.max(tn.y).max(tn.z).max(0.0);
     let t_exit = tf.x.min(tf.y).min(tf.z).min(t_max) * (1.0 + 2.0 * SLAB_GAMMA3);
-    if t_enter <= t_exit { Some(t_enter) } else { None }
+    if t_enter <= t_exit {
+        Some(t_enter)
+    } else {
+        None
+    }
 }
 
 #[inline(always)]
@@ -100,13 +115,21 @@ pub fn ray_triangle(ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32
         return None;
     }
     let t = dot(e2, q) * inv;
-    if t > 0.0 && t.is_finite() { Some((t, u, v)) } else { None }
+    if t > 0.0 && t.is_finite() {
+        Some((t, u, v))
+    } else {
+        None
+    }
 }
 
 // Written out so the order of operations is fixed and identical to the WGSL code.
 #[inline(always)]
 fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    Vec3::new(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x)
+    Vec3::new(
+        a.y * b.z - a.z * b.y,
+        a.z * b.x - a.x * b.z,
+        a.x * b.y - a.y * b.x,
+    )
 }
 #[inline(always)]
 fn dot(a: Vec3, b: Vec3) -> f32 {

@@ -118,9 +118,18 @@ impl FlatTree {
 
     /// Checks the invariants of the layout and returns a description of the first
     /// violation. `tri_bounds(i)` gives the box of triangle i; `n_tris` the count.
-    pub fn validate(&self, n_tris: usize, tri_bounds: impl Fn(usize) -> Aabb, promises: Promises) -> Result<(), String> {
+    pub fn validate(
+        &self,
+        n_tris: usize,
+        tri_bounds: impl Fn(usize) -> Aabb,
+        promises: Promises,
+    ) -> Result<(), String> {
         if n_tris == 0 {
-            return if self.nodes.len() <= 1 { Ok(()) } else { Err("empty scene with more than one node".into()) };
+            return if self.nodes.len() <= 1 {
+                Ok(())
+            } else {
+                Err("empty scene with more than one node".into())
+            };
         }
         if self.nodes.is_empty() {
             return Err("no root node".into());
@@ -128,6 +137,8 @@ impl FlatTree {
         let mut reached = vec![false; n_tris];
         let mut visited = vec![false; self.nodes.len()];
         let mut stack = vec![0usize];
+        // Computed once: scanning per leaf made validate quadratic in the node count.
+        let has_triangle_cells = self.nodes.iter().any(|m| m.kind() == NodeKind::Triangle);
         while let Some(i) = stack.pop() {
             if visited[i] {
                 return Err(format!("node {i} reached twice (not a tree)"));
@@ -142,17 +153,27 @@ impl FlatTree {
                         return Err(format!("internal node {i} has no children"));
                     }
                     if first <= i || first + count > self.nodes.len() {
-                        return Err(format!("internal node {i}: children {first}..{} out of range (nodes {})", first + count, self.nodes.len()));
+                        return Err(format!(
+                            "internal node {i}: children {first}..{} out of range (nodes {})",
+                            first + count,
+                            self.nodes.len()
+                        ));
                     }
                     for c in first..first + count {
-                        if promises.children_inside_parent && !loose_contains(&n.bounds(), &self.nodes[c].bounds()) {
-                            return Err(format!("child {c} box {:?} not inside parent {i} box {:?}", self.nodes[c].bounds(), n.bounds()));
+                        if promises.children_inside_parent
+                            && !loose_contains(&n.bounds(), &self.nodes[c].bounds())
+                        {
+                            return Err(format!(
+                                "child {c} box {:?} not inside parent {i} box {:?}",
+                                self.nodes[c].bounds(),
+                                n.bounds()
+                            ));
                         }
                         stack.push(c);
                     }
                 }
                 NodeKind::Leaf => {
-                    let ids: Vec<u32> = if self.nodes.iter().any(|m| m.kind() == NodeKind::Triangle) {
+                    let ids: Vec<u32> = if has_triangle_cells {
                         // octree-seed: the leaf's children are TRIANGLE cells in `nodes`
                         if first + count > self.nodes.len() {
                             return Err(format!("leaf {i}: triangle cells out of range"));
@@ -165,7 +186,11 @@ impl FlatTree {
                             .collect()
                     } else {
                         if first + count > self.prims.len() {
-                            return Err(format!("leaf {i}: prims {first}..{} out of range ({})", first + count, self.prims.len()));
+                            return Err(format!(
+                                "leaf {i}: prims {first}..{} out of range ({})",
+                                first + count,
+                                self.prims.len()
+                            ));
                         }
                         self.prims[first..first + count].to_vec()
                     };
@@ -178,13 +203,17 @@ impl FlatTree {
                             let tb = tri_bounds(id);
                             let ov = tb.intersection(&n.bounds());
                             if ov.is_empty() && !loose_contains(&n.bounds(), &tb) {
-                                return Err(format!("leaf {i} references triangle {id} outside its box"));
+                                return Err(format!(
+                                    "leaf {i} references triangle {id} outside its box"
+                                ));
                             }
                         }
                         reached[id] = true;
                     }
                 }
-                NodeKind::Triangle => return Err(format!("TRIANGLE cell {i} reached as a tree node")),
+                NodeKind::Triangle => {
+                    return Err(format!("TRIANGLE cell {i} reached as a tree node"))
+                }
             }
         }
         if let Some(missing) = reached.iter().position(|r| !r) {
@@ -201,7 +230,10 @@ fn loose_contains(outer: &Aabb, inner: &Aabb) -> bool {
     if inner.is_empty() {
         return true;
     }
-    let tol = (outer.extent().max_element().abs() + outer.min.abs().max(outer.max.abs()).max_element()) * 4.0 * f32::EPSILON;
+    let tol = (outer.extent().max_element().abs()
+        + outer.min.abs().max(outer.max.abs()).max_element())
+        * 4.0
+        * f32::EPSILON;
     (inner.min + tol).cmpge(outer.min).all() && (inner.max - tol).cmple(outer.max).all()
 }
 

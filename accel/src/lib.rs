@@ -3,12 +3,17 @@
 //! octree as in the seed, improved octree, SAH kd-tree, BVH from obvhs) and their CPU
 //! traversal. Nothing here knows about wgpu, images or reports.
 
+pub mod brute;
+pub mod bvh;
 pub mod geom;
 pub mod intersect;
+pub mod kdtree;
 pub mod layout;
+pub mod octree;
+pub mod octree_build;
+pub mod octree_seed;
 pub mod stats;
 pub mod structure;
-pub mod brute;
 
 pub use geom::{Aabb, Triangles};
 pub use intersect::{Hit, Ray};

@@ -22,11 +22,14 @@ pub struct BuildStats {
     pub sah_cost: f64,
 }
 
-
 impl BuildStats {
     /// Walks the tree from the root. `build_ms` is filled in by the caller.
     pub fn from_tree(tree: &FlatTree, build_ms: f64) -> BuildStats {
-        let mut s = BuildStats { build_ms, bytes: tree.bytes(), ..Default::default() };
+        let mut s = BuildStats {
+            build_ms,
+            bytes: tree.bytes(),
+            ..Default::default()
+        };
         if tree.nodes.is_empty() {
             return s;
         }

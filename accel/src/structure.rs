@@ -56,11 +56,12 @@ pub trait Accel: Send + Sync {
 
 /// Builds `kind` over `tris` with its default parameters.
 pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
-    let t0 = std::time::Instant::now();
-    let mut a: Box<dyn Accel> = match kind {
+    match kind {
         StructureKind::Brute => Box::new(crate::brute::Brute::build(tris)),
-        _ => unreachable!("structure {} is wired in by its module", kind.name()),
-    };
-    let _ = (&mut a, t0);
-    a
+        StructureKind::Bvh => Box::new(crate::bvh::Bvh::build(tris)),
+        StructureKind::BvhObvhs => Box::new(crate::bvh::BvhObvhs::build(tris)),
+        StructureKind::OctreeSeed => Box::new(crate::octree_seed::OctreeSeed::build(tris)),
+        StructureKind::Octree => Box::new(crate::octree::Octree::build(tris)),
+        StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
+    }
 }

@@ -1,1 +1,10 @@
-fn main() {}
+//! `bench`: the command-line program of the workspace.
+
+mod cli;
+
+fn main() {
+    if let Err(e) = cli::run() {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}

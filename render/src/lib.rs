@@ -1,1 +1,32 @@
+//! `render`: scenes, cameras, the HitBuffer and every renderer, reached through the
+//! method list in [`methods`].
+
 pub use accel;
+
+pub mod builtin;
+pub mod camera;
+pub mod cpu_cast;
+pub mod embree;
+pub mod gpu;
+pub mod hitbuffer;
+pub mod methods;
+pub mod raster;
+pub mod scene;
+
+pub use camera::{Camera, View};
+pub use hitbuffer::{compare, Comparison, HitBuffer};
+pub use methods::{Method, Renderer};
+pub use scene::{load_scene, Scene};
+
+/// The camera of a scene for a view and size (one place, so every method uses the same).
+pub fn camera_for(scene: &Scene, view: View, width: u32, height: u32) -> Camera {
+    let (c, r) = scene.bounding_sphere();
+    Camera::for_bounds(
+        c,
+        r,
+        camera::default_eye_direction(&scene.name),
+        view,
+        width,
+        height,
+    )
+}

@@ -1,0 +1,1111 @@
+//! Binary BVH built with `obvhs` (PLOC, then parallel reinsertion and SAH leaf collapse),
+//! in two rows:
+//!
+//! - [`Bvh`] (`bvh`): the obvhs tree converted into the shared flat layout and traversed
+//!   here, front to back, with the shared `ray_box` / `test_triangle` tests. This is
+//!   the layout the GPU traverses.
+//! - [`BvhObvhs`] (`bvh-obvhs`): the same obvhs tree traversed by obvhs's own
+//!   `Bvh2::ray_traverse_dynamic` (its node order, its slab test), with a leaf callback
+//!   that applies our `test_triangle`. A CPU reference row; it has no flat layout.
+//!
+//! Conversion ([`flatten`]): INTERNAL nodes have two contiguous children, LEAF nodes
+//! point into `prims`, which holds triangle ids (obvhs's `primitive_indices` mapped
+//! back). Nodes are re-emitted depth first from the root, so every child index is
+//! larger than its parent's. Boxes are recomputed from our own triangles (leaf: union
+//! of its triangles' boxes, internal: union of its two children), so children lie
+//! inside parents and leaves bound their triangles whatever obvhs's refits left.
+//!
+//! Degenerate input: PLOC merges mutual nearest neighbours only, so k primitives with
+//! one box (coincident triangles, triangles at one point) merge about one pair per
+//! pass: depth ~k and O(n*k) build time. Triangles with bit-identical boxes therefore
+//! become one obvhs primitive ([`BoxGroups`]); they share a leaf, which may then hold
+//! more than `max_prims_per_leaf` triangles (no tree could separate them anyway).
+//! Nested boxes (scaled copies around one corner) still chain in PLOC; for those the
+//! flat tree is limited to [`BvhParams::max_depth`] (at most [`STACK_SIZE`] = 64): an
+//! obvhs subtree that would put a leaf deeper is replaced by a median split of its
+//! triangles (halving the count per level: `ceil(log2(count / leaf_size))` levels).
+//! The traversal stack then never needs more than 64 entries, on the CPU and the GPU.
+
+use crate::geom::{Aabb, Triangles};
+use crate::intersect::{ray_box, test_triangle, Hit, Ray, SLAB_GAMMA3};
+use crate::layout::{FlatTree, Node, NodeKind, Promises};
+use crate::stats::BuildStats;
+use crate::structure::{Accel, StructureKind};
+use obvhs::bvh2::leaf_collapser::collapse;
+use obvhs::bvh2::node::Bvh2Node;
+use obvhs::bvh2::reinsertion::ReinsertionOptimizer;
+use obvhs::bvh2::Bvh2;
+use obvhs::faststack::{HeapStack, StackStack};
+use obvhs::ploc::PlocBuilder;
+use obvhs::ray::RayHit;
+use obvhs::BvhBuildParams;
+use std::time::Instant;
+
+/// Entries of the fixed traversal stack, and so the deepest flat tree [`Bvh`] builds.
+/// The stack holds at most one entry per level of the current path: `depth` entries.
+pub const STACK_SIZE: usize = 64;
+
+/// What the BVH promises to [`FlatTree::validate`].
+pub const PROMISES: Promises = Promises {
+    children_inside_parent: true,
+    leaf_box_bounds_triangles: true,
+};
+
+/// Build parameters shared by [`Bvh`] and [`BvhObvhs`].
+#[derive(Clone, Copy, Debug)]
+pub struct BvhParams {
+    /// obvhs settings. Default: `BvhBuildParams::medium_build()` (PLOC search distance
+    /// 14, reinsertion 5% then 10% after collapse, 64-bit Morton sort; obvhs: "around
+    /// the same build time as Embree but faster traversal") with `max_prims_per_leaf`
+    /// lowered from 8 to 4: small leaves suit a one-thread-per-ray GPU traversal, and
+    /// the SAH collapse (traversal cost 3) still merges leaves where that pays.
+    /// `pre_split` is ignored: split references are clipped boxes, and an f32 hit point
+    /// can fall a rounding error outside its clipped leaf, which would break exactness.
+    pub build: BvhBuildParams,
+    /// Deepest leaf of the flat tree (root at depth 0), clamped to `1..=STACK_SIZE`.
+    /// Deeper obvhs subtrees are rebuilt by median splits (module docs). If a balanced
+    /// tree over all triangles needs more levels than this (possible only for values
+    /// under 32), it gets them. Default 64. Does not apply to [`BvhObvhs`].
+    pub max_depth: u32,
+}
+
+impl Default for BvhParams {
+    fn default() -> Self {
+        BvhParams {
+            build: BvhBuildParams {
+                max_prims_per_leaf: 4,
+                ..BvhBuildParams::medium_build()
+            },
+            max_depth: STACK_SIZE as u32,
+        }
+    }
+}
+
+/// obvhs's tree and how its primitives map to triangles.
+pub struct ObvhsTree {
+    pub bvh: Bvh2,
+    /// `None`: obvhs primitive `p` (a value of `bvh.primitive_indices`) is triangle `p`.
+    /// `Some`: triangles with bit-identical boxes were merged into one primitive.
+    pub groups: Option<BoxGroups>,
+}
+
+/// Triangles grouped by bit-identical bounding box: group `g` holds
+/// `ids[start[g]..start[g + 1]]`, ascending. PLOC pairs only mutual nearest
+/// neighbours, and among identical boxes every candidate ties, so k copies of a box
+/// merge about one pair per pass: depth ~k and O(n*k) build time (10,000 coincident
+/// triangles took 16 s). One primitive per distinct box avoids that.
+#[derive(Clone, Debug, Default)]
+pub struct BoxGroups {
+    pub start: Vec<u32>,
+    pub ids: Vec<u32>,
+}
+
+impl ObvhsTree {
+    /// Calls `f` with every triangle id of obvhs primitive `prim`.
+    #[inline(always)]
+    pub fn for_each_triangle(&self, prim: u32, mut f: impl FnMut(u32)) {
+        match &self.groups {
+            None => f(prim),
+            Some(g) => {
+                let range = g.start[prim as usize] as usize..g.start[prim as usize + 1] as usize;
+                for &id in &g.ids[range] {
+                    f(id);
+                }
+            }
+        }
+    }
+
+    fn triangle_count(&self, prim: u32) -> u32 {
+        match &self.groups {
+            None => 1,
+            Some(g) => g.start[prim as usize + 1] - g.start[prim as usize],
+        }
+    }
+}
+
+/// FxHash-style hasher for the box keys (std's SipHash is several times slower here).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// One box per distinct triangle box, and the groups when any box repeats.
+fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
+    use std::collections::HashMap;
+    let n = tris.len();
+    let pack = |a: f32, b: f32| (a.to_bits() as u64) << 32 | b.to_bits() as u64;
+    let mut map: HashMap<(u64, u64, u64), u32, std::hash::BuildHasherDefault<KeyHasher>> =
+        HashMap::with_capacity_and_hasher(n, Default::default());
+    let mut boxes = Vec::with_capacity(n);
+    let mut group_of = Vec::with_capacity(n);
+    for i in 0..n {
+        let b = tris.bounds_of(i);
+        let key = (
+            pack(b.min.x, b.min.y),
+            pack(b.min.z, b.max.x),
+            pack(b.max.y, b.max.z),
+        );
+        let g = *map.entry(key).or_insert_with(|| {
+            boxes.push(b);
+            boxes.len() as u32 - 1
+        });
+        group_of.push(g);
+    }
+    if boxes.len() == n {
+        return (boxes, None);
+    }
+    // Counting sort of triangle ids by group.
+    let mut start = vec![0u32; boxes.len() + 1];
+    for &g in &group_of {
+        start[g as usize + 1] += 1;
+    }
+    for g in 0..boxes.len() {
+        start[g + 1] += start[g];
+    }
+    let mut fill = start.clone();
+    let mut ids = vec![0u32; n];
+    for (i, &g) in group_of.iter().enumerate() {
+        ids[fill[g as usize] as usize] = i as u32;
+        fill[g as usize] += 1;
+    }
+    (boxes, Some(BoxGroups { start, ids }))
+}
+
+/// Builds obvhs's BVH2 over the distinct triangle boxes: PLOC, reinsertion, leaf
+/// collapse, reinsertion again (what `obvhs::bvh2::builder::build_bvh2_from_tris`
+/// does without pre-splits, minus its debug-build validation pass).
+pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
+    if tris.is_empty() {
+        return ObvhsTree {
+            bvh: Bvh2::default(),
+            groups: None,
+        };
+    }
+    let (boxes, groups) = distinct_boxes(tris);
+    let mut scene = Aabb::EMPTY;
+    let aabbs: Vec<obvhs::aabb::Aabb> = boxes
+        .iter()
+        .map(|b| {
+            scene = scene.union(b);
+            obvhs::aabb::Aabb::new(b.min.into(), b.max.into())
+        })
+        .collect();
+    let indices: Vec<u32> = (0..aabbs.len() as u32).collect();
+    let mut bvh = PlocBuilder::with_capacity(aabbs.len()).build(
+        params.ploc_search_distance,
+        &aabbs,
+        indices,
+        params.sort_precision,
+        params.search_depth_threshold,
+    );
+    // Reinsertion sorts by area differences with `partial_cmp().unwrap()`: with areas
+    // that overflow f32 (or non-finite input) that would panic, so skip it there.
+    let areas_finite =
+        scene.min.is_finite() && scene.max.is_finite() && scene.area() < f32::MAX / 64.0;
+    let ratio = if areas_finite {
+        params.reinsertion_batch_ratio
+    } else {
+        0.0
+    };
+    let mut reinsertion = ReinsertionOptimizer::default();
+    reinsertion.run(&mut bvh, ratio, None);
+    collapse(
+        &mut bvh,
+        params.max_prims_per_leaf.clamp(1, 255),
+        params.collapse_traversal_cost,
+    );
+    reinsertion.run(
+        &mut bvh,
+        ratio * params.post_collapse_reinsertion_batch_ratio_multiplier,
+        None,
+    );
+    ObvhsTree { bvh, groups }
+}
+
+/// Height (deepest leaf below, 0 for a leaf) and triangle count of every obvhs node
+/// reachable from the root, indexed by obvhs node index. Iterative.
+fn heights_and_counts(t: &ObvhsTree) -> (Vec<u32>, Vec<u32>) {
+    let nodes = &t.bvh.nodes;
+    let mut height = vec![0u32; nodes.len()];
+    let mut count = vec![0u32; nodes.len()];
+    if nodes.is_empty() {
+        return (height, count);
+    }
+    // Pre-order list (parents before children), then fill in reverse.
+    let mut order = Vec::with_capacity(nodes.len());
+    let mut stack = vec![0u32];
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        let n = &nodes[i as usize];
+        if !n.is_leaf() {
+            stack.push(n.first_index);
+            stack.push(n.first_index + 1);
+        }
+    }
+    for &i in order.iter().rev() {
+        let n = &nodes[i as usize];
+        let i = i as usize;
+        if n.is_leaf() {
+            let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+            count[i] = t.bvh.primitive_indices[slots]
+                .iter()
+                .map(|&p| t.triangle_count(p))
+                .sum();
+        } else {
+            let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
+            height[i] = 1 + height[a].max(height[b]);
+            count[i] = count[a] + count[b];
+        }
+    }
+    (height, count)
+}
+
+/// Levels a median-split tree over `k` triangles needs with leaves of at most `leaf`.
+fn balanced_levels(mut k: u32, leaf: u32) -> u32 {
+    let mut levels = 0;
+    while k > leaf {
+        k = k.div_ceil(2);
+        levels += 1;
+    }
+    levels
+}
+
+enum Task {
+    /// Copy obvhs node `src` into flat slot `dst`.
+    Src { src: u32, dst: u32, depth: u32 },
+    /// Median-split the ids `scratch[lo..hi]` into flat slot `dst`.
+    Split {
+        lo: u32,
+        hi: u32,
+        dst: u32,
+        depth: u32,
+    },
+}
+
+/// Converts an obvhs tree into the shared flat layout. With `depth_cap`, subtrees that
+/// would put a leaf deeper are rebuilt by median splits into leaves of at most
+/// `split_leaf` triangles (`None`: the tree is copied as it is). Returns the tree and
+/// its deepest leaf depth.
+pub fn flatten(
+    t: &ObvhsTree,
+    tris: &Triangles,
+    depth_cap: Option<u32>,
+    split_leaf: u32,
+) -> (FlatTree, u32) {
+    let mut tree = FlatTree::default();
+    let bvh = &t.bvh;
+    if bvh.nodes.is_empty() || tris.is_empty() {
+        return (tree, 0);
+    }
+    let split_leaf = split_leaf.max(1);
+    let (height, count) = heights_and_counts(t);
+    // Feasible at the root by construction: a balanced tree always fits.
+    let cap = depth_cap
+        .map(|c| c.max(balanced_levels(count[0], split_leaf)))
+        .unwrap_or(u32::MAX);
+
+    let placeholder = Node::new(&Aabb::EMPTY, NodeKind::Leaf, 0, 0, 0);
+    tree.nodes.push(placeholder);
+    tree.prims.reserve(tris.len());
+    let mut scratch: Vec<u32> = Vec::new();
+    let mut max_depth = 0u32;
+    let mut stack = vec![Task::Src {
+        src: 0,
+        dst: 0,
+        depth: 0,
+    }];
+
+    // Appends the triangles of obvhs leaf `n` to `out`.
+    let leaf_triangles = |n: &Bvh2Node, out: &mut Vec<u32>| {
+        let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+        for &p in &bvh.primitive_indices[slots] {
+            t.for_each_triangle(p, |id| out.push(id));
+        }
+    };
+    // Leaf over `tree.prims[first..]`, boxed by its own triangles.
+    let finish_leaf = |tree: &mut FlatTree, dst: u32, first: usize| {
+        let mut b = Aabb::EMPTY;
+        for &id in &tree.prims[first..] {
+            b = b.union(&tris.bounds_of(id as usize));
+        }
+        let count = (tree.prims.len() - first) as u32;
+        tree.nodes[dst as usize] = Node::new(&b, NodeKind::Leaf, first as u32, count, 0);
+    };
+    // Box left empty here, filled by the bottom-up pass below.
+    let emit_internal = |tree: &mut FlatTree, dst: u32| -> u32 {
+        let first = tree.nodes.len() as u32;
+        tree.nodes[dst as usize] = Node::new(&Aabb::EMPTY, NodeKind::Internal, first, 2, 0);
+        tree.nodes.push(placeholder);
+        tree.nodes.push(placeholder);
+        first
+    };
+
+    while let Some(task) = stack.pop() {
+        match task {
+            Task::Src { src, dst, depth } => {
+                let n = &bvh.nodes[src as usize];
+                if n.is_leaf() {
+                    max_depth = max_depth.max(depth);
+                    let first = tree.prims.len();
+                    leaf_triangles(n, &mut tree.prims);
+                    finish_leaf(&mut tree, dst, first);
+                    continue;
+                }
+                let (a, b) = (n.first_index, n.first_index + 1);
+                let fits = depth + height[src as usize] <= cap;
+                let feasible =
+                    |c: u32| depth + 1 + balanced_levels(count[c as usize], split_leaf) <= cap;
+                if fits || (feasible(a) && feasible(b)) {
+                    let first = emit_internal(&mut tree, dst);
+                    // Right pushed first so the left subtree is emitted right after.
+                    stack.push(Task::Src {
+                        src: b,
+                        dst: first + 1,
+                        depth: depth + 1,
+                    });
+                    stack.push(Task::Src {
+                        src: a,
+                        dst: first,
+                        depth: depth + 1,
+                    });
+                } else {
+                    // Gather the subtree's triangles and split them by median instead.
+                    let lo = scratch.len() as u32;
+                    let mut sub = vec![src];
+                    while let Some(i) = sub.pop() {
+                        let m = &bvh.nodes[i as usize];
+                        if m.is_leaf() {
+                            leaf_triangles(m, &mut scratch);
+                        } else {
+                            sub.push(m.first_index);
+                            sub.push(m.first_index + 1);
+                        }
+                    }
+                    stack.push(Task::Split {
+                        lo,
+                        hi: scratch.len() as u32,
+                        dst,
+                        depth,
+                    });
+                }
+            }
+            Task::Split { lo, hi, dst, depth } => {
+                let ids = &mut scratch[lo as usize..hi as usize];
+                if ids.len() as u32 <= split_leaf {
+                    max_depth = max_depth.max(depth);
+                    let first = tree.prims.len();
+                    tree.prims.extend_from_slice(ids);
+                    finish_leaf(&mut tree, dst, first);
+                    continue;
+                }
+                let mut cb = Aabb::EMPTY;
+                for &id in ids.iter() {
+                    cb.grow(tris.centroid(id as usize));
+                }
+                let axis = cb.largest_axis();
+                let half = ids.len() / 2;
+                ids.select_nth_unstable_by(half, |&x, &y| {
+                    let (cx, cy) = (
+                        tris.centroid(x as usize)[axis],
+                        tris.centroid(y as usize)[axis],
+                    );
+                    cx.total_cmp(&cy).then(x.cmp(&y))
+                });
+                let first = emit_internal(&mut tree, dst);
+                let mid = lo + half as u32;
+                stack.push(Task::Split {
+                    lo: mid,
+                    hi,
+                    dst: first + 1,
+                    depth: depth + 1,
+                });
+                stack.push(Task::Split {
+                    lo,
+                    hi: mid,
+                    dst: first,
+                    depth: depth + 1,
+                });
+            }
+        }
+    }
+
+    // Children come after parents, so one reverse sweep makes every internal box the
+    // union of its children's.
+    for i in (0..tree.nodes.len()).rev() {
+        let n = tree.nodes[i];
+        if n.kind() == NodeKind::Internal {
+            let f = n.first as usize;
+            let b = tree.nodes[f].bounds().union(&tree.nodes[f + 1].bounds());
+            tree.nodes[i].min = b.min.to_array();
+            tree.nodes[i].max = b.max.to_array();
+        }
+    }
+    (tree, max_depth)
+}
+
+/// The obvhs BVH2 in the shared flat layout, with its own front-to-back traversal.
+pub struct Bvh {
+    tree: FlatTree,
+    depth: u32,
+    stats: BuildStats,
+}
+
+impl Bvh {
+    pub fn build(tris: &Triangles) -> Bvh {
+        Bvh::build_with(tris, &BvhParams::default())
+    }
+
+    pub fn build_with(tris: &Triangles, params: &BvhParams) -> Bvh {
+        let t0 = Instant::now();
+        let obvhs = build_obvhs(tris, &params.build);
+        let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
+        let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
+        let (tree, depth) = flatten(&obvhs, tris, Some(cap), split_leaf);
+        let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        // Holds by construction: median-split levels are at most 32 for u32 counts.
+        debug_assert!(
+            depth as usize <= STACK_SIZE,
+            "flat BVH depth {depth} exceeds the traversal stack"
+        );
+        let stats = BuildStats::from_tree(&tree, build_ms);
+        Bvh { tree, depth, stats }
+    }
+
+    /// Deepest leaf (root at depth 0); at most [`STACK_SIZE`].
+    pub fn max_depth(&self) -> u32 {
+        self.depth
+    }
+
+    pub fn tree(&self) -> &FlatTree {
+        &self.tree
+    }
+
+    /// Stack traversal, nearer child first. A node is skipped only when `ray_box`
+    /// with `t_max = best.t` rejects it, so the result equals brute force.
+    pub fn intersect_flat(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        let nodes = &self.tree.nodes;
+        let mut best = Hit::NONE;
+        let Some(root) = nodes.first() else {
+            return best;
+        };
+        if ray_box(ray, root.bmin(), root.bmax(), best.t).is_none() {
+            return best;
+        }
+        let mut stack = [(0u32, 0.0f32); STACK_SIZE];
+        let mut sp = 0usize;
+        let mut cur = 0usize;
+        loop {
+            let n = &nodes[cur];
+            let first = n.first as usize;
+            if n.kind() == NodeKind::Internal {
+                let (a, b) = (&nodes[first], &nodes[first + 1]);
+                let ta = ray_box(ray, a.bmin(), a.bmax(), best.t);
+                let tb = ray_box(ray, b.bmin(), b.bmax(), best.t);
+                match (ta, tb) {
+                    (Some(x), Some(y)) => {
+                        let (near, far, t_far) = if x <= y {
+                            (first, first + 1, y)
+                        } else {
+                            (first + 1, first, x)
+                        };
+                        stack[sp] = (far as u32, t_far);
+                        sp += 1;
+                        cur = near;
+                        continue;
+                    }
+                    (Some(_), None) => {
+                        cur = first;
+                        continue;
+                    }
+                    (None, Some(_)) => {
+                        cur = first + 1;
+                        continue;
+                    }
+                    (None, None) => {}
+                }
+            } else {
+                for &id in &self.tree.prims[first..first + n.count() as usize] {
+                    test_triangle(tris, id, ray, &mut best);
+                }
+            }
+            // Pop the next node that `ray_box(.., best.t)` would still accept. Its box
+            // passed with a larger t_max when pushed, so that test reduces exactly to
+            // `entry <= best.t * (1 + 2*gamma3)` (the same padding ray_box applies);
+            // a bare `entry <= best.t` could drop a tie sitting on the box face.
+            let limit = best.t * (1.0 + 2.0 * SLAB_GAMMA3);
+            loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                let (node, entry) = stack[sp];
+                if entry <= limit {
+                    cur = node as usize;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+impl Accel for Bvh {
+    fn kind(&self) -> StructureKind {
+        StructureKind::Bvh
+    }
+    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.intersect_flat(tris, ray)
+    }
+    fn flat(&self) -> Option<&FlatTree> {
+        Some(&self.tree)
+    }
+    fn stats(&self) -> &BuildStats {
+        &self.stats
+    }
+}
+
+/// The obvhs BVH2 traversed by obvhs itself (CPU reference row).
+pub struct BvhObvhs {
+    tree: ObvhsTree,
+    depth: u32,
+    stats: BuildStats,
+}
+
+impl BvhObvhs {
+    pub fn build(tris: &Triangles) -> BvhObvhs {
+        BvhObvhs::build_with(tris, &BvhParams::default())
+    }
+
+    /// Uses `params.build`; `max_depth` does not apply (obvhs's tree is kept as is).
+    /// Stats are those of the tree copied into the flat layout (not timed).
+    pub fn build_with(tris: &Triangles, params: &BvhParams) -> BvhObvhs {
+        let t0 = Instant::now();
+        let tree = build_obvhs(tris, &params.build);
+        let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let (flat, depth) = flatten(&tree, tris, None, 1);
+        let stats = BuildStats::from_tree(&flat, build_ms);
+        BvhObvhs { tree, depth, stats }
+    }
+
+    /// True deepest leaf of obvhs's tree (`Bvh2::max_depth` is only a stack-size hint).
+    pub fn max_depth(&self) -> u32 {
+        self.depth
+    }
+
+    pub fn obvhs(&self) -> &ObvhsTree {
+        &self.tree
+    }
+
+    /// obvhs's traversal with our triangle test in the leaf callback. The callback
+    /// sets obvhs's `tmax` just above `best.t * (1 + 2*gamma3)`, so obvhs (which keeps
+    /// a node when `entry < tmax`) keeps what `ray_box(.., best.t)` keeps, ties
+    /// included. What differs from the `bvh` row is obvhs's own slab test: it has no
+    /// rounding padding on the exit distance, so a ray grazing a box face within an
+    /// ulp or so could in principle lose a hit there; none showed in the tests.
+    pub fn intersect_obvhs(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        let mut best = Hit::NONE;
+        let bvh = &self.tree.bvh;
+        if bvh.nodes.is_empty() {
+            return best;
+        }
+        // Built field by field: `obvhs::ray::Ray::new` clamps 1/dir to 1/EPSILON for
+        // small components, which would not be the ray our box test sees.
+        let oray = obvhs::ray::Ray {
+            origin: ray.origin.into(),
+            direction: ray.dir.into(),
+            inv_direction: ray.inv_dir.into(),
+            tmin: 0.0,
+            tmax: f32::INFINITY,
+        };
+        let mut leaf = |node: &Bvh2Node, r: &mut obvhs::ray::Ray, _: &mut RayHit| {
+            for p in node.first_index..node.first_index + node.prim_count {
+                let prim = bvh.primitive_indices[p as usize];
+                self.tree
+                    .for_each_triangle(prim, |id| test_triangle(tris, id, ray, &mut best));
+            }
+            r.tmax = (best.t * (1.0 + 2.0 * SLAB_GAMMA3)).next_up();
+            true
+        };
+        let mut hit = RayHit::none();
+        // obvhs's traversal pushes at most one entry per level, `depth` in all. Its
+        // StackStack<_, N> keeps N - 1 entries and then overwrites the top one, so it
+        // is only used when the tree fits; deeper (degenerate) trees get a heap stack
+        // per call.
+        if (self.depth as usize) < STACK_SIZE {
+            let mut stack = StackStack::<u32, STACK_SIZE>::default();
+            bvh.ray_traverse_dynamic(&mut stack, oray, &mut hit, &mut leaf);
+        } else {
+            let mut stack = HeapStack::<u32>::new_with_capacity(self.depth as usize + 1);
+            bvh.ray_traverse_dynamic(&mut stack, oray, &mut hit, &mut leaf);
+        }
+        best
+    }
+}
+
+impl Accel for BvhObvhs {
+    fn kind(&self) -> StructureKind {
+        StructureKind::BvhObvhs
+    }
+    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.intersect_obvhs(tris, ray)
+    }
+    fn flat(&self) -> Option<&FlatTree> {
+        None
+    }
+    fn stats(&self) -> &BuildStats {
+        &self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::brute::intersect_all;
+    use glam::Vec3;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn uv_sphere(center: Vec3, r: f32, stacks: u32, slices: u32) -> Triangles {
+        let mut pos = Vec::new();
+        for i in 0..=stacks {
+            let th = std::f32::consts::PI * i as f32 / stacks as f32;
+            for j in 0..slices {
+                let ph = 2.0 * std::f32::consts::PI * j as f32 / slices as f32;
+                let p = center + r * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
+                pos.push(p.to_array());
+            }
+        }
+        let mut idx = Vec::new();
+        for i in 0..stacks {
+            for j in 0..slices {
+                let a = i * slices + j;
+                let b = i * slices + (j + 1) % slices;
+                let c = a + slices;
+                let d = b + slices;
+                idx.push([a, b, d]);
+                idx.push([a, d, c]);
+            }
+        }
+        Triangles::from_indexed(&pos, &idx)
+    }
+
+    fn soup(rng: &mut ChaCha8Rng, n: usize, extent: f32, size: f32) -> Triangles {
+        let mut v = Vec::with_capacity(3 * n);
+        for _ in 0..n {
+            let c = Vec3::new(
+                rng.gen_range(-extent..extent),
+                rng.gen_range(-extent..extent),
+                rng.gen_range(-extent..extent),
+            );
+            for _ in 0..3 {
+                let p = c + Vec3::new(
+                    rng.gen_range(-size..size),
+                    rng.gen_range(-size..size),
+                    rng.gen_range(-size..size),
+                );
+                v.push([p.x, p.y, p.z, 0.0]);
+            }
+        }
+        Triangles { v }
+    }
+
+    /// Rays from outside (aimed into the box) and inside the bounds, about a quarter
+    /// of them with one or two direction components exactly zero (some `-0.0`).
+    /// On a zeroed axis the origin coordinate is kept off every vertex coordinate of
+    /// `tris`: an origin on a box plane with a zero component is the known `ray_box`
+    /// NaN case (see `zero_dir_origin_on_min_plane`), not a traversal property.
+    fn rays(rng: &mut ChaCha8Rng, tris: &Triangles, b: &Aabb, n: usize) -> Vec<Ray> {
+        let planes: [std::collections::HashSet<u32>; 3] =
+            std::array::from_fn(|k| tris.v.iter().map(|p| p[k].to_bits()).collect());
+        let c = b.center();
+        let e = b.extent().max(Vec3::splat(1e-3));
+        let radius = e.length();
+        let mut out = Vec::with_capacity(n);
+        let rnd = |rng: &mut ChaCha8Rng| {
+            Vec3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            )
+        };
+        while out.len() < n {
+            let inside = rng.gen_bool(0.5);
+            let origin = if inside {
+                c + 0.5 * e * rnd(rng)
+            } else {
+                c + 1.5 * radius * rnd(rng).normalize_or(Vec3::X)
+            };
+            let target = c + 0.5 * e * rnd(rng);
+            let mut dir = if inside { rnd(rng) } else { target - origin };
+            if rng.gen_bool(0.25) {
+                let k = rng.gen_range(0..3);
+                dir[k] = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
+                if rng.gen_bool(0.3) {
+                    dir[(k + 1) % 3] = 0.0;
+                }
+            }
+            let on_plane =
+                (0..3).any(|k| dir[k] == 0.0 && planes[k].contains(&origin[k].to_bits()));
+            if dir == Vec3::ZERO || on_plane {
+                continue;
+            }
+            out.push(Ray::new(origin, dir));
+        }
+        out
+    }
+
+    fn same(a: &Hit, b: &Hit) -> bool {
+        a.prim == b.prim
+            && a.t.to_bits() == b.t.to_bits()
+            && a.u.to_bits() == b.u.to_bits()
+            && a.v.to_bits() == b.v.to_bits()
+    }
+
+    /// obvhs's own boxes (used as they are by the `bvh-obvhs` row): every child box
+    /// inside its parent's, every leaf box containing its triangles' boxes.
+    fn obvhs_boxes_nest(t: &ObvhsTree, tris: &Triangles) {
+        let nodes = &t.bvh.nodes;
+        let to_ours = |b: &obvhs::aabb::Aabb| Aabb::new(b.min.into(), b.max.into());
+        let mut stack = if nodes.is_empty() {
+            vec![]
+        } else {
+            vec![0usize]
+        };
+        while let Some(i) = stack.pop() {
+            let n = &nodes[i];
+            let nb = to_ours(n.aabb());
+            if n.is_leaf() {
+                let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+                for &p in &t.bvh.primitive_indices[slots] {
+                    t.for_each_triangle(p, |id| {
+                        assert!(
+                            nb.contains_box(&tris.bounds_of(id as usize)),
+                            "obvhs leaf {i}"
+                        )
+                    });
+                }
+            } else {
+                for c in [n.first_index as usize, n.first_index as usize + 1] {
+                    assert!(
+                        nb.contains_box(&to_ours(nodes[c].aabb())),
+                        "obvhs node {c} in {i}"
+                    );
+                    stack.push(c);
+                }
+            }
+        }
+    }
+
+    /// Builds both rows, validates, and compares against brute force. Returns the
+    /// number of rays that hit something.
+    fn check(tris: &Triangles, params: &BvhParams, n_rays: usize, seed: u64) -> usize {
+        let bvh = Bvh::build_with(tris, params);
+        bvh.tree()
+            .validate(tris.len(), |i| tris.bounds_of(i), PROMISES)
+            .unwrap();
+        assert!(
+            bvh.max_depth()
+                <= params
+                    .max_depth
+                    .clamp(1, STACK_SIZE as u32)
+                    .max(balanced_levels(tris.len() as u32, 1))
+        );
+        let ob = BvhObvhs::build_with(tris, params);
+        let (ob_flat, ob_depth) = flatten(ob.obvhs(), tris, None, 1);
+        ob_flat
+            .validate(tris.len(), |i| tris.bounds_of(i), PROMISES)
+            .unwrap();
+        assert_eq!(ob_depth, ob.max_depth());
+        obvhs_boxes_nest(ob.obvhs(), tris);
+
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut b = tris.bounds();
+        if b.is_empty() {
+            b = Aabb::new(Vec3::splat(-1.0), Vec3::ONE);
+        }
+        let mut hits = 0;
+        for (k, ray) in rays(&mut rng, tris, &b, n_rays).iter().enumerate() {
+            let want = intersect_all(tris, ray);
+            let got = bvh.intersect(tris, ray);
+            assert!(
+                same(&got, &want),
+                "bvh ray {k} {ray:?}: {got:?} != brute {want:?}"
+            );
+            let got = ob.intersect(tris, ray);
+            assert!(
+                same(&got, &want),
+                "bvh-obvhs ray {k} {ray:?}: {got:?} != brute {want:?}"
+            );
+            hits += want.is_hit() as usize;
+        }
+        hits
+    }
+
+    #[test]
+    fn sphere_matches_brute() {
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        let hits = check(&tris, &BvhParams::default(), 5000, 1);
+        assert!(hits > 1000, "too few hits ({hits}) to be a meaningful test");
+    }
+
+    #[test]
+    fn soups_match_brute() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let small = soup(&mut rng, 3000, 1.0, 0.05);
+        assert!(check(&small, &BvhParams::default(), 4000, 2) > 500);
+        let big = soup(&mut rng, 300, 1.0, 0.8);
+        assert!(check(&big, &BvhParams::default(), 3000, 3) > 500);
+    }
+
+    #[test]
+    fn other_presets_match_brute() {
+        let tris = uv_sphere(Vec3::ZERO, 2.0, 20, 30);
+        for build in [
+            BvhBuildParams::fastest_build(),
+            BvhBuildParams::fast_build(),
+            BvhBuildParams::slow_build(),
+        ] {
+            check(
+                &tris,
+                &BvhParams {
+                    build,
+                    ..Default::default()
+                },
+                1000,
+                4,
+            );
+        }
+    }
+
+    #[test]
+    fn depth_cap_rebuilds_subtrees() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let tris = soup(&mut rng, 4000, 1.0, 0.05);
+        let free = BvhObvhs::build(&tris).max_depth();
+        for cap in [1, 6, 12, free.saturating_sub(3)] {
+            let params = BvhParams {
+                max_depth: cap,
+                ..Default::default()
+            };
+            let bvh = Bvh::build_with(&tris, &params);
+            assert!(
+                bvh.max_depth() <= cap.max(balanced_levels(4000, 1)),
+                "cap {cap}: depth {}",
+                bvh.max_depth()
+            );
+            check(&tris, &params, 1500, 5);
+        }
+    }
+
+    #[test]
+    fn coincident_triangles() {
+        let one = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]];
+        let tris = Triangles::from_indexed(&one, &vec![[0, 1, 2]; 1000]);
+        // Every hit is a 1000-way tie in t: the lowest id must win.
+        assert!(check(&tris, &BvhParams::default(), 2000, 6) > 100);
+        let bvh = Bvh::build(&tris);
+        assert!(bvh.max_depth() as usize <= STACK_SIZE);
+        let hit = bvh.intersect(&tris, &Ray::new(Vec3::new(0.2, 0.2, -5.0), Vec3::Z));
+        assert_eq!(hit.prim, 0);
+        // Identical boxes are one obvhs primitive, so many copies stay cheap (PLOC
+        // alone is O(n * copies) on them).
+        let many = Triangles::from_indexed(&one, &vec![[0, 1, 2]; 100_000]);
+        let t0 = Instant::now();
+        assert!(check(&many, &BvhParams::default(), 100, 7) > 10);
+        assert!(t0.elapsed().as_secs_f64() < 5.0);
+    }
+
+    #[test]
+    fn duplicated_mesh() {
+        // Every triangle twice (ids i and i + n): ties in t, the lower id wins.
+        let mut tris = uv_sphere(Vec3::new(0.1, 0.2, 0.3), 1.0, 20, 30);
+        let copy = tris.v.clone();
+        tris.v.extend_from_slice(&copy);
+        assert!(BvhObvhs::build(&tris).obvhs().groups.is_some());
+        assert!(check(&tris, &BvhParams::default(), 3000, 15) > 500);
+    }
+
+    #[test]
+    fn nested_boxes_deep_obvhs_tree() {
+        // Scaled copies sharing a corner: nested boxes that PLOC chains one by one,
+        // so obvhs's own tree is ~n deep (its row takes the heap-stack path) and the
+        // flat tree has to rebuild the chain under the depth cap.
+        let one = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]];
+        let mut v = Vec::new();
+        for k in 0..300 {
+            let s = 1.0 + k as f32 * 0.01;
+            v.extend(one.iter().map(|p| [p[0] * s, p[1] * s, p[2] * s, 0.0]));
+        }
+        let tris = Triangles { v };
+        assert!(BvhObvhs::build(&tris).max_depth() as usize >= STACK_SIZE);
+        assert!(Bvh::build(&tris).max_depth() as usize <= STACK_SIZE);
+        assert!(check(&tris, &BvhParams::default(), 2000, 16) > 100);
+    }
+
+    #[test]
+    fn all_triangles_at_one_point() {
+        let p = [[0.5f32, -0.25, 2.0]];
+        let tris = Triangles::from_indexed(&p, &vec![[0, 0, 0]; 1000]);
+        assert_eq!(check(&tris, &BvhParams::default(), 500, 8), 0);
+        // Mixed with a real mesh, the point cluster must not disturb the rest.
+        let mut mixed = uv_sphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 10, 12);
+        mixed.v.extend_from_slice(&tris.v);
+        assert!(check(&mixed, &BvhParams::default(), 1000, 9) > 100);
+    }
+
+    #[test]
+    fn large_offset() {
+        let tris = uv_sphere(Vec3::new(1.0e6, -1.0e6, 1.0e6), 3.0, 20, 30);
+        assert!(check(&tris, &BvhParams::default(), 3000, 10) > 500);
+    }
+
+    #[test]
+    fn single_and_empty() {
+        let tris = Triangles::from_indexed(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            &[[0, 1, 2]],
+        );
+        assert!(check(&tris, &BvhParams::default(), 1000, 12) > 10);
+        let empty = Triangles::default();
+        check(&empty, &BvhParams::default(), 200, 13);
+        let bvh = Bvh::build(&empty);
+        assert!(bvh.tree().nodes.len() <= 1);
+        assert_eq!(
+            bvh.intersect(&empty, &Ray::new(Vec3::ZERO, Vec3::ONE)),
+            Hit::NONE
+        );
+        assert_eq!(
+            BvhObvhs::build(&empty).intersect(&empty, &Ray::new(Vec3::ZERO, Vec3::ONE)),
+            Hit::NONE
+        );
+    }
+
+    /// Known `ray_box` limitation (intersect.rs, not this module): with a zero
+    /// direction component and the origin exactly on the box's min plane on that axis,
+    /// `(min - o) * inf` is NaN, glam's `Vec3::min`/`max` return their right operand
+    /// for NaN, so that slab becomes (inf, inf) or (-inf, -inf) and the box is
+    /// rejected, while the triangle test accepts the edge hit. Every structure misses
+    /// it alike. Ignored until `ray_box` handles that case; then this must pass.
+    #[test]
+    #[ignore = "ray_box rejects a box when the origin is on its min plane along a zero direction component"]
+    fn zero_dir_origin_on_min_plane() {
+        let tris = Triangles::from_indexed(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            &[[0, 1, 2]],
+        );
+        let ray = Ray::new(Vec3::new(0.0, 0.25, -1.0), Vec3::Z);
+        let want = intersect_all(&tris, &ray);
+        assert!(want.is_hit());
+        assert!(same(&Bvh::build(&tris).intersect(&tris, &ray), &want));
+        assert!(same(&BvhObvhs::build(&tris).intersect(&tris, &ray), &want));
+    }
+
+    #[test]
+    fn million_triangles() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let tris = soup(&mut rng, 1_000_000, 10.0, 0.02);
+        let bvh = Bvh::build(&tris);
+        // No validate() at this size: it rescans every node for TRIANGLE cells at each
+        // leaf (O(leaves * nodes), minutes here). The smaller tests validate this code.
+        assert!(bvh.max_depth() as usize <= STACK_SIZE);
+        // Plain random rays (the zero-component filter of `rays` would hash 3M
+        // coordinates); this test is about the build at scale.
+        let b = tris.bounds();
+        for _ in 0..10 {
+            let o = b.min + b.extent() * Vec3::new(rng.gen(), rng.gen(), rng.gen());
+            let d = Vec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+            let ray = Ray::new(o, d);
+            let want = intersect_all(&tris, &ray);
+            assert!(same(&bvh.intersect(&tris, &ray), &want), "{ray:?}");
+        }
+        let s = bvh.stats();
+        println!(
+            "1M soup: build {:.1} ms, nodes {}, leaves {}, depth {}",
+            s.build_ms,
+            s.nodes,
+            s.leaves,
+            bvh.max_depth()
+        );
+    }
+
+    /// Build figures on a 100k-triangle sphere (printed; run with --nocapture).
+    #[test]
+    fn stats_100k() {
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 200, 250);
+        assert_eq!(tris.len(), 100_000);
+        let bvh = Bvh::build(&tris);
+        bvh.tree()
+            .validate(tris.len(), |i| tris.bounds_of(i), PROMISES)
+            .unwrap();
+        let ob = BvhObvhs::build(&tris);
+        let (s, o) = (bvh.stats(), ob.stats());
+        assert_eq!(s.references, tris.len());
+        println!(
+            "100k sphere bvh: build {:.1} ms, nodes {}, leaves {}, depth {} (mean leaf depth {:.1}), prims/leaf {:.2}, sah {:.1}",
+            s.build_ms,
+            s.nodes,
+            s.leaves,
+            bvh.max_depth(),
+            s.mean_leaf_depth,
+            s.mean_prims_per_leaf,
+            s.sah_cost
+        );
+        println!(
+            "100k sphere bvh-obvhs: build {:.1} ms, depth {} (obvhs hint {})",
+            o.build_ms,
+            ob.max_depth(),
+            ob.obvhs().bvh.max_depth
+        );
+    }
+}
+#[cfg(test)]
+mod tmp3 {
+    use super::*;
+    #[test]
+    fn tmp_stats() {
+        let mut pos = Vec::new();
+        let (st, sl) = (200u32, 250u32);
+        for i in 0..=st {
+            for j in 0..sl {
+                let th = std::f32::consts::PI * i as f32 / st as f32;
+                let ph = 2.0 * std::f32::consts::PI * j as f32 / sl as f32;
+                pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
+            }
+        }
+        let mut idx = Vec::new();
+        for i in 0..st {
+            for j in 0..sl {
+                let a = i * sl + j;
+                let b = i * sl + (j + 1) % sl;
+                idx.push([a, b, b + sl]);
+                idx.push([a, b + sl, a + sl]);
+            }
+        }
+        let tris = Triangles::from_indexed(&pos, &idx);
+        let (mut a, mut o, mut g) = (f64::MAX, f64::MAX, f64::MAX);
+        for _ in 0..9 {
+            let t = Instant::now();
+            let _ = distinct_boxes(&tris);
+            g = g.min(t.elapsed().as_secs_f64() * 1e3);
+            let b = Bvh::build(&tris);
+            a = a.min(b.stats().build_ms);
+            let ob = BvhObvhs::build(&tris);
+            o = o.min(ob.stats().build_ms);
+        }
+        let b = Bvh::build(&tris);
+        let s = b.stats();
+        let ob = BvhObvhs::build(&tris);
+        println!("sphere100k: bvh min {a:.1} ms, bvh-obvhs min {o:.1} ms, grouping {g:.1} ms; nodes {} leaves {} depth {} mean leaf depth {:.1} prims/leaf {:.2} sah {:.1} bytes {}; obvhs depth {} obvhs nodes {} hint {}", s.nodes, s.leaves, b.max_depth(), s.mean_leaf_depth, s.mean_prims_per_leaf, s.sah_cost, s.bytes, ob.max_depth(), ob.stats().nodes, ob.obvhs().bvh.max_depth);
+    }
+}

@@ -1,0 +1,95 @@
+//! Storage buffers with a clear error when they pass the adapter's limits, and
+//! read-back.
+
+use super::GpuContext;
+use anyhow::{bail, Result};
+use wgpu::util::DeviceExt;
+
+/// Creates a storage buffer holding `data`; errors (naming the buffer and the limit)
+/// when it is larger than the adapter's storage binding or buffer size limit.
+pub fn storage_init(
+    ctx: &GpuContext,
+    label: &str,
+    data: &[u8],
+    extra: wgpu::BufferUsages,
+) -> Result<wgpu::Buffer> {
+    check_size(ctx, label, data.len() as u64)?;
+    // wgpu rejects zero-sized bindings: keep at least 16 bytes.
+    let padded;
+    let contents = if data.len() < 16 {
+        padded = {
+            let mut v = data.to_vec();
+            v.resize(16, 0);
+            v
+        };
+        &padded[..]
+    } else {
+        data
+    };
+    Ok(ctx
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage: wgpu::BufferUsages::STORAGE | extra,
+        }))
+}
+
+/// An uninitialised storage buffer of `size` bytes (at least 16).
+pub fn storage(
+    ctx: &GpuContext,
+    label: &str,
+    size: u64,
+    extra: wgpu::BufferUsages,
+) -> Result<wgpu::Buffer> {
+    check_size(ctx, label, size)?;
+    Ok(ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16).next_multiple_of(4),
+        usage: wgpu::BufferUsages::STORAGE | extra,
+        mapped_at_creation: false,
+    }))
+}
+
+pub fn check_size(ctx: &GpuContext, label: &str, size: u64) -> Result<()> {
+    let bind = ctx.limits.max_storage_buffer_binding_size as u64;
+    let buf = ctx.limits.max_buffer_size;
+    if size > bind {
+        bail!(
+            "GPU buffer '{label}' needs {size} bytes ({:.1} MiB), over the adapter's max_storage_buffer_binding_size of {bind} bytes ({:.1} MiB) on {}",
+            size as f64 / 1048576.0,
+            bind as f64 / 1048576.0,
+            ctx.info.name
+        );
+    }
+    if size > buf {
+        bail!("GPU buffer '{label}' needs {size} bytes, over the adapter's max_buffer_size of {buf} bytes on {}", ctx.info.name);
+    }
+    Ok(())
+}
+
+/// Copies `src` (needs COPY_SRC) into a mappable buffer and returns its bytes.
+pub fn read_back(ctx: &GpuContext, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("read-back"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+    ctx.queue.submit([enc.finish()]);
+    let slice = staging.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait()?;
+    rx.recv()??;
+    let out = slice
+        .get_mapped_range()
+        .map_err(|e| anyhow::anyhow!("cannot map the read-back buffer: {e:?}"))?
+        .to_vec();
+    staging.unmap();
+    Ok(out)
+}

@@ -1,0 +1,566 @@
+//! `gpu-cast:<structure>`: GPU ray casting, one thread per pixel, over the shared flat
+//! layout uploaded byte for byte (triangles as `array<vec4f>`, `accel::Node` as the
+//! WGSL `Node`, `prims` as `array<u32>`).
+//!
+//! Each structure has its own kernel (`shaders/cast_<structure>.wgsl`), a transcription
+//! of its CPU traversal in `accel`, built from `common.wgsl` (ray generation, ray/box,
+//! ray/triangle, node decoding, hit order) and `cast.wgsl` (bindings, leaf test, entry
+//! point). Because the hit order is total and the box test conservative, every kernel
+//! returns what the CPU returns; the only differences a GPU may add come from its
+//! arithmetic (fused multiply-add, division), which the tests count.
+//!
+//! Per-thread stacks have a fixed size, written into the kernel at pipeline creation
+//! from the tree's depth (the same bound the CPU traversal documents). A traversal that
+//! would push past it stops, marks its pixel [`OVERFLOW_ID`] and counts itself in an
+//! output buffer; [`Renderer::render`] and [`Renderer::time`] turn a non-zero count into
+//! an error, so no pixel is ever silently wrong.
+
+use super::shader::{set_u32_const, shader_source, COMMON};
+use super::{buffers, timing::GpuTimer, GpuContext};
+use crate::camera::{Camera, RayGen};
+use crate::hitbuffer::HitBuffer;
+use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::scene::Scene;
+use accel::intersect::SLAB_GAMMA3;
+use accel::{StructureKind, Triangles};
+use anyhow::{bail, Context, Result};
+use std::time::Instant;
+
+/// The structures with a GPU kernel, in report order (`bvh-obvhs` has no flat layout).
+pub const STRUCTURES: [StructureKind; 5] = [
+    StructureKind::Brute,
+    StructureKind::OctreeSeed,
+    StructureKind::Octree,
+    StructureKind::KdTree,
+    StructureKind::Bvh,
+];
+
+/// The prim id of a pixel whose traversal overflowed its stack.
+pub const OVERFLOW_ID: u32 = 0xffff_fffe;
+
+/// The uniform of the kernels (`CastParams` in common.wgsl), 80 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CastParams {
+    pub rg: RayGen,
+    /// `1 + 2 * gamma(3)`: the exit-distance padding of `accel::intersect::ray_box`.
+    pub slab_pad: f32,
+    /// `+inf` (WGSL cannot spell it as a literal).
+    pub inf: f32,
+    pub n_tris: u32,
+    pub n_nodes: u32,
+}
+
+/// The padding factor exactly as `accel::intersect::ray_box` computes it (in f32).
+pub fn slab_pad() -> f32 {
+    1.0 + 2.0 * SLAB_GAMMA3
+}
+
+const CAST: &str = include_str!("shaders/cast.wgsl");
+
+/// The kernel file of a structure, `None` where there is no GPU kernel.
+pub fn kernel_source(kind: StructureKind) -> Option<&'static str> {
+    Some(match kind {
+        StructureKind::Brute => include_str!("shaders/cast_brute.wgsl"),
+        StructureKind::OctreeSeed => include_str!("shaders/cast_octree_seed.wgsl"),
+        StructureKind::Octree => include_str!("shaders/cast_octree.wgsl"),
+        StructureKind::KdTree => include_str!("shaders/cast_kdtree.wgsl"),
+        StructureKind::Bvh => include_str!("shaders/cast_bvh.wgsl"),
+        StructureKind::BvhObvhs => return None,
+    })
+}
+
+/// Stack entries the traversal of `kind` needs on a tree whose deepest leaf is at
+/// `depth` (root 0), by the bounds each CPU traversal documents; 0 for brute force.
+pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
+    match kind {
+        StructureKind::Brute | StructureKind::BvhObvhs => 0,
+        StructureKind::OctreeSeed => accel::octree_seed::seed_stack_size(depth),
+        StructureKind::Octree => accel::octree::octree_stack_size(depth),
+        // one far child per level plus the two children of the popped node
+        StructureKind::KdTree => depth + 1,
+        // one far child per internal level
+        StructureKind::Bvh => depth.max(1),
+    }
+}
+
+/// The full WGSL of a kernel with its stack size written in.
+pub fn kernel_wgsl(kind: StructureKind, stack_size: u32) -> Result<String> {
+    let k = kernel_source(kind)
+        .with_context(|| format!("{} has no GPU kernel (no flat layout)", kind.name()))?;
+    let src = shader_source(&[COMMON, CAST, k]);
+    if kind == StructureKind::Brute {
+        Ok(src)
+    } else {
+        set_u32_const(&src, "STACK_SIZE", stack_size.max(1))
+    }
+}
+
+/// Options of [`GpuCastRenderer::with_options`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CastOptions {
+    /// Stack entries per thread; `None`: what the tree needs ([`stack_size_for`]).
+    /// Smaller values are for tests of the overflow path.
+    pub stack_size: Option<u32>,
+    /// Workgroup size (x, y) in pixels.
+    pub workgroup: (u32, u32),
+}
+
+impl Default for CastOptions {
+    fn default() -> Self {
+        CastOptions {
+            stack_size: None,
+            workgroup: (8, 8),
+        }
+    }
+}
+
+/// The per-resolution part: the hit buffer and the bind group that names it.
+struct Frame {
+    width: u32,
+    height: u32,
+    hits: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+pub struct GpuCastRenderer {
+    ctx: &'static GpuContext,
+    kind: StructureKind,
+    opts: CastOptions,
+    stack_size: u32,
+    tree_depth: u32,
+    n_tris: u32,
+    n_nodes: u32,
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    params: wgpu::Buffer,
+    tris: wgpu::Buffer,
+    nodes: wgpu::Buffer,
+    prims: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    timer: GpuTimer,
+    frame: Option<Frame>,
+    build_ms: f64,
+    upload_ms: f64,
+    stats: accel::BuildStats,
+    last_overflows: u32,
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl GpuCastRenderer {
+    /// Builds `kind` over the scene's triangles and uploads it (shared GPU context).
+    pub fn new(scene: &Scene, kind: StructureKind) -> Result<GpuCastRenderer> {
+        Self::with_options(&scene.triangles(), kind, CastOptions::default())
+    }
+
+    pub fn with_options(
+        tris: &Triangles,
+        kind: StructureKind,
+        opts: CastOptions,
+    ) -> Result<GpuCastRenderer> {
+        let ctx = GpuContext::shared()?;
+        if kernel_source(kind).is_none() {
+            bail!(
+                "gpu-cast: structure {} has no flat layout to run on the GPU",
+                kind.name()
+            );
+        }
+        let t0 = Instant::now();
+        let accel = accel::structure::build(kind, tris);
+        let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let stats = accel.stats().clone();
+        let build_ms = if stats.build_ms > 0.0 || kind == StructureKind::Brute {
+            stats.build_ms
+        } else {
+            wall_build_ms
+        };
+        let flat = accel.flat();
+        let tree_depth = if flat.is_some() {
+            stats.max_leaf_depth
+        } else {
+            0
+        };
+        let stack_size = opts
+            .stack_size
+            .unwrap_or_else(|| stack_size_for(kind, tree_depth));
+
+        let (wx, wy) = opts.workgroup;
+        let lim = &ctx.limits;
+        if wx == 0
+            || wy == 0
+            || wx * wy > lim.max_compute_invocations_per_workgroup
+            || wx > lim.max_compute_workgroup_size_x
+            || wy > lim.max_compute_workgroup_size_y
+        {
+            bail!(
+                "gpu-cast: workgroup {wx}x{wy} is outside the adapter's limits on {}",
+                ctx.info.name
+            );
+        }
+
+        let device = &ctx.device;
+        let src = kernel_wgsl(kind, stack_size)?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(&format!("gpu-cast:{}", kind.name())),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("gpu-cast"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage_entry(1, true),
+                storage_entry(2, true),
+                storage_entry(3, true),
+                storage_entry(4, false),
+                storage_entry(5, false),
+            ],
+        });
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("gpu-cast"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let constants = [("WG_X", wx as f64), ("WG_Y", wy as f64)];
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&format!("gpu-cast:{}", kind.name())),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!(
+                "gpu-cast:{}: pipeline creation failed on {}: {e}",
+                kind.name(),
+                ctx.info.name
+            );
+        }
+
+        // Upload: the buffers, then an empty submit and wait so the copies are done.
+        let t1 = Instant::now();
+        let empty = accel::FlatTree::default();
+        let tree = flat.unwrap_or(&empty);
+        let tris_buf = buffers::storage_init(
+            ctx,
+            "triangles",
+            bytemuck::cast_slice(&tris.v),
+            wgpu::BufferUsages::empty(),
+        )?;
+        let nodes_buf = buffers::storage_init(
+            ctx,
+            "nodes",
+            bytemuck::cast_slice(&tree.nodes),
+            wgpu::BufferUsages::empty(),
+        )?;
+        let prims_buf = buffers::storage_init(
+            ctx,
+            "prims",
+            bytemuck::cast_slice(&tree.prims),
+            wgpu::BufferUsages::empty(),
+        )?;
+        ctx.queue.submit([]);
+        ctx.wait()?;
+        let upload_ms = t1.elapsed().as_secs_f64() * 1e3;
+
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("gpu-cast params"),
+            size: std::mem::size_of::<CastParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let counters = buffers::storage(
+            ctx,
+            "gpu-cast counters",
+            16,
+            wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        )?;
+        Ok(GpuCastRenderer {
+            ctx,
+            kind,
+            opts,
+            stack_size,
+            tree_depth,
+            n_tris: tris.len() as u32,
+            n_nodes: tree.nodes.len() as u32,
+            pipeline,
+            layout,
+            params,
+            tris: tris_buf,
+            nodes: nodes_buf,
+            prims: prims_buf,
+            counters,
+            timer: GpuTimer::new(ctx, 1),
+            frame: None,
+            build_ms,
+            upload_ms,
+            stats,
+            last_overflows: 0,
+        })
+    }
+
+    pub fn kind(&self) -> StructureKind {
+        self.kind
+    }
+
+    /// Stack entries per thread the kernel was built with (0 for brute force).
+    pub fn stack_size(&self) -> u32 {
+        if self.kind == StructureKind::Brute {
+            0
+        } else {
+            self.stack_size.max(1)
+        }
+    }
+
+    /// Pixels whose traversal overflowed its stack in the last render or timing run.
+    pub fn last_overflows(&self) -> u32 {
+        self.last_overflows
+    }
+
+    /// Writes the uniform and makes sure the hit buffer fits the camera's image.
+    fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
+        let p = CastParams {
+            rg: cam.raygen(),
+            slab_pad: slab_pad(),
+            inf: f32::INFINITY,
+            n_tris: self.n_tris,
+            n_nodes: self.n_nodes,
+        };
+        self.ctx
+            .queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+        if self
+            .frame
+            .as_ref()
+            .is_some_and(|f| (f.width, f.height) == (cam.width, cam.height))
+        {
+            return Ok(());
+        }
+        let (wx, wy) = self.opts.workgroup;
+        let max = self.ctx.limits.max_compute_workgroups_per_dimension;
+        if cam.width.div_ceil(wx) > max || cam.height.div_ceil(wy) > max {
+            bail!(
+                "gpu-cast: {}x{} pixels need more than {max} workgroups per dimension on {}",
+                cam.width,
+                cam.height,
+                self.ctx.info.name
+            );
+        }
+        let size = cam.width as u64 * cam.height as u64 * 16;
+        let hits = buffers::storage(
+            self.ctx,
+            "gpu-cast hits",
+            size,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let bind_group = self
+            .ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("gpu-cast"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: self.params.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: self.tris.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: self.nodes.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: self.prims.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: hits.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: self.counters.as_entire_binding(),
+                    },
+                ],
+            });
+        self.frame = Some(Frame {
+            width: cam.width,
+            height: cam.height,
+            hits,
+            bind_group,
+        });
+        Ok(())
+    }
+
+    /// One frame's commands: clear the overflow counter, the dispatch (timestamped when
+    /// `timed` and the adapter can), the timestamp resolve.
+    fn encode(&self, timed: bool) -> wgpu::CommandBuffer {
+        let f = self.frame.as_ref().expect("prepare_frame first");
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("gpu-cast"),
+            });
+        enc.clear_buffer(&self.counters, 0, None);
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("gpu-cast"),
+                timestamp_writes: if timed {
+                    self.timer.compute_writes(0)
+                } else {
+                    None
+                },
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &f.bind_group, &[]);
+            let (wx, wy) = self.opts.workgroup;
+            pass.dispatch_workgroups(f.width.div_ceil(wx), f.height.div_ceil(wy), 1);
+        }
+        if timed {
+            self.timer.resolve(&mut enc);
+        }
+        enc.finish()
+    }
+
+    fn read_overflows(&mut self) -> Result<u32> {
+        let c = buffers::read_back(self.ctx, &self.counters, 4)?;
+        self.last_overflows = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        Ok(self.last_overflows)
+    }
+
+    fn overflow_error(&self) -> anyhow::Error {
+        anyhow::anyhow!(
+            "gpu-cast:{}: the traversal stack ({} entries, tree depth {}) overflowed on {} pixels",
+            self.kind.name(),
+            self.stack_size(),
+            self.tree_depth,
+            self.last_overflows
+        )
+    }
+
+    /// Renders and reads back without judging overflows: pixels whose traversal
+    /// overflowed hold [`OVERFLOW_ID`] (t = u = v = 0); returns their count too.
+    pub fn render_raw(&mut self, cam: &Camera) -> Result<(HitBuffer, u32)> {
+        self.prepare_frame(cam)?;
+        self.ctx.queue.submit([self.encode(false)]);
+        let f = self.frame.as_ref().unwrap();
+        let bytes = buffers::read_back(self.ctx, &f.hits, f.width as u64 * f.height as u64 * 16)?;
+        let raw: &[[u32; 4]] = bytemuck::cast_slice(&bytes);
+        let mut hb = HitBuffer::new(cam.width, cam.height);
+        for (i, h) in raw.iter().enumerate() {
+            if h[0] != HitBuffer::NONE {
+                hb.prim[i] = h[0];
+                hb.t[i] = f32::from_bits(h[1]);
+                hb.u[i] = f32::from_bits(h[2]);
+                hb.v[i] = f32::from_bits(h[3]);
+            }
+        }
+        let n = self.read_overflows()?;
+        Ok((hb, n))
+    }
+}
+
+impl Renderer for GpuCastRenderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        let (hb, n) = self.render_raw(cam)?;
+        if n > 0 {
+            return Err(self.overflow_error());
+        }
+        Ok(hb)
+    }
+
+    /// Timestamps around the compute pass where the adapter has them, wall clock around
+    /// submit and wait always; nothing is read back but the timestamps and, at the end,
+    /// the overflow counter.
+    fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
+        self.prepare_frame(cam)?;
+        for _ in 0..warmup {
+            self.ctx.queue.submit([self.encode(false)]);
+            self.ctx.wait()?;
+        }
+        let mut render_ms = Vec::with_capacity(reps);
+        let mut wall_ms = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let cmd = self.encode(true);
+            let t0 = Instant::now();
+            self.ctx.queue.submit([cmd]);
+            self.ctx.wait()?;
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            wall_ms.push(wall);
+            match self.timer.read_ms(self.ctx, 1)? {
+                Some((per, _)) => render_ms.push(per[0]),
+                None => render_ms.push(wall),
+            }
+        }
+        // Every frame is the same dispatch, and the counter is cleared per frame: the
+        // last frame's count stands for all.
+        if self.read_overflows()? > 0 {
+            return Err(self.overflow_error());
+        }
+        let clock = if self.timer.available() {
+            Clock::GpuTimestamp
+        } else {
+            Clock::WallSubmitWait
+        };
+        Ok(Timings {
+            clock,
+            render_ms,
+            wall_ms,
+        })
+    }
+
+    fn build_info(&self) -> BuildInfo {
+        let has_tree = self.kind != StructureKind::Brute;
+        let (wx, wy) = self.opts.workgroup;
+        let stack = if has_tree {
+            format!(
+                "stack {} entries for tree depth {}",
+                self.stack_size(),
+                self.tree_depth
+            )
+        } else {
+            "no stack".into()
+        };
+        BuildInfo {
+            build_ms: self.build_ms,
+            upload_ms: self.upload_ms,
+            structure_bytes: self.stats.bytes,
+            stats: has_tree.then(|| (&self.stats).into()),
+            notes: format!(
+                "{} with default parameters, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; {}",
+                self.kind.name(),
+                self.last_overflows,
+                self.ctx.describe()
+            ),
+        }
+    }
+}

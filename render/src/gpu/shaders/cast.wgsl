@@ -1,0 +1,54 @@
+// Ray casting, one thread per pixel: bindings, the leaf triangle test and the entry
+// point shared by the gpu-cast kernels. Each kernel file (cast_<structure>.wgsl)
+// appended after this one defines `fn trace(ray: Ray) -> Hit`, which sets
+// `overflowed` and returns early when its fixed stack is full.
+
+@group(0) @binding(0) var<uniform> params: CastParams;
+// accel::Triangles.v: triangle i is tris[3i], tris[3i + 1], tris[3i + 2] (w unused)
+@group(0) @binding(1) var<storage, read> tris: array<vec4f>;
+@group(0) @binding(2) var<storage, read> nodes: array<Node>;
+@group(0) @binding(3) var<storage, read> prims: array<u32>;
+// per pixel (prim, t bits, u bits, v bits)
+@group(0) @binding(4) var<storage, read_write> hits: array<vec4u>;
+// [0]: pixels whose traversal overflowed its stack
+@group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
+
+// The prim written for a pixel whose traversal overflowed (never a triangle id the
+// renderer accepts: it reports the count as an error).
+const OVERFLOW_ID: u32 = 0xfffffffeu;
+
+override WG_X: u32 = 8u;
+override WG_Y: u32 = 8u;
+
+var<private> overflowed: bool = false;
+
+// accel::intersect::test_triangle
+fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
+    let b = 3u * id;
+    let h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
+    if h.x > 0.0 && better_than(*best, h.x, id) {
+        *best = Hit(h.x, h.y, h.z, id);
+    }
+}
+
+fn no_hit() -> Hit {
+    return Hit(params.inf, 0.0, 0.0, NONE_ID);
+}
+
+@compute @workgroup_size(WG_X, WG_Y)
+fn main(@builtin(global_invocation_id) gid: vec3u) {
+    let rg = params.rg;
+    if gid.x >= rg.width || gid.y >= rg.height {
+        return;
+    }
+    let i = gid.y * rg.width + gid.x;
+    let h = trace(primary_ray(rg, gid.x, gid.y));
+    if overflowed {
+        atomicAdd(&counters[0], 1u);
+        hits[i] = vec4u(OVERFLOW_ID, 0u, 0u, 0u);
+    } else if h.prim == NONE_ID {
+        hits[i] = vec4u(NONE_ID, 0u, 0u, 0u);
+    } else {
+        hits[i] = vec4u(h.prim, bitcast<u32>(h.t), bitcast<u32>(h.u), bitcast<u32>(h.v));
+    }
+}

@@ -1,0 +1,9 @@
+// gpu-cast:brute: every triangle for every pixel (accel::brute::intersect_all).
+
+fn trace(ray: Ray) -> Hit {
+    var best = no_hit();
+    for (var i = 0u; i < params.n_tris; i++) {
+        test_triangle(i, ray, &best);
+    }
+    return best;
+}

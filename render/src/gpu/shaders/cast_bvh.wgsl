@@ -1,0 +1,72 @@
+// gpu-cast:bvh: the flat BVH, nearer child first (accel::bvh::Bvh::intersect_flat).
+// Both children are tested; with both hit, the far one is pushed with its entry
+// distance and the near one followed; popped entries are dropped when the box test
+// with the current closest hit would reject them.
+
+// Replaced at pipeline creation with the tree's need (its deepest leaf).
+const STACK_SIZE: u32 = 64u;
+
+fn trace(ray: Ray) -> Hit {
+    var best = no_hit();
+    if params.n_nodes == 0u {
+        return best;
+    }
+    let pad = params.slab_pad;
+    let root = nodes[0];
+    if ray_box(ray, root.min, root.max, best.t, pad) < 0.0 {
+        return best;
+    }
+    var stack_node: array<u32, STACK_SIZE>;
+    var stack_t: array<f32, STACK_SIZE>;
+    var sp = 0u;
+    var cur = 0u;
+    loop {
+        let n = nodes[cur];
+        let first = n.first;
+        if node_kind(n.packed) == KIND_INTERNAL {
+            let a = nodes[first];
+            let b = nodes[first + 1u];
+            let ta = ray_box(ray, a.min, a.max, best.t, pad);
+            let tb = ray_box(ray, b.min, b.max, best.t, pad);
+            if ta >= 0.0 && tb >= 0.0 {
+                let a_near = ta <= tb;
+                if sp == STACK_SIZE {
+                    overflowed = true;
+                    return best;
+                }
+                stack_node[sp] = select(first, first + 1u, a_near);
+                stack_t[sp] = select(ta, tb, a_near);
+                sp += 1u;
+                cur = select(first + 1u, first, a_near);
+                continue;
+            }
+            if ta >= 0.0 {
+                cur = first;
+                continue;
+            }
+            if tb >= 0.0 {
+                cur = first + 1u;
+                continue;
+            }
+        } else {
+            let count = node_count(n.packed);
+            for (var k = first; k < first + count; k++) {
+                test_triangle(prims[k], ray, &best);
+            }
+        }
+        // Pop the next node that ray_box(.., best.t) would still accept: its box
+        // passed with a larger t_max when pushed, so that test is `entry <= best.t * pad`.
+        let limit = best.t * pad;
+        loop {
+            if sp == 0u {
+                return best;
+            }
+            sp -= 1u;
+            if stack_t[sp] <= limit {
+                cur = stack_node[sp];
+                break;
+            }
+        }
+    }
+    return best;
+}

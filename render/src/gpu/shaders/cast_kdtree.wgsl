@@ -1,0 +1,44 @@
+// gpu-cast:kdtree: front-to-back stack traversal (accel::kdtree::intersect_tree). Pop a
+// node, test its cell against the closest hit so far, test a leaf's triangles, or push
+// the far child then the near one.
+
+// Replaced at pipeline creation with the tree's need (KdTree::stack_size).
+const STACK_SIZE: u32 = 64u;
+
+fn trace(ray: Ray) -> Hit {
+    var best = no_hit();
+    if params.n_nodes == 0u {
+        return best;
+    }
+    let pad = params.slab_pad;
+    var stack: array<u32, STACK_SIZE>;
+    stack[0] = 0u;
+    var sp = 1u;
+    while sp > 0u {
+        sp -= 1u;
+        let node = nodes[stack[sp]];
+        if ray_box(ray, node.min, node.max, best.t, pad) < 0.0 {
+            continue;
+        }
+        let first = node.first;
+        let kind = node_kind(node.packed);
+        if kind == KIND_LEAF {
+            let count = node_count(node.packed);
+            for (var k = first; k < first + count; k++) {
+                test_triangle(prims[k], ray, &best);
+            }
+        } else if kind == KIND_INTERNAL {
+            let neg = ray.dir[node_tag(node.packed)] < 0.0;
+            let near = select(first, first + 1u, neg);
+            let far = select(first + 1u, first, neg);
+            if sp + 2u > STACK_SIZE {
+                overflowed = true;
+                return best;
+            }
+            stack[sp] = far;
+            stack[sp + 1u] = near;
+            sp += 2u;
+        }
+    }
+    return best;
+}

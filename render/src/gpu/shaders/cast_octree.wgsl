@@ -1,0 +1,69 @@
+// gpu-cast:octree: the improved octree, front to back (accel::octree::intersect_octree).
+// Children are visited in the order of octants k ^ ray octant, k = 0..8; a popped
+// node whose entry distance is beyond the closest hit is skipped.
+
+// Replaced at pipeline creation with the tree's need (octree_stack_size(max_depth)).
+const STACK_SIZE: u32 = 64u;
+
+fn trace(ray: Ray) -> Hit {
+    var best = no_hit();
+    if params.n_nodes == 0u {
+        return best;
+    }
+    let pad = params.slab_pad;
+    let root = nodes[0];
+    let t_root = ray_box(ray, root.min, root.max, best.t, pad);
+    if t_root < 0.0 {
+        return best;
+    }
+    let oct = ray_octant(ray);
+    // node and the entry distance of its box when it was pushed
+    var stack_node: array<u32, STACK_SIZE>;
+    var stack_t: array<f32, STACK_SIZE>;
+    stack_node[0] = 0u;
+    stack_t[0] = t_root;
+    var top = 1u;
+    while top > 0u {
+        top -= 1u;
+        let index = stack_node[top];
+        // Strictly beyond: a hit at equal t with a lower id would still win.
+        if stack_t[top] > best.t {
+            continue;
+        }
+        let node = nodes[index];
+        let first = node.first;
+        let count = node_count(node.packed);
+        if node_kind(node.packed) == KIND_LEAF {
+            for (var k = first; k < first + count; k++) {
+                test_triangle(prims[k], ray, &best);
+            }
+            continue;
+        }
+        // Slot k holds the child of octant k ^ oct, so slot 0 is the nearest cell.
+        var slot_node = array<u32, 8>(NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID);
+        var slot_t: array<f32, 8>;
+        for (var c = first; c < first + count; c++) {
+            let child = nodes[c];
+            let t = ray_box(ray, child.min, child.max, best.t, pad);
+            if t >= 0.0 {
+                let s = node_tag(child.packed) ^ oct;
+                slot_node[s] = c;
+                slot_t[s] = t;
+            }
+        }
+        // Push far to near so the nearest is popped first.
+        for (var s = 8; s > 0; s--) {
+            let n = slot_node[s - 1];
+            if n != NONE_ID {
+                if top == STACK_SIZE {
+                    overflowed = true;
+                    return best;
+                }
+                stack_node[top] = n;
+                stack_t[top] = slot_t[s - 1];
+                top += 1u;
+            }
+        }
+    }
+    return best;
+}

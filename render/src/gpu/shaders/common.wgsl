@@ -1,0 +1,161 @@
+// Shared WGSL, written once and prepended to every kernel by `gpu::shader_source`.
+// Mirrors, operation for operation, accel/src/intersect.rs (ray/box, ray/triangle,
+// hit order), accel/src/layout.rs (the 32-byte node and its bit fields) and
+// render/src/camera.rs (RayGen::ray). Keep the two sides in step: the layout test
+// (tests/tests/gpu_layout.rs) checks the structs, tests/tests/gpu_cast.rs the results.
+//
+// Floating point: WGSL lets an implementation assume no NaN or infinity, so every
+// test that must see one (a NaN from 0 * inf in the slab test, a non-finite
+// determinant) is done on the bits, which no compiler can fold away.
+
+// The flat node of accel::layout::Node: 32 bytes, `min` at 0, `first` at 12, `max`
+// at 16, `packed` (Rust's `meta`, a reserved word in WGSL) at 28: bits 0..2 kind,
+// 2..5 tag, 5..32 count.
+struct Node {
+    min: vec3f,
+    first: u32,
+    max: vec3f,
+    packed: u32,
+}
+
+const KIND_INTERNAL: u32 = 0u;
+const KIND_LEAF: u32 = 1u;
+const KIND_TRIANGLE: u32 = 2u;
+
+fn node_kind(packed: u32) -> u32 {
+    return packed & 3u;
+}
+fn node_tag(packed: u32) -> u32 {
+    return (packed >> 2u) & 7u;
+}
+fn node_count(packed: u32) -> u32 {
+    return packed >> 5u;
+}
+
+// camera::RayGen, 64 bytes.
+struct RayGen {
+    origin: vec3f,
+    width: u32,
+    forward: vec3f,
+    height: u32,
+    right_s: vec3f,
+    sx_scale: f32,
+    up_s: vec3f,
+    sy_scale: f32,
+}
+
+// gpu::cast::CastParams: the one uniform of the ray casting kernels.
+struct CastParams {
+    rg: RayGen,
+    // 1 + 2 * gamma(3), computed on the CPU in f32 (accel::intersect::ray_box)
+    slab_pad: f32,
+    // +inf, from the CPU: WGSL has no literal for it
+    inf: f32,
+    n_tris: u32,
+    n_nodes: u32,
+}
+
+struct Ray {
+    origin: vec3f,
+    dir: vec3f,
+    inv_dir: vec3f,
+}
+
+// accel::Hit. prim == NONE_ID: no hit.
+struct Hit {
+    t: f32,
+    u: f32,
+    v: f32,
+    prim: u32,
+}
+
+const NONE_ID: u32 = 0xffffffffu;
+
+fn is_nan(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7fffffffu) > 0x7f800000u;
+}
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// Rust's f32::max / f32::min (IEEE maxNum / minNum): a NaN operand is dropped.
+fn max_num(a: f32, b: f32) -> f32 {
+    return select(a, b, b > a || is_nan(a));
+}
+fn min_num(a: f32, b: f32) -> f32 {
+    return select(a, b, b < a || is_nan(a));
+}
+
+// RayGen::ray: the ray through the centre of pixel (x, y).
+fn primary_ray(rg: RayGen, x: u32, y: u32) -> Ray {
+    let sx = (f32(x) + 0.5) * rg.sx_scale - 1.0;
+    let sy = 1.0 - (f32(y) + 0.5) * rg.sy_scale;
+    let f = rg.forward;
+    let r = rg.right_s;
+    let u = rg.up_s;
+    let dir = vec3f(f.x + sx * r.x + sy * u.x, f.y + sx * r.y + sy * u.y, f.z + sx * r.z + sy * u.z);
+    return Ray(rg.origin, dir, vec3f(1.0) / dir);
+}
+
+// Ray::octant: bit k set when direction component k is negative.
+fn ray_octant(ray: Ray) -> u32 {
+    return select(0u, 1u, ray.dir.x < 0.0) | select(0u, 2u, ray.dir.y < 0.0) | select(0u, 4u, ray.dir.z < 0.0);
+}
+
+// Hit::better_than: nearer first, then lower triangle id.
+fn better_than(best: Hit, t: f32, prim: u32) -> bool {
+    return t < best.t || (t == best.t && prim < best.prim);
+}
+
+const BOX_MISS: f32 = -1.0;
+
+// accel::intersect::ray_box: the entry distance (>= 0) when the ray meets the box
+// within (0, t_max], else BOX_MISS. glam's Vec3::min/max keep the second operand
+// unless the first is strictly smaller/larger (so a NaN lands in one slot only), the
+// scalar reductions are Rust's NaN-dropping f32::max/min; both are spelled out.
+fn ray_box(ray: Ray, bmin: vec3f, bmax: vec3f, t_max: f32, pad: f32) -> f32 {
+    let t0 = (bmin - ray.origin) * ray.inv_dir;
+    let t1 = (bmax - ray.origin) * ray.inv_dir;
+    let tn = select(t1, t0, t0 < t1);
+    let tf = select(t1, t0, t0 > t1);
+    let t_enter = max_num(max_num(max_num(tn.x, tn.y), tn.z), 0.0);
+    let t_exit = min_num(min_num(min_num(tf.x, tf.y), tf.z), t_max) * pad;
+    return select(BOX_MISS, t_enter, t_enter <= t_exit);
+}
+
+// accel::intersect::ray_triangle, Möller–Trumbore, two-sided. Returns (t, u, v) with
+// t > 0 for a hit, t = -1 for a miss.
+fn ray_triangle(ray: Ray, v0: vec3f, v1: vec3f, v2: vec3f) -> vec3f {
+    let miss = vec3f(-1.0, 0.0, 0.0);
+    let e1 = v1 - v0;
+    let e2 = v2 - v0;
+    let p = cross3(ray.dir, e2);
+    let det = dot3(e1, p);
+    if det == 0.0 || !is_finite(det) {
+        return miss;
+    }
+    let inv = 1.0 / det;
+    let s = ray.origin - v0;
+    let u = dot3(s, p) * inv;
+    if !(u >= 0.0 && u <= 1.0) {
+        return miss;
+    }
+    let q = cross3(s, e1);
+    let v = dot3(ray.dir, q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return miss;
+    }
+    let t = dot3(e2, q) * inv;
+    if t > 0.0 && is_finite(t) {
+        return vec3f(t, u, v);
+    }
+    return miss;
+}
+
+// Written out (not the builtins) so the order of operations is accel's.
+fn cross3(a: vec3f, b: vec3f) -> vec3f {
+    return vec3f(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+fn dot3(a: vec3f, b: vec3f) -> f32 {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}

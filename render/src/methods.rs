@@ -1,0 +1,276 @@
+//! The one list of methods: stable names, and how each is prepared for a scene and run.
+//! The CLI, the tests, the benches and the report all go through this list, so adding a
+//! method is one place.
+
+use crate::camera::Camera;
+use crate::hitbuffer::HitBuffer;
+use crate::scene::Scene;
+use accel::{BuildStats, StructureKind};
+use anyhow::Result;
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Intel Embree 4, robust flag: the reference.
+    Embree,
+    /// CPU ray casting over an `accel` structure, f32.
+    CpuCast(StructureKind),
+    /// CPU brute force in f64 throughout: the independent oracle.
+    CpuCastBruteF64,
+    /// CPU software rasterizer (tiles over rayon), `raster::cpu`.
+    CpuRaster,
+    /// GPU rasterizer, one invocation per triangle, exact via atomics, `raster::gpu_triangle`.
+    GpuRasterTriangle,
+    /// GPU ray casting (WGSL compute, one thread per pixel) over a flat structure.
+    GpuCast(StructureKind),
+    /// The GPU's own rasterizer (wgpu render pipeline) plus a resolve pass, `raster::hw`.
+    HwRaster,
+    /// Laine–Karras style tiled rasterizer in WGSL compute (setup, bin, coarse, fine),
+    /// `raster::tiled`.
+    GpuRasterTiled,
+}
+
+impl Method {
+    /// Every registered method, in report order.
+    pub fn all() -> Vec<Method> {
+        let mut v = vec![Method::Embree, Method::CpuCastBruteF64];
+        v.extend(StructureKind::ALL.iter().map(|&k| Method::CpuCast(k)));
+        v.push(Method::CpuRaster);
+        v.push(Method::GpuRasterTriangle);
+        v.extend(
+            crate::gpu::cast::STRUCTURES
+                .iter()
+                .map(|&k| Method::GpuCast(k)),
+        );
+        v.push(Method::HwRaster);
+        v.push(Method::GpuRasterTiled);
+        v
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            Method::Embree => "embree".into(),
+            Method::CpuCast(k) => format!("cpu-cast:{}", k.name()),
+            Method::CpuCastBruteF64 => "cpu-cast:brute-f64".into(),
+            Method::CpuRaster => "cpu-raster".into(),
+            Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
+            Method::GpuCast(k) => format!("gpu-cast:{}", k.name()),
+            Method::HwRaster => "hw-raster".into(),
+            Method::GpuRasterTiled => "gpu-raster-tiled".into(),
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Method> {
+        Method::all()
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "unknown method '{s}'; the methods are: {}",
+                    Method::all()
+                        .iter()
+                        .map(|m| m.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })
+    }
+
+    /// Whether the method runs on the GPU (and so needs an adapter).
+    pub fn is_gpu(&self) -> bool {
+        matches!(
+            self,
+            Method::GpuCast(_)
+                | Method::HwRaster
+                | Method::GpuRasterTriangle
+                | Method::GpuRasterTiled
+        )
+    }
+
+    /// Builds what the method needs for `scene` (structure, GPU buffers).
+    pub fn prepare(&self, scene: &Scene) -> Result<Box<dyn Renderer>> {
+        Ok(match *self {
+            Method::Embree => Box::new(EmbreeRenderer::new(scene)?),
+            Method::CpuCast(kind) => {
+                let tris = scene.triangles();
+                let t0 = Instant::now();
+                let accel = accel::structure::build(kind, &tris);
+                let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
+                Box::new(CpuCastRenderer {
+                    tris,
+                    accel,
+                    wall_build_ms,
+                })
+            }
+            Method::CpuCastBruteF64 => Box::new(BruteF64Renderer {
+                tris: scene.triangles(),
+            }),
+            Method::CpuRaster => Box::new(crate::raster::cpu::CpuRasterRenderer::new(scene)),
+            Method::GpuRasterTriangle => Box::new(
+                crate::raster::gpu_triangle::GpuTriangleRenderer::new(scene)?,
+            ),
+            Method::GpuCast(kind) => Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind)?),
+            Method::HwRaster => Box::new(crate::raster::hw::HwRasterRenderer::new(scene)?),
+            Method::GpuRasterTiled => Box::new(crate::raster::tiled::TiledRenderer::new(scene)?),
+        })
+    }
+}
+
+/// How the render time was taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Clock {
+    /// `std::time::Instant` around the whole render on the CPU.
+    Wall,
+    /// GPU timestamp queries around the dispatch/draw (wall times are kept too).
+    GpuTimestamp,
+    /// Wall clock around submit and wait (the adapter has no timestamp queries).
+    WallSubmitWait,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Timings {
+    pub clock: Clock,
+    /// Per timed run, milliseconds of the render alone (GPU time where `clock` says so).
+    pub render_ms: Vec<f64>,
+    /// Per timed run, wall milliseconds (submit to completion for GPU methods).
+    pub wall_ms: Vec<f64>,
+}
+
+/// Build (structure, upload) information of a prepared method.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct BuildInfo {
+    /// Structure build time (0 where there is none).
+    pub build_ms: f64,
+    /// Upload to the GPU (0 for CPU methods).
+    pub upload_ms: f64,
+    /// Bytes of the structure (nodes and references; triangles excluded).
+    pub structure_bytes: usize,
+    pub stats: Option<BuildStatsJson>,
+    /// Free text: what was built with which parameters.
+    pub notes: String,
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct BuildStatsJson {
+    pub nodes: usize,
+    pub leaves: usize,
+    pub max_leaf_depth: u32,
+    pub mean_leaf_depth: f64,
+    pub mean_prims_per_leaf: f64,
+    pub references: usize,
+    pub bytes: usize,
+    pub sah_cost: f64,
+}
+
+impl From<&BuildStats> for BuildStatsJson {
+    fn from(s: &BuildStats) -> Self {
+        BuildStatsJson {
+            nodes: s.nodes,
+            leaves: s.leaves,
+            max_leaf_depth: s.max_leaf_depth,
+            mean_leaf_depth: s.mean_leaf_depth,
+            mean_prims_per_leaf: s.mean_prims_per_leaf,
+            references: s.references,
+            bytes: s.bytes,
+            sah_cost: s.sah_cost,
+        }
+    }
+}
+
+/// A method prepared for one scene.
+pub trait Renderer {
+    /// Renders one frame and returns its HitBuffer.
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer>;
+    /// Times `reps` renders after `warmup` untimed ones. GPU methods override this to
+    /// time without reading the HitBuffer back.
+    fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
+        for _ in 0..warmup {
+            self.render(cam)?;
+        }
+        let mut ms = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            std::hint::black_box(self.render(cam)?);
+            ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(Timings {
+            clock: Clock::Wall,
+            render_ms: ms.clone(),
+            wall_ms: ms,
+        })
+    }
+    fn build_info(&self) -> BuildInfo;
+}
+
+struct EmbreeRenderer {
+    scene: crate::embree::EmbreeScene,
+}
+
+impl EmbreeRenderer {
+    fn new(scene: &Scene) -> Result<Self> {
+        Ok(EmbreeRenderer {
+            scene: crate::embree::EmbreeScene::new(scene, true)?,
+        })
+    }
+}
+
+impl Renderer for EmbreeRenderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        Ok(self.scene.render(cam))
+    }
+    fn build_info(&self) -> BuildInfo {
+        BuildInfo {
+            build_ms: self.scene.build_ms,
+            notes: "Embree 4 BVH, RTC_SCENE_FLAG_ROBUST, rtcIntersect1 per pixel".into(),
+            ..Default::default()
+        }
+    }
+}
+
+struct CpuCastRenderer {
+    tris: accel::Triangles,
+    accel: Box<dyn accel::Accel>,
+    wall_build_ms: f64,
+}
+
+impl Renderer for CpuCastRenderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        Ok(crate::cpu_cast::cast(cam, self.accel.as_ref(), &self.tris))
+    }
+    fn build_info(&self) -> BuildInfo {
+        let s = self.accel.stats();
+        let has_tree = self.accel.kind() != StructureKind::Brute;
+        BuildInfo {
+            build_ms: if s.build_ms > 0.0 {
+                s.build_ms
+            } else if has_tree {
+                self.wall_build_ms
+            } else {
+                0.0
+            },
+            upload_ms: 0.0,
+            structure_bytes: s.bytes,
+            stats: has_tree.then(|| s.into()),
+            notes: format!("{} with default parameters", self.accel.kind().name()),
+        }
+    }
+}
+
+struct BruteF64Renderer {
+    tris: accel::Triangles,
+}
+
+impl Renderer for BruteF64Renderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        let tris = &self.tris;
+        Ok(crate::cpu_cast::cast_rows(cam, |r| {
+            crate::cpu_cast::brute_f64(tris, r)
+        }))
+    }
+    fn build_info(&self) -> BuildInfo {
+        BuildInfo {
+            notes: "every triangle tested per ray in f64".into(),
+            ..Default::default()
+        }
+    }
+}

@@ -1,0 +1,607 @@
+//! `gpu-raster-triangle`: the seed's FreePipe-style GPU rasterizer, one invocation per
+//! triangle through the whole pipeline (`shaders/raster_triangle.wgsl`), made exact with
+//! atomics on a per-pixel key that orders fragments by (nearer `1/w`, then lower id):
+//!
+//! - [`KeyMode::Atomic64`] where the adapter has `SHADER_INT64` and
+//!   `SHADER_INT64_ATOMIC_MIN_MAX` (lavapipe and the H100 do): one pass, one 64-bit
+//!   `atomicMax` per covered sample on `bits(1/w) << 32 | !id` (`raster_key64.wgsl`).
+//!   `atomicMax` on that key is the brief's `atomicMin` on (depth, id) with depth
+//!   stored as `1/w` (larger is nearer) and the id complemented, so a zero-filled buffer
+//!   (`clear_buffer`, no clear kernel) means "empty".
+//! - [`KeyMode::TwoPass32`] otherwise: depth first, then the id among fragments of the
+//!   winning depth, both with 32-bit `atomicMax` (`raster_key32.wgsl`); the second pass
+//!   recomputes each fragment with the same code, so it finds the same depth bits.
+//!
+//! A per-pixel resolve pass (`raster_resolve_pass.wgsl` over `raster_resolve.wgsl`'s
+//! `resolve_hit`) then turns the key into the HitBuffer
+//! entry from the pixel's ray against the original triangle (common.wgsl's
+//! `primary_ray` and `ray_triangle`). Because the key order is total, every run gives
+//! the same bits. Large triangles are this design's weakness: one invocation loops over
+//! every pixel of its rectangle (a screen-filling triangle is one thread for the whole
+//! image).
+
+use super::setup::Cull;
+use crate::camera::{Camera, RayGen};
+use crate::gpu::shader::{shader_source, COMMON};
+use crate::gpu::{buffers, timing::GpuTimer, GpuContext};
+use crate::hitbuffer::HitBuffer;
+use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::scene::Scene;
+use accel::Triangles;
+use anyhow::{bail, Result};
+use std::time::Instant;
+
+pub const RASTER_SETUP: &str = include_str!("../gpu/shaders/raster_setup.wgsl");
+const RESOLVE_PASS: &str = include_str!("../gpu/shaders/raster_resolve_pass.wgsl");
+const RASTER_TRIANGLE: &str = include_str!("../gpu/shaders/raster_triangle.wgsl");
+const KEY64: &str = include_str!("../gpu/shaders/raster_key64.wgsl");
+const KEY32: &str = include_str!("../gpu/shaders/raster_key32.wgsl");
+
+/// The uniform of the rasterizer kernels (`RasterParams` in raster_setup.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct RasterParams {
+    pub rg: RayGen,
+    /// `camera.view_proj()`, column-major.
+    pub view_proj: [f32; 16],
+    pub n_tris: u32,
+    /// 1: cull back faces.
+    pub cull_back: u32,
+    pub pad: [u32; 2],
+}
+
+impl RasterParams {
+    pub fn new(cam: &Camera, n_tris: u32, cull: Cull) -> RasterParams {
+        RasterParams {
+            rg: cam.raygen(),
+            view_proj: cam.view_proj().to_cols_array(),
+            n_tris,
+            cull_back: (cull == Cull::Back) as u32,
+            pad: [0; 2],
+        }
+    }
+}
+
+/// How the per-pixel key is updated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KeyMode {
+    /// One pass of 64-bit atomicMax.
+    Atomic64,
+    /// Two passes of 32-bit atomicMax (depth, then id).
+    TwoPass32,
+}
+
+impl KeyMode {
+    /// The best mode the context supports.
+    pub fn for_context(ctx: &GpuContext) -> KeyMode {
+        let need = wgpu::Features::SHADER_INT64 | wgpu::Features::SHADER_INT64_ATOMIC_MIN_MAX;
+        if ctx.features.contains(need) {
+            KeyMode::Atomic64
+        } else {
+            KeyMode::TwoPass32
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            KeyMode::Atomic64 => "64-bit atomicMax",
+            KeyMode::TwoPass32 => "two passes of 32-bit atomicMax",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuTriangleOptions {
+    /// `None`: the best the adapter supports. `Some(TwoPass32)` tests the fallback.
+    pub key_mode: Option<KeyMode>,
+    /// Invocations (triangles) per workgroup.
+    pub workgroup: u32,
+}
+
+impl Default for GpuTriangleOptions {
+    fn default() -> Self {
+        GpuTriangleOptions {
+            key_mode: None,
+            workgroup: 64,
+        }
+    }
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Creates a compute pipeline, turning validation errors into an error naming `label`.
+fn pipeline(
+    ctx: &GpuContext,
+    label: &str,
+    src: String,
+    layout: &wgpu::BindGroupLayout,
+    entry: &str,
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline> {
+    let device = &ctx.device;
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    let p = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(label),
+        layout: Some(&pl),
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants,
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!(
+            "{label}: pipeline creation failed on {}: {e}",
+            ctx.info.name
+        );
+    }
+    Ok(p)
+}
+
+/// The resolve pass, usable by any GPU rasterizer that writes pixel keys in the
+/// `raster_resolve_pass.wgsl` layout (`vec2u(!id, bits(1/w))`, zero = empty).
+pub struct ResolvePass {
+    pub pipeline: wgpu::ComputePipeline,
+    pub layout: wgpu::BindGroupLayout,
+}
+
+impl ResolvePass {
+    /// Bindings: 0 `RasterParams` uniform, 1 triangles (`array<vec4f>`), 2 pixel keys
+    /// (read), 3 hits (`array<vec4u>`: prim, t, u, v bits), 4 counters (`[0]` fallbacks).
+    pub fn new(ctx: &GpuContext) -> Result<ResolvePass> {
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("raster resolve"),
+                entries: &[
+                    uniform_entry(0),
+                    storage_entry(1, true),
+                    storage_entry(2, true),
+                    storage_entry(3, false),
+                    storage_entry(4, false),
+                ],
+            });
+        let src = shader_source(&[
+            COMMON,
+            RASTER_SETUP,
+            super::gpu_shared::RESOLVE_WGSL,
+            RESOLVE_PASS,
+        ]);
+        let pipeline = pipeline(ctx, "raster resolve", src, &layout, "resolve", &[])?;
+        Ok(ResolvePass { pipeline, layout })
+    }
+
+    /// Workgroups of the dispatch for a `width x height` image (8x8 per group).
+    pub fn workgroups(width: u32, height: u32) -> (u32, u32) {
+        (width.div_ceil(8), height.div_ceil(8))
+    }
+}
+
+/// Reads the resolve pass's `hits` buffer into a HitBuffer.
+pub fn read_hits(
+    ctx: &GpuContext,
+    hits: &wgpu::Buffer,
+    width: u32,
+    height: u32,
+) -> Result<HitBuffer> {
+    let bytes = buffers::read_back(ctx, hits, width as u64 * height as u64 * 16)?;
+    Ok(super::gpu_shared::hits_to_buffer(
+        width,
+        height,
+        bytemuck::cast_slice(&bytes),
+    ))
+}
+
+struct Frame {
+    width: u32,
+    height: u32,
+    keys: wgpu::Buffer,
+    hits: wgpu::Buffer,
+    raster_bg: wgpu::BindGroup,
+    resolve_bg: wgpu::BindGroup,
+}
+
+pub struct GpuTriangleRenderer {
+    ctx: &'static GpuContext,
+    mode: KeyMode,
+    opts: GpuTriangleOptions,
+    n_tris: u32,
+    cull: Cull,
+    /// One pipeline per raster pass (1 or 2).
+    raster: Vec<wgpu::ComputePipeline>,
+    raster_layout: wgpu::BindGroupLayout,
+    resolve: ResolvePass,
+    params: wgpu::Buffer,
+    tris: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    timer: GpuTimer,
+    frame: Option<Frame>,
+    upload_ms: f64,
+    /// Pixels of the last render whose ray missed the rasterizer's triangle (fallback).
+    pub last_fallbacks: u32,
+    /// Per pass GPU milliseconds of the last timed frame (raster pass(es), resolve).
+    pub last_pass_ms: Vec<f64>,
+}
+
+impl GpuTriangleRenderer {
+    pub fn new(scene: &Scene) -> Result<GpuTriangleRenderer> {
+        Self::with_options(
+            &scene.triangles(),
+            Cull::for_scene(scene),
+            GpuTriangleOptions::default(),
+        )
+    }
+
+    pub fn with_options(
+        tris: &Triangles,
+        cull: Cull,
+        opts: GpuTriangleOptions,
+    ) -> Result<GpuTriangleRenderer> {
+        let ctx = GpuContext::shared()?;
+        let best = KeyMode::for_context(ctx);
+        let mode = opts.key_mode.unwrap_or(best);
+        if mode == KeyMode::Atomic64 && best != KeyMode::Atomic64 {
+            bail!("gpu-raster-triangle: {} lacks SHADER_INT64 / SHADER_INT64_ATOMIC_MIN_MAX for 64-bit atomics", ctx.info.name);
+        }
+        let wg = opts.workgroup;
+        if wg == 0
+            || wg > ctx.limits.max_compute_invocations_per_workgroup
+            || wg > ctx.limits.max_compute_workgroup_size_x
+        {
+            bail!(
+                "gpu-raster-triangle: workgroup {wg} is outside the adapter's limits on {}",
+                ctx.info.name
+            );
+        }
+        let raster_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("gpu-raster-triangle"),
+                entries: &[
+                    uniform_entry(0),
+                    storage_entry(1, true),
+                    storage_entry(2, false),
+                ],
+            });
+        let raster = match mode {
+            KeyMode::Atomic64 => {
+                let src = shader_source(&[COMMON, RASTER_SETUP, KEY64, RASTER_TRIANGLE]);
+                vec![pipeline(
+                    ctx,
+                    "gpu-raster-triangle (64-bit)",
+                    src,
+                    &raster_layout,
+                    "main",
+                    &[("WG", wg as f64)],
+                )?]
+            }
+            KeyMode::TwoPass32 => {
+                let src = shader_source(&[COMMON, RASTER_SETUP, KEY32, RASTER_TRIANGLE]);
+                (0..2)
+                    .map(|pass| {
+                        pipeline(
+                            ctx,
+                            &format!("gpu-raster-triangle (32-bit pass {pass})"),
+                            src.clone(),
+                            &raster_layout,
+                            "main",
+                            &[("WG", wg as f64), ("PASS", pass as f64)],
+                        )
+                    })
+                    .collect::<Result<Vec<_>>>()?
+            }
+        };
+        let resolve = ResolvePass::new(ctx)?;
+
+        let t0 = Instant::now();
+        let tris_buf = buffers::storage_init(
+            ctx,
+            "triangles",
+            bytemuck::cast_slice(&tris.v),
+            wgpu::BufferUsages::empty(),
+        )?;
+        ctx.queue.submit([]);
+        ctx.wait()?;
+        let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raster params"),
+            size: std::mem::size_of::<RasterParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let counters = buffers::storage(
+            ctx,
+            "raster counters",
+            16,
+            wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        )?;
+        Ok(GpuTriangleRenderer {
+            ctx,
+            mode,
+            opts,
+            n_tris: tris.len() as u32,
+            cull,
+            raster,
+            raster_layout,
+            resolve,
+            params,
+            tris: tris_buf,
+            counters,
+            timer: GpuTimer::new(ctx, 3),
+            frame: None,
+            upload_ms,
+            last_fallbacks: 0,
+            last_pass_ms: Vec::new(),
+        })
+    }
+
+    pub fn key_mode(&self) -> KeyMode {
+        self.mode
+    }
+
+    /// Workgroups (x, y) of the per-triangle dispatch.
+    fn triangle_groups(&self) -> Result<(u32, u32)> {
+        let groups = self.n_tris.div_ceil(self.opts.workgroup).max(1);
+        let max = self.ctx.limits.max_compute_workgroups_per_dimension;
+        let gx = groups.min(max);
+        let gy = groups.div_ceil(gx);
+        if gy > max {
+            bail!(
+                "gpu-raster-triangle: {} triangles need more than {max}x{max} workgroups",
+                self.n_tris
+            );
+        }
+        Ok((gx, gy))
+    }
+
+    fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
+        let p = RasterParams::new(cam, self.n_tris, self.cull);
+        self.ctx
+            .queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+        if self
+            .frame
+            .as_ref()
+            .is_some_and(|f| (f.width, f.height) == (cam.width, cam.height))
+        {
+            return Ok(());
+        }
+        let (rx, ry) = ResolvePass::workgroups(cam.width, cam.height);
+        let max = self.ctx.limits.max_compute_workgroups_per_dimension;
+        if rx > max || ry > max {
+            bail!(
+                "gpu-raster-triangle: {}x{} pixels need more than {max} workgroups per dimension",
+                cam.width,
+                cam.height
+            );
+        }
+        let px = cam.width as u64 * cam.height as u64;
+        let keys = buffers::storage(
+            self.ctx,
+            "raster pixel keys",
+            px * 8,
+            wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let hits = buffers::storage(
+            self.ctx,
+            "raster hits",
+            px * 16,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let d = &self.ctx.device;
+        let raster_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("gpu-raster-triangle"),
+            layout: &self.raster_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: self.tris.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: keys.as_entire_binding(),
+                },
+            ],
+        });
+        let resolve_bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("raster resolve"),
+            layout: &self.resolve.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: self.tris.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: keys.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: hits.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: self.counters.as_entire_binding(),
+                },
+            ],
+        });
+        self.frame = Some(Frame {
+            width: cam.width,
+            height: cam.height,
+            keys,
+            hits,
+            raster_bg,
+            resolve_bg,
+        });
+        Ok(())
+    }
+
+    /// Passes timed by timestamps: the raster pass(es) and the resolve pass.
+    fn passes(&self) -> u32 {
+        self.raster.len() as u32 + 1
+    }
+
+    /// One frame: clear keys and counters, raster pass(es), resolve.
+    fn encode(&self, timed: bool) -> Result<wgpu::CommandBuffer> {
+        let f = self.frame.as_ref().expect("prepare_frame first");
+        let (gx, gy) = self.triangle_groups()?;
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("gpu-raster-triangle"),
+            });
+        enc.clear_buffer(&f.keys, 0, None);
+        enc.clear_buffer(&self.counters, 0, None);
+        for (i, p) in self.raster.iter().enumerate() {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("gpu-raster-triangle raster"),
+                timestamp_writes: if timed {
+                    self.timer.compute_writes(i as u32)
+                } else {
+                    None
+                },
+            });
+            pass.set_pipeline(p);
+            pass.set_bind_group(0, &f.raster_bg, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("raster resolve"),
+                timestamp_writes: if timed {
+                    self.timer.compute_writes(self.raster.len() as u32)
+                } else {
+                    None
+                },
+            });
+            pass.set_pipeline(&self.resolve.pipeline);
+            pass.set_bind_group(0, &f.resolve_bg, &[]);
+            let (rx, ry) = ResolvePass::workgroups(f.width, f.height);
+            pass.dispatch_workgroups(rx, ry, 1);
+        }
+        if timed {
+            self.timer.resolve(&mut enc);
+        }
+        Ok(enc.finish())
+    }
+
+    fn read_fallbacks(&mut self) -> Result<u32> {
+        let c = buffers::read_back(self.ctx, &self.counters, 4)?;
+        self.last_fallbacks = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        Ok(self.last_fallbacks)
+    }
+
+    /// The raw pixel keys of the last frame (`[!id, bits(1/w)]` per pixel), for tests.
+    pub fn read_keys(&self) -> Result<Vec<[u32; 2]>> {
+        let f = self.frame.as_ref().expect("render first");
+        let bytes = buffers::read_back(self.ctx, &f.keys, f.width as u64 * f.height as u64 * 8)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+}
+
+impl Renderer for GpuTriangleRenderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        self.prepare_frame(cam)?;
+        let cmd = self.encode(false)?;
+        self.ctx.queue.submit([cmd]);
+        let f = self.frame.as_ref().unwrap();
+        let hb = read_hits(self.ctx, &f.hits, f.width, f.height)?;
+        self.read_fallbacks()?;
+        Ok(hb)
+    }
+
+    /// Timestamps around the raster and resolve passes (render_ms: first pass start to
+    /// last pass end) where the adapter has them; wall clock around submit and wait
+    /// (which includes the clears) always. Nothing is read back but the timestamps.
+    fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
+        self.prepare_frame(cam)?;
+        for _ in 0..warmup {
+            let cmd = self.encode(false)?;
+            self.ctx.queue.submit([cmd]);
+            self.ctx.wait()?;
+        }
+        let mut render_ms = Vec::with_capacity(reps);
+        let mut wall_ms = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let cmd = self.encode(true)?;
+            let t0 = Instant::now();
+            self.ctx.queue.submit([cmd]);
+            self.ctx.wait()?;
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            wall_ms.push(wall);
+            match self.timer.read_ms(self.ctx, self.passes())? {
+                Some((per, span)) => {
+                    render_ms.push(span);
+                    self.last_pass_ms = per;
+                }
+                None => render_ms.push(wall),
+            }
+        }
+        let clock = if self.timer.available() {
+            Clock::GpuTimestamp
+        } else {
+            Clock::WallSubmitWait
+        };
+        Ok(Timings {
+            clock,
+            render_ms,
+            wall_ms,
+        })
+    }
+
+    fn build_info(&self) -> BuildInfo {
+        BuildInfo {
+            upload_ms: self.upload_ms,
+            notes: format!(
+                "one invocation per triangle ({} per workgroup), {}, back-face culling {}, resolve pass from the pixel ray",
+                self.opts.workgroup,
+                self.mode.name(),
+                if self.cull == Cull::Back { "on" } else { "off" }
+            ),
+            ..Default::default()
+        }
+    }
+}

@@ -1,0 +1,115 @@
+//! Issue 4: the WGSL structs read by the GPU kernels have the size and member offsets
+//! of their Rust twins (read from the WGSL source with naga), and every kernel, with
+//! its stack size written in, is valid WGSL.
+
+use render::accel::{Node, StructureKind};
+use render::camera::RayGen;
+use render::gpu::cast::{kernel_wgsl, CastParams, STRUCTURES};
+use render::gpu::shader::COMMON;
+use std::mem::{offset_of, size_of};
+
+/// Size and (member, offset) list of the WGSL struct `name`.
+fn wgsl_struct(module: &naga::Module, name: &str) -> (usize, Vec<(String, usize)>) {
+    let ty = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("common.wgsl declares no struct {name}"))
+        .1;
+    match &ty.inner {
+        naga::TypeInner::Struct { members, span } => (
+            *span as usize,
+            members
+                .iter()
+                .map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize))
+                .collect(),
+        ),
+        other => panic!("{name} is not a struct: {other:?}"),
+    }
+}
+
+fn common() -> naga::Module {
+    naga::front::wgsl::parse_str(COMMON)
+        .unwrap_or_else(|e| panic!("common.wgsl: {}", e.emit_to_string(COMMON)))
+}
+
+fn expect(members: &[(&str, usize)]) -> Vec<(String, usize)> {
+    members.iter().map(|(n, o)| (n.to_string(), *o)).collect()
+}
+
+#[test]
+fn wgsl_node_matches_accel_node() {
+    let (size, members) = wgsl_struct(&common(), "Node");
+    assert_eq!(size, size_of::<Node>());
+    assert_eq!(size, 32);
+    // Rust's `meta` is `packed` in WGSL, where `meta` is a reserved word.
+    assert_eq!(
+        members,
+        expect(&[
+            ("min", offset_of!(Node, min)),
+            ("first", offset_of!(Node, first)),
+            ("max", offset_of!(Node, max)),
+            ("packed", offset_of!(Node, meta))
+        ])
+    );
+}
+
+#[test]
+fn wgsl_raygen_matches_camera_raygen() {
+    let (size, members) = wgsl_struct(&common(), "RayGen");
+    assert_eq!(size, size_of::<RayGen>());
+    assert_eq!(
+        members,
+        expect(&[
+            ("origin", offset_of!(RayGen, origin)),
+            ("width", offset_of!(RayGen, width)),
+            ("forward", offset_of!(RayGen, forward)),
+            ("height", offset_of!(RayGen, height)),
+            ("right_s", offset_of!(RayGen, right_s)),
+            ("sx_scale", offset_of!(RayGen, sx_scale)),
+            ("up_s", offset_of!(RayGen, up_s)),
+            ("sy_scale", offset_of!(RayGen, sy_scale)),
+        ])
+    );
+}
+
+#[test]
+fn wgsl_cast_params_match_the_uniform() {
+    let (size, members) = wgsl_struct(&common(), "CastParams");
+    assert_eq!(size, size_of::<CastParams>());
+    assert_eq!(
+        members,
+        expect(&[
+            ("rg", offset_of!(CastParams, rg)),
+            ("slab_pad", offset_of!(CastParams, slab_pad)),
+            ("inf", offset_of!(CastParams, inf)),
+            ("n_tris", offset_of!(CastParams, n_tris)),
+            ("n_nodes", offset_of!(CastParams, n_nodes)),
+        ])
+    );
+}
+
+#[test]
+fn every_kernel_is_valid_wgsl_with_its_stack_size() {
+    for &k in STRUCTURES.iter() {
+        for stack in [1, 7, 65] {
+            let src = kernel_wgsl(k, stack).unwrap();
+            if k != StructureKind::Brute {
+                assert!(
+                    src.contains(&format!("const STACK_SIZE: u32 = {stack}u;")),
+                    "{}",
+                    k.name()
+                );
+            }
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("gpu-cast:{}: {}", k.name(), e.emit_to_string(&src)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("gpu-cast:{}: {e:?}", k.name()));
+        }
+    }
+    assert!(kernel_wgsl(StructureKind::BvhObvhs, 8).is_err());
+}
