@@ -856,6 +856,16 @@ mod tests {
     fn sphere_matches_brute() {
         let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
         let hits = check(&tris, &BvhParams::default(), 5000, 1);
+        // The registry builds the same structures.
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for kind in [StructureKind::Bvh, StructureKind::BvhObvhs] {
+            let a = crate::structure::build(kind, &tris);
+            assert_eq!(a.kind(), kind);
+            assert_eq!(a.flat().is_some(), kind.has_flat_layout());
+            for ray in rays(&mut rng, &tris, &tris.bounds(), 200) {
+                assert!(same(&a.intersect(&tris, &ray), &intersect_all(&tris, &ray)));
+            }
+        }
         assert!(hits > 1000, "too few hits ({hits}) to be a meaningful test");
     }
 
@@ -991,14 +1001,13 @@ mod tests {
         );
     }
 
-    /// Known `ray_box` limitation (intersect.rs, not this module): with a zero
-    /// direction component and the origin exactly on the box's min plane on that axis,
-    /// `(min - o) * inf` is NaN, glam's `Vec3::min`/`max` return their right operand
-    /// for NaN, so that slab becomes (inf, inf) or (-inf, -inf) and the box is
-    /// rejected, while the triangle test accepts the edge hit. Every structure misses
-    /// it alike. Ignored until `ray_box` handles that case; then this must pass.
+    /// With a zero direction component and the origin exactly on the box's min plane on
+    /// that axis, `(min - o) * inf` is NaN; `ray_box` treats that axis as unconstrained
+    /// (intersect.rs), so the flat BVH finds the edge hit. obvhs's own slab test does
+    /// not: its glam `min`/`max` turn the NaN into a rejected box, so `bvh-obvhs` (a
+    /// reference row, not exact by construction) misses this hit; asserted here so a
+    /// change in obvhs shows up.
     #[test]
-    #[ignore = "ray_box rejects a box when the origin is on its min plane along a zero direction component"]
     fn zero_dir_origin_on_min_plane() {
         let tris = Triangles::from_indexed(
             &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
@@ -1008,7 +1017,10 @@ mod tests {
         let want = intersect_all(&tris, &ray);
         assert!(want.is_hit());
         assert!(same(&Bvh::build(&tris).intersect(&tris, &ray), &want));
-        assert!(same(&BvhObvhs::build(&tris).intersect(&tris, &ray), &want));
+        assert!(
+            !BvhObvhs::build(&tris).intersect(&tris, &ray).is_hit(),
+            "obvhs now handles this case: update the doc above"
+        );
     }
 
     #[test]
@@ -1067,45 +1079,5 @@ mod tests {
             ob.max_depth(),
             ob.obvhs().bvh.max_depth
         );
-    }
-}
-#[cfg(test)]
-mod tmp3 {
-    use super::*;
-    #[test]
-    fn tmp_stats() {
-        let mut pos = Vec::new();
-        let (st, sl) = (200u32, 250u32);
-        for i in 0..=st {
-            for j in 0..sl {
-                let th = std::f32::consts::PI * i as f32 / st as f32;
-                let ph = 2.0 * std::f32::consts::PI * j as f32 / sl as f32;
-                pos.push([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
-            }
-        }
-        let mut idx = Vec::new();
-        for i in 0..st {
-            for j in 0..sl {
-                let a = i * sl + j;
-                let b = i * sl + (j + 1) % sl;
-                idx.push([a, b, b + sl]);
-                idx.push([a, b + sl, a + sl]);
-            }
-        }
-        let tris = Triangles::from_indexed(&pos, &idx);
-        let (mut a, mut o, mut g) = (f64::MAX, f64::MAX, f64::MAX);
-        for _ in 0..9 {
-            let t = Instant::now();
-            let _ = distinct_boxes(&tris);
-            g = g.min(t.elapsed().as_secs_f64() * 1e3);
-            let b = Bvh::build(&tris);
-            a = a.min(b.stats().build_ms);
-            let ob = BvhObvhs::build(&tris);
-            o = o.min(ob.stats().build_ms);
-        }
-        let b = Bvh::build(&tris);
-        let s = b.stats();
-        let ob = BvhObvhs::build(&tris);
-        println!("sphere100k: bvh min {a:.1} ms, bvh-obvhs min {o:.1} ms, grouping {g:.1} ms; nodes {} leaves {} depth {} mean leaf depth {:.1} prims/leaf {:.2} sah {:.1} bytes {}; obvhs depth {} obvhs nodes {} hint {}", s.nodes, s.leaves, b.max_depth(), s.mean_leaf_depth, s.mean_prims_per_leaf, s.sah_cost, s.bytes, ob.max_depth(), ob.stats().nodes, ob.obvhs().bvh.max_depth);
     }
 }

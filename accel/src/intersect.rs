@@ -68,15 +68,21 @@ pub const SLAB_GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPS
 /// within `(0, t_max]`, else `None`. The exit distance is enlarged by `1 + 2*gamma(3)`
 /// (Ize 2013 / pbrt) so rounding never rejects a box that holds a hit the triangle test
 /// would accept: that is what makes every structure bit-identical to brute force.
-/// Written with `min`/`max` in this order so zero direction components (inf in
-/// `inv_dir`) give ±inf, and a NaN from `0 * inf` (origin on a slab plane) is dropped
-/// by Rust's `min`/`max`.
+///
+/// Zero direction components give ±inf in `inv_dir`, which the slab formula handles,
+/// except when the origin lies exactly on one of that axis's planes: then `0 * inf` is
+/// NaN. That axis then constrains nothing (the ray runs inside the boundary plane, which
+/// belongs to the box), so its interval is set to (-inf, inf) by an explicit select on
+/// `dir == 0 && (o == min || o == max)` — never by testing for NaN, which GPU compilers
+/// may fold away. The WGSL `ray_box` mirrors this.
 #[inline(always)]
 pub fn ray_box(ray: &Ray, min: Vec3, max: Vec3, t_max: f32) -> Option<f32> {
     let t0 = (min - ray.origin) * ray.inv_dir;
     let t1 = (max - ray.origin) * ray.inv_dir;
-    let tn = t0.min(t1);
-    let tf = t0.max(t1);
+    let parallel_on_plane =
+        ray.dir.cmpeq(Vec3::ZERO) & (ray.origin.cmpeq(min) | ray.origin.cmpeq(max));
+    let tn = Vec3::select(parallel_on_plane, Vec3::NEG_INFINITY, t0.min(t1));
+    let tf = Vec3::select(parallel_on_plane, Vec3::INFINITY, t0.max(t1));
     let t_enter = tn.x.max(tn.y).max(tn.z).max(0.0);
     let t_exit = tf.x.min(tf.y).min(tf.z).min(t_max) * (1.0 + 2.0 * SLAB_GAMMA3);
     if t_enter <= t_exit {

@@ -23,32 +23,38 @@
 //! # Exactness
 //!
 //! The traversal tests every popped node's cell with [`ray_box`] against the current
-//! best `t`, so it prunes only cells the ray cannot reach before `best.t`; the hit
-//! order of [`Hit::better_than`] does the rest. For that to equal brute force, every
-//! point of a triangle must lie in some leaf cell that references it, and the cell test
-//! must accept rays through that point:
+//! best `t` (times [`T_MAX_SLACK`]), so it prunes only cells the ray cannot reach before
+//! `best.t`; the hit order of [`Hit::better_than`] does the rest. For that to equal brute
+//! force, every point the triangle test accepts must lie in some leaf cell that
+//! references the triangle, and the cell test must accept the ray there:
 //!
 //! * Clipped boxes are conservative: the triangle is clipped to the child cell grown by
 //!   a pad of [`PAD_ULPS`] ulps of its largest coordinate, and the bounds (rounded
 //!   outwards, padded again) are intersected with the triangle's own box and the cell.
-//! * A ray with a zero direction component on axis k whose origin lies exactly on a
-//!   box's *min* face on k is rejected by `ray_box` (`0 * inf` is NaN, and glam's
-//!   `Vec3::min` keeps its second operand when the first is NaN, so the slab becomes
-//!   `[inf, inf]`); on the *max* face the NaN lands in both slots and is dropped. Such
-//!   a ray lies in the plane of the face and can hit triangles touching it, so every
-//!   node stores its cell with the minimum moved one ulp down: `[next_down(min), max]`.
-//!   An origin inside the closed cell is then never on the stored min face. The build
-//!   works on the true cells; the stored boxes are the only place the ulp appears.
+//!   A box ending on the split plane goes below only, one starting on it above only:
+//!   the closed cells share the plane, and `ray_box` accepts rays lying in a face plane.
+//! * The triangle test accepts some hits just outside the triangle's box: a ray with a
+//!   zero y component running one ulp below a mesh edge that lies in a plane y = c is
+//!   reported to hit the triangle above the edge, whose box starts at c. So every node
+//!   stores its cell with the minimum moved [`BOX_MIN_ULPS`] ulps down. The maximum
+//!   stays exact, so the split is still `nodes[first].max[axis]`. The build works on
+//!   the true cells; the stored boxes are the only place these ulps appear.
 //! * Children lie inside their parent (the below child keeps the parent's stored
-//!   minimum, the above child starts at `next_down(split) >= next_down(parent min)`),
-//!   so a child's slab test never accepts a ray its parent rejects.
+//!   minimum, the above child's stored minimum is the split moved down, which is not
+//!   below the parent's moved minimum), so a child's slab test never accepts a ray its
+//!   parent rejects.
+//! * Not covered (nor by any structure with exact boxes): the mirror case, a ray a few
+//!   ulps *above* a triangle's box that the triangle test still accepts (none showed up
+//!   in millions of test rays). Covering it would need the stored maximum moved up too,
+//!   so the split would no longer be `nodes[first].max[axis]`.
 //!
 //! # Layout
 //!
 //! INTERNAL: `count = 2`, `tag` = split axis, children at `first` (below) and `first+1`
-//! (above), the split at `nodes[first].max[axis]` (the above child's stored box starts
-//! one ulp below it, see above: the two children overlap by one ulp). LEAF: `first`/`count` into `prims`
-//! (a triangle may be referenced by several leaves; empty leaves have `count = 0`).
+//! (above), the split at `nodes[first].max[axis]`. The above child's stored box starts
+//! `BOX_MIN_ULPS` ulps below the split (see above), so the two children overlap by
+//! those ulps. LEAF: `first`/`count` into `prims` (a triangle may be referenced by
+//! several leaves; empty leaves have `count = 0`).
 //! An empty scene is one empty leaf with a point box at the origin.
 
 use crate::geom::{Aabb, Triangles};
@@ -76,6 +82,16 @@ pub const MAX_DEPTH_LIMIT: u32 = (STACK_SIZE - 2) as u32;
 /// magnitude (covers the rounding of the clipping and of the triangle test near cell
 /// boundaries; references only grow into cells within the pad).
 pub const PAD_ULPS: f64 = 4.0;
+
+/// Factor on the best `t` passed to `ray_box` as its `t_max`. `ray_box` already allows
+/// `2 * gamma(3)` of rounding, but the Möller–Trumbore `t` can be off by more: on a mesh
+/// 10^6 from the origin, a ray through a vertex got a `t` 5.4e-7 (relative) before the
+/// slab distance of the cell face through that vertex. A larger `t_max` only visits a
+/// few more cells, never changes a result.
+pub const T_MAX_SLACK: f32 = 1.0 + 1.0 / 131072.0;
+
+/// How many ulps below its cell minimum a node's stored box starts (module notes).
+pub const BOX_MIN_ULPS: u32 = 4;
 
 /// Largest triangle count: ids share a `u64` event key with a 32-bit position and a
 /// 2-bit kind, and a leaf count must fit the layout.
@@ -197,7 +213,7 @@ pub fn intersect_tree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
     while sp > 0 {
         sp -= 1;
         let node = &nodes[stack[sp] as usize];
-        if ray_box(ray, node.bmin(), node.bmax(), best.t).is_none() {
+        if ray_box(ray, node.bmin(), node.bmax(), best.t * T_MAX_SLACK).is_none() {
             continue;
         }
         let first = node.first;
@@ -420,18 +436,21 @@ fn build_tree(tris: &Triangles, prm: &KdTreeParams) -> (FlatTree, u32) {
     (FlatTree { nodes, prims }, max_depth)
 }
 
-/// The box a node stores for its cell: the minimum one ulp lower (module notes).
+/// The box a node stores for its cell: the minimum `BOX_MIN_ULPS` ulps lower (module
+/// notes).
 fn stored_box(cell: &Aabb) -> Aabb {
+    let down = |mut x: f32| {
+        for _ in 0..BOX_MIN_ULPS {
+            x = x.next_down();
+        }
+        x
+    };
     let m = cell.min;
-    Aabb::new(
-        Vec3::new(m.x.next_down(), m.y.next_down(), m.z.next_down()),
-        cell.max,
-    )
+    Aabb::new(Vec3::new(down(m.x), down(m.y), down(m.z)), cell.max)
 }
 
 /// Sweeps the three sorted event lists and returns the cheapest plane, if it beats a
 /// leaf.
-#[inline(never)]
 fn find_split(w: &Work, prm: &KdTreeParams) -> Option<Split> {
     let cell = &w.cell;
     let sa = cell.area();
@@ -520,7 +539,6 @@ struct Scratch {
 /// `first + 1`), clipping the straddling triangles to each child cell. The left child
 /// reuses the node's buffers (a stable in-place compaction), the right one gets buffers
 /// of the exact size; the straddlers' new events are sorted and merged in from the back.
-#[inline(never)]
 fn split_node(tris: &Triangles, w: Work, s: &Split, first: u32, sc: &mut Scratch) -> (Work, Work) {
     let (k, p) = (s.axis, s.pos);
     let mut lcell = w.cell;
@@ -718,23 +736,6 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    pub fn random_rays_pub(rng: &mut ChaCha8Rng, b: &Aabb, count: usize) -> Vec<Ray> {
-        random_rays(rng, b, count)
-    }
-    pub fn split_plane_rays_pub(rng: &mut ChaCha8Rng, kd: &KdTree, count: usize) -> Vec<Ray> {
-        split_plane_rays(rng, kd, count)
-    }
-    pub fn grid_mesh_pub() -> Triangles {
-        let mut v = Vec::new();
-        grid(&mut v, 2, 0.0, 12, false);
-        grid(&mut v, 2, 3.0, 12, true);
-        grid(&mut v, 0, 4.0, 12, false);
-        grid(&mut v, 1, 7.0, 12, true);
-        Triangles { v }
-    }
-    pub fn uv_sphere_pub(center: Vec3, r: f32, stacks: u32, slices: u32) -> Triangles {
-        uv_sphere(center, r, stacks, slices)
-    }
     fn uv_sphere(center: Vec3, r: f32, stacks: u32, slices: u32) -> Triangles {
         let mut pos = Vec::new();
         for i in 0..=stacks {
@@ -855,6 +856,7 @@ mod tests {
                 o[k] = match i % 8 {
                     6 => p.next_down(),
                     7 => p.next_up(),
+                    5 => p.next_down().next_down(),
                     _ => p,
                 };
                 let mut d = Vec3::new(
@@ -969,12 +971,7 @@ mod tests {
     fn grid_lines_and_split_planes_match_brute_force() {
         // Axis-aligned grids: two floors with opposite diagonals and walls on integer
         // planes, so split planes coincide with triangle edges and faces.
-        let mut v = Vec::new();
-        grid(&mut v, 2, 0.0, 12, false);
-        grid(&mut v, 2, 3.0, 12, true);
-        grid(&mut v, 0, 4.0, 12, false);
-        grid(&mut v, 1, 7.0, 12, true);
-        let tris = Triangles { v };
+        let tris = grid_mesh();
         let kd = build_checked(&tris);
         let mut rays = Vec::new();
         for i in -1..=13 {
@@ -1147,92 +1144,70 @@ mod tests {
             check(&tris, &kd, &random_rays(&mut rng, &tris.bounds(), 200));
         }
     }
-}
-#[cfg(test)]
-mod probe {
-    use super::*;
+
+    fn grid_mesh() -> Triangles {
+        let mut v = Vec::new();
+        grid(&mut v, 2, 0.0, 12, false);
+        grid(&mut v, 2, 3.0, 12, true);
+        grid(&mut v, 0, 4.0, 12, false);
+        grid(&mut v, 1, 7.0, 12, true);
+        Triangles { v }
+    }
+
+    /// Rays that once disagreed with brute force (see `BOX_MIN_ULPS`, `T_MAX_SLACK`).
     #[test]
-    #[ignore]
-    fn probe_debug() {
-        let tris = super::tests::uv_sphere_pub(Vec3::new(0.1, 0.2, -0.3), 1.0, 40, 60);
-        let kd = KdTree::build(&tris);
+    fn regressions() {
+        // In the plane one ulp below a ring of the sphere, with a zero y component: the
+        // triangle test accepts a triangle whose box starts one ulp above the ray.
+        let s = uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0, 40, 60);
+        let kd = build_checked(&s);
         let r = Ray::new(
             Vec3::new(0.7827371, -0.10901704, 0.15281379),
             Vec3::new(0.88166714, 0.0, -0.28438425),
         );
-        let a = kd.intersect(&tris, &r);
-        let b = crate::brute::intersect_all(&tris, &r);
-        println!("kd {a:?}\nbrute {b:?}");
-        let hp = r.origin + r.dir * b.t;
-        println!(
-            "hit point {hp:?} tri {:?} bounds {:?}",
-            tris.verts(b.prim as usize),
-            tris.bounds_of(b.prim as usize)
+        assert_eq!(check(&s, &kd, &[r]), 1);
+        // Through a vertex 10^6 from the origin: the triangle's `t` lies 5.4e-7 before
+        // the slab distance of the cell face through that vertex.
+        let s = uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40);
+        let kd = build_checked(&s);
+        let r = Ray::new(
+            Vec3::new(1000005.75, 1000009.94, 999999.0),
+            Vec3::new(-0.86553526, 0.0, 0.0),
         );
-        let t = kd.tree();
-        for (i, n) in t.nodes.iter().enumerate() {
-            if n.kind() != NodeKind::Leaf {
-                continue;
-            }
-            let refs = &t.prims[n.first as usize..(n.first + n.count()) as usize];
-            let inside = hp.cmpge(n.bmin()).all() && hp.cmple(n.bmax()).all();
-            let near = (hp - hp.clamp(n.bmin(), n.bmax())).length() < 1e-4;
-            if refs.contains(&b.prim) || inside || near {
-                println!("leaf {i} box {:?} refs_b {} inside {inside} near {near} ray_box(a.t) {:?} ray_box(inf) {:?} count {}", n.bounds(), refs.contains(&b.prim), ray_box(&r, n.bmin(), n.bmax(), a.t), ray_box(&r, n.bmin(), n.bmax(), f32::INFINITY), n.count());
-            }
-        }
+        assert_eq!(check(&s, &kd, &[r]), 1);
+        // The slab test of the triangle's own box, with t_max = its Möller–Trumbore t,
+        // rejects it: 2*gamma(3) does not cover that t's error, `T_MAX_SLACK` does.
+        let h = intersect_all(&s, &r);
+        let tb = s.bounds_of(h.prim as usize);
+        assert_eq!(crate::intersect::ray_aabb(&r, &tb, h.t), None);
+        assert!(crate::intersect::ray_aabb(&r, &tb, h.t * T_MAX_SLACK).is_some());
     }
+
+    /// Millions of rays against brute force (about 3 minutes in the test profile):
+    /// `cargo test -p accel kdtree::tests::soak -- --ignored --nocapture`
     #[test]
     #[ignore]
-    fn probe_soak() {
-        use rand::SeedableRng;
-        for seed in 0..6u64 {
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
-            let meshes = [
-                super::tests::uv_sphere_pub(Vec3::new(0.1, 0.2, -0.3), 1.0 + seed as f32, 40, 60),
-                super::tests::uv_sphere_pub(Vec3::splat(1.0e6), 10.0, 30, 40),
-                super::tests::grid_mesh_pub(),
+    fn soak() {
+        for seed in 0..12u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+            let meshes = vec![
+                uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0 + seed as f32, 40, 60),
+                uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40),
+                grid_mesh(),
+                soup(&mut rng, 3000, 10.0, 0.6),
+                soup(&mut rng, 2000, 1.0e5, 40.0),
             ];
             for tris in meshes {
-                let kd = KdTree::build(&tris);
-                let mut rays = super::tests::random_rays_pub(&mut rng, &tris.bounds(), 30000);
-                rays.extend(super::tests::split_plane_rays_pub(&mut rng, &kd, 30000));
-                let mut bad = 0;
-                for r in &rays {
-                    let a = kd.intersect(&tris, r);
-                    let b = crate::brute::intersect_all(&tris, r);
-                    if a != b && !(a.t.is_nan()) {
-                        bad += 1;
-                        if bad < 5 {
-                            println!("MISMATCH seed {seed} {r:?}: kd {a:?} brute {b:?}");
-                        }
-                    }
-                }
+                let kd = build_checked(&tris);
+                let mut rays = random_rays(&mut rng, &tris.bounds(), 30000);
+                rays.extend(split_plane_rays(&mut rng, &kd, 30000));
+                check(&tris, &kd, &rays);
                 println!(
-                    "seed {seed}: {} tris, {} rays, {bad} mismatches",
+                    "seed {seed}: {} triangles, {} rays agree",
                     tris.len(),
                     rays.len()
                 );
             }
-        }
-    }
-    #[test]
-    #[ignore]
-    fn probe_scaling() {
-        for s in [40u32, 60, 80, 100] {
-            let tris = super::tests::uv_sphere_pub(Vec3::ZERO, 1.0, s, s);
-            let kd = KdTree::build(&tris);
-            let st = kd.stats();
-            println!(
-                "n {} ms {:.1} nodes {} leaves {} depth {} refs/tri {:.2} ppl {:.2}",
-                tris.len(),
-                st.build_ms,
-                st.nodes,
-                st.leaves,
-                kd.max_depth(),
-                st.references as f64 / tris.len() as f64,
-                st.mean_prims_per_leaf
-            );
         }
     }
 }

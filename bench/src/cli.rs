@@ -70,6 +70,25 @@ enum Cmd {
     Scenes,
     /// List every registered method name, one per line.
     Methods,
+    /// The benchmark report: every scene x view x method timed and validated against Embree.
+    Report(crate::report::ReportArgs),
+    /// Rewrite REPORT.md and the plots of a report folder from its results.json.
+    Replot {
+        /// The report folder (holding results.json).
+        dir: PathBuf,
+    },
+    /// Build every acceleration structure for a scene and print its statistics table.
+    Build {
+        /// Scene (as for render).
+        #[arg(long, default_value = "cornell")]
+        scene: String,
+        /// An OBJ file to load instead of --scene.
+        #[arg(long)]
+        obj: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -107,6 +126,35 @@ pub fn run() -> Result<()> {
     render::gpu::context::set_adapter_filter(cli.adapter.clone());
     let assets = cli.assets.as_deref();
     match cli.cmd {
+        Cmd::Build { scene, obj, json } => {
+            let spec = match &obj {
+                Some(p) => format!("obj:{}", p.display()),
+                None => scene,
+            };
+            let scene = load_scene(&spec, assets)?;
+            eprintln!("{}", scene.summary());
+            crate::build_table::print(&scene, json)?;
+        }
+        Cmd::Report(args) => {
+            let command = std::env::args()
+                .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
+                .collect::<Vec<_>>()
+                .join(" ");
+            crate::report::run(&args, assets, command)?;
+        }
+        Cmd::Replot { dir } => {
+            let path = dir.join("results.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("{}: cannot read", path.display()))?;
+            let res: crate::report::results::Results = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a results file", path.display()))?;
+            crate::report::write_all(&res, &dir)?;
+            eprintln!(
+                "rewrote {} from {}",
+                dir.join("REPORT.md").display(),
+                path.display()
+            );
+        }
         Cmd::Methods => {
             for m in Method::all() {
                 println!("{}", m.name());

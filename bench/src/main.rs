@@ -1,6 +1,8 @@
 //! `bench`: the command-line program of the workspace.
 
+mod build_table;
 mod cli;
+mod report;
 
 fn main() {
     if let Err(e) = cli::run() {

@@ -98,6 +98,83 @@ fn gpu_cast_equals_cpu_cast_and_embree_on_real_models() {
     }
 }
 
+/// One-pixel-wide and one-pixel-high images from an eye on the scene's centre lines,
+/// looking down -z: the middle column (row) of rays has an exactly zero x (y)
+/// direction component and the origin on the planes where the octrees split their
+/// root. That is the slab test's `0 * inf` case, which must give the CPU's answer.
+#[test]
+fn zero_direction_components_on_split_planes() {
+    for scene in [load_scene("sphere:2000", None).unwrap()] {
+        let mut embree = Method::Embree.prepare(&scene).unwrap();
+        let (c, r) = scene.bounding_sphere();
+        let tris = scene.triangles();
+        for &k in STRUCTURES.iter() {
+            let mut cpu = Method::CpuCast(k).prepare(&scene).unwrap();
+            let mut gpu = Method::GpuCast(k).prepare(&scene).unwrap();
+            let built = render::accel::structure::build(k, &tris);
+            let nodes = built.flat().map(|f| f.nodes.clone()).unwrap_or_default();
+            let mut on_plane = 0;
+            for dist in [2.2, 1.1] {
+                for (w, h) in [(1, H), (W, 1)] {
+                    let eye = c + glam::Vec3::new(0.0, 0.0, dist * r);
+                    // the same 45 degrees across the long side of the strip
+                    let fov = if h == 1 {
+                        2.0 * (22.5f32.to_radians().tan() / w as f32).atan().to_degrees()
+                    } else {
+                        45.0
+                    };
+                    let cam = render::Camera::look_at(eye, c, fov, w, h, 0.01 * r, 4.0 * r);
+                    let rg = cam.raygen();
+                    let rays: Vec<_> = (0..w)
+                        .flat_map(|x| (0..h).map(move |y| (x, y)))
+                        .map(|(x, y)| rg.ray(x, y))
+                        .collect();
+                    assert!(
+                        rays.iter().all(|r| r.dir.cmpeq(glam::Vec3::ZERO).any()),
+                        "{w}x{h}: a ray without a zero direction component"
+                    );
+                    // (ray, node) pairs that meet the 0 * inf case of the slab test
+                    on_plane += rays
+                        .iter()
+                        .map(|r| {
+                            let z = r.dir.cmpeq(glam::Vec3::ZERO);
+                            nodes
+                                .iter()
+                                .filter(|n| {
+                                    (z & (r.origin.cmpeq(n.bmin()) | r.origin.cmpeq(n.bmax())))
+                                        .any()
+                                })
+                                .count()
+                        })
+                        .sum::<usize>();
+                    let g = gpu.render(&cam).unwrap();
+                    let cc = cpu.render(&cam).unwrap();
+                    let what = format!("gpu-cast:{} {} {dist} {w}x{h}", k.name(), scene.name);
+                    assert!(
+                        cc.prim.iter().filter(|&&p| p != HitBuffer::NONE).count() >= 5,
+                        "{what}: too few hits to test"
+                    );
+                    assert_eq!(non_identical(&g, &cc), 0, "{what}: {:?}", compare(&g, &cc));
+                    assert_eq!(
+                        compare(&g, &embree.render(&cam).unwrap()).errors,
+                        0,
+                        "{what} vs embree"
+                    );
+                }
+            }
+            eprintln!("{} gpu-cast:{}: {on_plane} (ray, node) pairs with the origin on a plane of a zero direction axis", scene.name, k.name());
+            if matches!(k, StructureKind::OctreeSeed | StructureKind::Octree) {
+                assert!(
+                    on_plane > 0,
+                    "gpu-cast:{} {}: the case is not exercised",
+                    k.name(),
+                    scene.name
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn method_list_has_every_gpu_cast() {
     let names: Vec<String> = Method::all().iter().map(|m| m.name()).collect();
@@ -203,14 +280,19 @@ fn timing_uses_timestamps_and_reports_build_and_upload() {
         "{t:?}"
     );
     let ctx = render::gpu::GpuContext::shared().unwrap();
+    // timestamps where the timer uses them (not on CPU-emulated adapters), else wall
+    let stamps = render::gpu::timing::GpuTimer::new(ctx, 1).available();
     assert_eq!(
         t.clock,
-        if ctx.has_timestamps() {
+        if stamps {
             Clock::GpuTimestamp
         } else {
             Clock::WallSubmitWait
         }
     );
+    if !stamps {
+        assert_eq!(t.render_ms, t.wall_ms);
+    }
     let b = g.build_info();
     assert!(
         b.build_ms > 0.0 && b.upload_ms > 0.0 && b.structure_bytes > 0,

@@ -113,3 +113,22 @@ fn every_kernel_is_valid_wgsl_with_its_stack_size() {
     }
     assert!(kernel_wgsl(StructureKind::BvhObvhs, 8).is_err());
 }
+
+/// The kd-tree's t_max slack reaches the kernel with the CPU's exact bits.
+#[test]
+fn kdtree_slack_constant_has_the_cpu_bits() {
+    let src = kernel_wgsl(StructureKind::KdTree, 9).unwrap();
+    let module = naga::front::wgsl::parse_str(&src).unwrap();
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some("KD_T_MAX_SLACK"))
+        .expect("KD_T_MAX_SLACK");
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => {
+            assert_eq!(v.to_bits(), render::accel::kdtree::T_MAX_SLACK.to_bits())
+        }
+        ref e => panic!("KD_T_MAX_SLACK is {e:?}"),
+    }
+    assert_ne!(render::accel::kdtree::T_MAX_SLACK, 1.0);
+}

@@ -685,3 +685,88 @@ fn jittered_grid_has_no_cracks_in_either() {
         assert_eq!(c.errors, 0, "{label}: {c:?}");
     }
 }
+
+/// Scanning row spans instead of the whole pixel rectangle changes no coverage.
+#[test]
+fn row_spans_never_drop_a_covered_sample() {
+    let (w, h) = (96u32, 64u32);
+    let cam = Camera::look_at(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), 45.0, w, h, 0.1, 10.0);
+    let vp = Viewport::for_camera(&cam);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let (mut covered, mut skipped) = (0u64, 0u64);
+    for id in 0..3000u32 {
+        // Mostly small and thin triangles, some large, some nearly horizontal edges.
+        let c = Vec2::new(rng.gen_range(-1.2..1.2), rng.gen_range(-1.2..1.2));
+        let s = if rng.gen_bool(0.2) { 1.5 } else { 0.15 };
+        let mut p = || {
+            c + Vec2::new(
+                rng.gen_range(-s..s),
+                rng.gen_range(-s..s) * if rng.gen_bool(0.2) { 0.01 } else { 1.0 },
+            )
+        };
+        let t = [p(), p(), p()];
+        let area = (t[1] - t[0]).perp_dot(t[2] - t[0]);
+        if area == 0.0 {
+            continue;
+        }
+        let cv = t.map(|q| ClipVertex {
+            pos: Vec4::new(q.x, q.y, 0.5, 1.0),
+            bary: Vec3::X,
+        });
+        let Some(st) = setup::screen_triangle(id, &cv, area.signum(), &vp) else {
+            continue;
+        };
+        for y in st.rect.y0..=st.rect.y1 {
+            let sy = vp.sample_y(y);
+            let span = st.row_span(sy, &vp);
+            for x in st.rect.x0..=st.rect.x1 {
+                let inside_span = span.is_some_and(|(a, b)| a <= x && x <= b);
+                if st.sample(vp.sample_x(x), sy).is_some() {
+                    covered += 1;
+                    assert!(inside_span, "triangle {id} {t:?}: covered sample ({x}, {y}) outside its row span {span:?}");
+                } else if !inside_span {
+                    skipped += 1;
+                }
+            }
+        }
+    }
+    eprintln!("covered samples {covered}, rectangle samples skipped by spans {skipped}");
+    assert!(covered > 10_000 && skipped > covered / 4);
+}
+
+/// llvmpipe (lavapipe) stops every loop of a shader invocation after 65535 iterations
+/// in all; a triangle covering a 640x480 image needs more. The renderer must say so, not
+/// return an image with holes. On a GPU the same frame renders fully.
+#[test]
+fn gpu_raster_triangle_reports_an_adapter_loop_cap_instead_of_holes() {
+    let ctx = render::gpu::GpuContext::shared().unwrap();
+    let (w, h) = (640, 480);
+    let cam = Camera::look_at(
+        Vec3::ZERO,
+        Vec3::new(0.0, 0.0, -1.0),
+        45.0,
+        w,
+        h,
+        0.1,
+        100.0,
+    );
+    let scene = single_scene(
+        "cover",
+        vec![[-50.0, -40.0, -2.0], [50.0, -40.0, -2.0], [0.0, 60.0, -2.0]],
+        vec![[0, 1, 2]],
+    );
+    let mut g = gpu_raster(&scene, None);
+    let r = g.render(&cam);
+    if ctx.info.name.to_lowercase().contains("llvmpipe") {
+        let e = r
+            .expect_err("llvmpipe cannot run 307200 loop iterations in one invocation")
+            .to_string();
+        eprintln!("{e}");
+        assert!(e.contains("cut short") && e.contains("65535"), "{e}");
+        assert_eq!(g.last_cut_short, 1);
+    } else {
+        let hb = r.unwrap();
+        assert_eq!(hb.coverage(), 1.0);
+        assert_eq!(g.last_cut_short, 0);
+    }
+}

@@ -15,7 +15,7 @@
 //! output buffer; [`Renderer::render`] and [`Renderer::time`] turn a non-zero count into
 //! an error, so no pixel is ever silently wrong.
 
-use super::shader::{set_u32_const, shader_source, COMMON};
+use super::shader::{set_f32_const, set_u32_const, shader_source, COMMON};
 use super::{buffers, timing::GpuTimer, GpuContext};
 use crate::camera::{Camera, RayGen};
 use crate::hitbuffer::HitBuffer;
@@ -89,10 +89,14 @@ pub fn kernel_wgsl(kind: StructureKind, stack_size: u32) -> Result<String> {
     let k = kernel_source(kind)
         .with_context(|| format!("{} has no GPU kernel (no flat layout)", kind.name()))?;
     let src = shader_source(&[COMMON, CAST, k]);
-    if kind == StructureKind::Brute {
-        Ok(src)
-    } else {
-        set_u32_const(&src, "STACK_SIZE", stack_size.max(1))
+    match kind {
+        StructureKind::Brute => Ok(src),
+        StructureKind::KdTree => set_f32_const(
+            &set_u32_const(&src, "STACK_SIZE", stack_size.max(1))?,
+            "KD_T_MAX_SLACK",
+            accel::kdtree::T_MAX_SLACK,
+        ),
+        _ => set_u32_const(&src, "STACK_SIZE", stack_size.max(1)),
     }
 }
 

@@ -117,6 +117,11 @@ impl GpuContext {
         })
     }
 
+    /// True for adapters that run on the CPU (lavapipe, llvmpipe).
+    pub fn is_cpu_emulated(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(wgpu::Features::TIMESTAMP_QUERY)
     }

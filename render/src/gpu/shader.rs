@@ -21,7 +21,20 @@ pub fn shader_source(parts: &[&str]) -> String {
 /// Replaces the value of the module-scope declaration `const NAME: u32 = ...;` (which
 /// must appear exactly once) by `value`.
 pub fn set_u32_const(src: &str, name: &str, value: u32) -> Result<String> {
-    let decl = format!("const {name}: u32 = ");
+    set_const(src, name, "u32", &format!("{value}u"))
+}
+
+/// Replaces the value of `const NAME: f32 = ...;` (exactly once) by `value`, written
+/// in Rust's shortest round-trip form, so the WGSL constant has the same bits.
+pub fn set_f32_const(src: &str, name: &str, value: f32) -> Result<String> {
+    if !value.is_finite() {
+        bail!("WGSL constant `{name}` cannot be {value}");
+    }
+    set_const(src, name, "f32", &format!("{value:?}f"))
+}
+
+fn set_const(src: &str, name: &str, ty: &str, literal: &str) -> Result<String> {
+    let decl = format!("const {name}: {ty} = ");
     let mut found = src.match_indices(&decl);
     let Some((at, _)) = found.next() else {
         bail!("WGSL source has no `{decl}...;` to set")
@@ -34,9 +47,9 @@ pub fn set_u32_const(src: &str, name: &str, value: u32) -> Result<String> {
         bail!("WGSL declaration of `{name}` has no `;`")
     };
     Ok(format!(
-        "{}{}u{}",
+        "{}{}{}",
         &src[..start],
-        value,
+        literal,
         &src[start + len..]
     ))
 }
@@ -54,5 +67,11 @@ mod tests {
         );
         assert!(set_u32_const(s, "C", 7).is_err());
         assert!(set_u32_const("const A: u32 = 1u; const A: u32 = 2u;", "A", 3).is_err());
+        assert_eq!(
+            set_f32_const("const F: f32 = 1.0;", "F", 1.0 + 1.0 / 131072.0).unwrap(),
+            "const F: f32 = 1.0000076f;"
+        );
+        assert!(set_f32_const("const F: f32 = 1.0;", "F", f32::INFINITY).is_err());
+        assert!(set_f32_const(s, "A", 1.0).is_err());
     }
 }

@@ -14,8 +14,11 @@ pub struct GpuTimer {
 impl GpuTimer {
     /// A timer for up to `pairs` timed passes per frame (`None` inside when the adapter
     /// has no timestamp queries).
+    /// On CPU-emulated adapters (lavapipe) the timestamps are not used: there they were
+    /// seen to bracket only the recording of a compute pass (0.02 ms for a pass whose
+    /// submit-to-finish wall time was 130 ms), so the wall clock is the honest measure.
     pub fn new(ctx: &GpuContext, pairs: u32) -> GpuTimer {
-        if !ctx.has_timestamps() {
+        if !ctx.has_timestamps() || ctx.is_cpu_emulated() {
             return GpuTimer {
                 set: None,
                 resolve: None,

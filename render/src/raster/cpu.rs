@@ -171,13 +171,16 @@ pub fn rasterize(
                 );
                 for y in ry0..=ry1 {
                     let sy = vp.sample_y(y);
+                    let Some((sx0, sx1)) = t.row_span(sy, &vp) else {
+                        continue;
+                    };
                     let row = ((y - y0) * w) as usize;
-                    for x in rx0..=rx1 {
-                        if let Some(f) = t.sample(vp.sample_x(x), sy) {
+                    for x in rx0.max(sx0)..=rx1.min(sx1) {
+                        if let Some(inv_w) = t.sample_depth(vp.sample_x(x), sy) {
                             fragments += 1;
                             let k = row + (x - x0) as usize;
-                            if fragment_wins(f.inv_w, t.id, depth[k], ids[k]) {
-                                depth[k] = f.inv_w;
+                            if fragment_wins(inv_w, t.id, depth[k], ids[k]) {
+                                depth[k] = inv_w;
                                 ids[k] = t.id;
                             }
                         }

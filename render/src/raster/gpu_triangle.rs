@@ -93,17 +93,35 @@ impl KeyMode {
 pub struct GpuTriangleOptions {
     /// `None`: the best the adapter supports. `Some(TwoPass32)` tests the fallback.
     pub key_mode: Option<KeyMode>,
-    /// Invocations (triangles) per workgroup.
-    pub workgroup: u32,
+    /// Invocations (triangles) per workgroup; `None`: [`default_workgroup`].
+    pub workgroup: Option<u32>,
 }
 
 impl Default for GpuTriangleOptions {
     fn default() -> Self {
         GpuTriangleOptions {
             key_mode: None,
-            workgroup: 64,
+            workgroup: None,
         }
     }
+}
+
+/// Workgroups the default aims for at least (where the scene has enough triangles).
+pub const MIN_WORKGROUPS: usize = 256;
+
+/// Triangles per workgroup by default: 64, halved while the scene would give fewer than
+/// [`MIN_WORKGROUPS`] workgroups, down to 1. A scene of a few large triangles (the
+/// Cornell box: 32) then runs one triangle per workgroup, each in its own warp and
+/// spread over the GPU, instead of all in lockstep in one warp, where every iteration
+/// waits for the slowest lane (measured on the H100 at 1920x1080, Cornell zoom50: 221 ms
+/// with 64 per workgroup, 58 ms with 1); a scene of many small triangles keeps full
+/// warps (dragon base: 0.14 ms with 64, 0.54 ms with 1).
+pub fn default_workgroup(n_tris: usize) -> u32 {
+    let mut wg = 64u32;
+    while wg > 1 && n_tris / (wg as usize) < MIN_WORKGROUPS {
+        wg /= 2;
+    }
+    wg
 }
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
@@ -238,7 +256,8 @@ struct Frame {
 pub struct GpuTriangleRenderer {
     ctx: &'static GpuContext,
     mode: KeyMode,
-    opts: GpuTriangleOptions,
+    /// Triangles per workgroup in use.
+    workgroup: u32,
     n_tris: u32,
     cull: Cull,
     /// One pipeline per raster pass (1 or 2).
@@ -253,6 +272,8 @@ pub struct GpuTriangleRenderer {
     upload_ms: f64,
     /// Pixels of the last render whose ray missed the rasterizer's triangle (fallback).
     pub last_fallbacks: u32,
+    /// Triangles of the last frame whose loops the adapter cut short (0 on real GPUs).
+    pub last_cut_short: u32,
     /// Per pass GPU milliseconds of the last timed frame (raster pass(es), resolve).
     pub last_pass_ms: Vec<f64>,
 }
@@ -277,7 +298,9 @@ impl GpuTriangleRenderer {
         if mode == KeyMode::Atomic64 && best != KeyMode::Atomic64 {
             bail!("gpu-raster-triangle: {} lacks SHADER_INT64 / SHADER_INT64_ATOMIC_MIN_MAX for 64-bit atomics", ctx.info.name);
         }
-        let wg = opts.workgroup;
+        let wg = opts
+            .workgroup
+            .unwrap_or_else(|| default_workgroup(tris.len()));
         if wg == 0
             || wg > ctx.limits.max_compute_invocations_per_workgroup
             || wg > ctx.limits.max_compute_workgroup_size_x
@@ -295,6 +318,7 @@ impl GpuTriangleRenderer {
                     uniform_entry(0),
                     storage_entry(1, true),
                     storage_entry(2, false),
+                    storage_entry(3, false),
                 ],
             });
         let raster = match mode {
@@ -352,7 +376,7 @@ impl GpuTriangleRenderer {
         Ok(GpuTriangleRenderer {
             ctx,
             mode,
-            opts,
+            workgroup: wg,
             n_tris: tris.len() as u32,
             cull,
             raster,
@@ -365,6 +389,7 @@ impl GpuTriangleRenderer {
             frame: None,
             upload_ms,
             last_fallbacks: 0,
+            last_cut_short: 0,
             last_pass_ms: Vec::new(),
         })
     }
@@ -373,9 +398,14 @@ impl GpuTriangleRenderer {
         self.mode
     }
 
+    /// Triangles per workgroup in use.
+    pub fn workgroup(&self) -> u32 {
+        self.workgroup
+    }
+
     /// Workgroups (x, y) of the per-triangle dispatch.
     fn triangle_groups(&self) -> Result<(u32, u32)> {
-        let groups = self.n_tris.div_ceil(self.opts.workgroup).max(1);
+        let groups = self.n_tris.div_ceil(self.workgroup).max(1);
         let max = self.ctx.limits.max_compute_workgroups_per_dimension;
         let gx = groups.min(max);
         let gy = groups.div_ceil(gx);
@@ -438,6 +468,10 @@ impl GpuTriangleRenderer {
                 wgpu::BindGroupEntry {
                     binding: 2,
                     resource: keys.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: self.counters.as_entire_binding(),
                 },
             ],
         });
@@ -528,10 +562,23 @@ impl GpuTriangleRenderer {
         Ok(enc.finish())
     }
 
-    fn read_fallbacks(&mut self) -> Result<u32> {
-        let c = buffers::read_back(self.ctx, &self.counters, 4)?;
-        self.last_fallbacks = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        Ok(self.last_fallbacks)
+    /// Reads the counters of the last frame; an error when the adapter cut triangles
+    /// short (see `raster_triangle.wgsl`): their pixels would be missing.
+    fn read_counters(&mut self) -> Result<()> {
+        let c = buffers::read_back(self.ctx, &self.counters, 8)?;
+        let c: &[u32] = bytemuck::cast_slice(&c);
+        self.last_fallbacks = c[0];
+        self.last_cut_short = c[1];
+        if c[1] > 0 {
+            bail!(
+                "gpu-raster-triangle: {} triangles were cut short on {}: the adapter stops a shader invocation's loops after a fixed \
+                 number of iterations in all (llvmpipe: 65535), and one invocation walks every pixel of its triangle; \
+                 render a smaller image or use a GPU",
+                c[1],
+                self.ctx.info.name
+            );
+        }
+        Ok(())
     }
 
     /// The raw pixel keys of the last frame (`[!id, bits(1/w)]` per pixel), for tests.
@@ -549,7 +596,7 @@ impl Renderer for GpuTriangleRenderer {
         self.ctx.queue.submit([cmd]);
         let f = self.frame.as_ref().unwrap();
         let hb = read_hits(self.ctx, &f.hits, f.width, f.height)?;
-        self.read_fallbacks()?;
+        self.read_counters()?;
         Ok(hb)
     }
 
@@ -580,6 +627,8 @@ impl Renderer for GpuTriangleRenderer {
                 None => render_ms.push(wall),
             }
         }
+        // The counters are cleared per frame and every frame is the same work.
+        self.read_counters()?;
         let clock = if self.timer.available() {
             Clock::GpuTimestamp
         } else {
@@ -597,7 +646,7 @@ impl Renderer for GpuTriangleRenderer {
             upload_ms: self.upload_ms,
             notes: format!(
                 "one invocation per triangle ({} per workgroup), {}, back-face culling {}, resolve pass from the pixel ray",
-                self.opts.workgroup,
+                self.workgroup,
                 self.mode.name(),
                 if self.cull == Cull::Back { "on" } else { "off" }
             ),

@@ -163,11 +163,45 @@ pub struct Fragment {
     pub v: f32,
 }
 
+/// Edges steeper than this (|dy| >= ROW_SPAN_MIN_SLOPE * |dx|) narrow a row's span;
+/// flatter ones are left to the pixel rectangle, where x* = a.x + dx (sy - a.y) / dy
+/// would be ill-conditioned.
+pub const ROW_SPAN_MIN_SLOPE: f32 = 1e-2;
+/// Pixels added on each side of a row's span for rounding (of x* and of the sample test).
+pub const ROW_SPAN_MARGIN: f32 = 2.0;
+
 impl ScreenTri {
-    /// Coverage of the sample at NDC `(sx, sy)` with the top-left rule, and its depth
-    /// and barycentrics.
+    /// Columns `(x0, x1)` of the row at NDC `sy` that may hold covered samples: the
+    /// rectangle's columns narrowed by the triangle's steep edges, widened by
+    /// `ROW_SPAN_MARGIN` pixels. Conservative (f32 error of x* is ~1e-5 NDC, the margin
+    /// two pixels), so scanning the span instead of the rectangle's row changes no result,
+    /// only the number of samples tested. `None` when empty.
+    #[inline]
+    pub fn row_span(&self, sy: f32, vp: &Viewport) -> Option<(u32, u32)> {
+        let (mut lo, mut hi) = (self.rect.x0 as f32, self.rect.x1 as f32);
+        for e in &self.edges {
+            if !(e.dy.abs() >= ROW_SPAN_MIN_SLOPE * e.dx.abs()) || e.dy == 0.0 {
+                continue;
+            }
+            let xs = e.ax + e.dx * (sy - e.ay) / e.dy;
+            let px = (xs + 1.0) / vp.sx_scale - 0.5;
+            if !px.is_finite() {
+                continue;
+            }
+            // The value grows with x when -sign * dy > 0: inside to the right of x*.
+            if -e.sign * e.dy > 0.0 {
+                lo = lo.max(px.floor() - ROW_SPAN_MARGIN);
+            } else {
+                hi = hi.min(px.ceil() + ROW_SPAN_MARGIN);
+            }
+        }
+        (lo <= hi).then(|| (lo as u32, hi as u32))
+    }
+
+    /// Coverage of the sample at NDC `(sx, sy)` with the top-left rule: the three edge
+    /// values and their sum, `None` when not covered.
     #[inline(always)]
-    pub fn sample(&self, sx: f32, sy: f32) -> Option<Fragment> {
+    fn coverage(&self, sx: f32, sy: f32) -> Option<([f32; 3], f32)> {
         let e0 = self.edges[0].value(sx, sy);
         let e1 = self.edges[1].value(sx, sy);
         let e2 = self.edges[2].value(sx, sy);
@@ -175,9 +209,22 @@ impl ScreenTri {
             return None;
         }
         let sum = e0 + e1 + e2;
-        if !(sum > 0.0) {
-            return None;
-        }
+        (sum > 0.0).then_some(([e0, e1, e2], sum))
+    }
+
+    /// The depth `1/w` of the sample at NDC `(sx, sy)` when covered: what a z-buffer
+    /// needs (the same bits as `sample(..).inv_w`).
+    #[inline(always)]
+    pub fn sample_depth(&self, sx: f32, sy: f32) -> Option<f32> {
+        let ([e0, e1, e2], sum) = self.coverage(sx, sy)?;
+        Some((e0 * self.inv_w[0] + e1 * self.inv_w[1] + e2 * self.inv_w[2]) / sum)
+    }
+
+    /// Coverage of the sample at NDC `(sx, sy)` with the top-left rule, and its depth
+    /// and barycentrics.
+    #[inline(always)]
+    pub fn sample(&self, sx: f32, sy: f32) -> Option<Fragment> {
+        let ([e0, e1, e2], sum) = self.coverage(sx, sy)?;
         let num = e0 * self.inv_w[0] + e1 * self.inv_w[1] + e2 * self.inv_w[2];
         let inv_w = num / sum;
         let b = (self.bary_w[0] * e0 + self.bary_w[1] * e1 + self.bary_w[2] * e2) / num;

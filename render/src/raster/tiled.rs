@@ -121,7 +121,7 @@ struct TiledUniform {
     n_batches: u32,
     n_bins: u32,
     n_tiles: u32,
-    pad: u32,
+    cap_batches: u32,
 }
 
 /// `ScanParams` in tiled_scan.wgsl.
@@ -144,9 +144,13 @@ const ST_CLIPPED_PARTLY: usize = 5;
 const ST_FRAGMENTS: usize = 6;
 const ST_FALLBACKS: usize = 7;
 const ST_COVERED: usize = 8;
+const ST_CUT: usize = 9;
+const ST_BATCHES: usize = 10;
 const STATUS_SLOTS: usize = 16;
 
 const SCAN_BLOCK: u32 = 1024;
+/// Bin-list entries per coarse-raster workgroup (`COARSE_BATCH` in tiled_coarse.wgsl).
+const COARSE_BATCH: u32 = 256;
 const SETUP_WG: u32 = 64;
 const BIN_WG: u32 = 64;
 /// Bytes of one screen triangle (`Rec`).
@@ -257,9 +261,13 @@ fn bind(
     })
 }
 
-/// One stage's module and its pipelines (one per entry point), sharing one layout.
+/// One stage's module and its pipelines (one per entry point), sharing one layout for
+/// group 0. An entry point named with a leading `+` also gets group 1: one read-write
+/// storage buffer of its own (an indirect-dispatch argument buffer, which may not be
+/// bound in the dispatches that read it as arguments).
 struct Stage {
     layout: wgpu::BindGroupLayout,
+    extra: Option<wgpu::BindGroupLayout>,
     pipelines: Vec<wgpu::ComputePipeline>,
 }
 
@@ -278,19 +286,34 @@ impl Stage {
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
         let layout = layout(ctx, label, kinds);
+        let extra = entries
+            .iter()
+            .any(|e| e.starts_with('+'))
+            .then(|| self::layout(ctx, label, "w"));
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(label),
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
+        let pl_extra = extra.as_ref().map(|x| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &[Some(&layout), Some(x)],
+                immediate_size: 0,
+            })
+        });
         let pipelines = entries
             .iter()
             .map(|e| {
+                let (name, layout) = match e.strip_prefix('+') {
+                    Some(n) => (n, pl_extra.as_ref().unwrap()),
+                    None => (*e, &pl),
+                };
                 device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&format!("{label} {e}")),
-                    layout: Some(&pl),
+                    label: Some(&format!("{label} {name}")),
+                    layout: Some(layout),
                     module: &module,
-                    entry_point: Some(e),
+                    entry_point: Some(name),
                     compilation_options: Default::default(),
                     cache: None,
                 })
@@ -302,7 +325,11 @@ impl Stage {
                 ctx.info.name
             );
         }
-        Ok(Stage { layout, pipelines })
+        Ok(Stage {
+            layout,
+            extra,
+            pipelines,
+        })
     }
 }
 
@@ -425,13 +452,17 @@ struct Frame {
     uniform: TiledUniform,
     hits: wgpu::Buffer,
     matrix: wgpu::Buffer,
-    tile_start: wgpu::Buffer,
+    cmatrix: wgpu::Buffer,
+    coarse_args: wgpu::Buffer,
     setup_bg: wgpu::BindGroup,
     bin_bg: wgpu::BindGroup,
     coarse_bg: wgpu::BindGroup,
+    /// group 1 of `coarse_dispatch`: the indirect arguments
+    args_bg: wgpu::BindGroup,
     fine_bg: wgpu::BindGroup,
     piece_scan: Scan,
     matrix_scan: Scan,
+    batch_scan: Scan,
     tile_scan: Scan,
     /// Bytes of the frame's GPU buffers (queues, matrix, hits).
     bytes: u64,
@@ -452,6 +483,9 @@ pub struct TiledRenderer {
     coarse: Stage,
     fine: Stage,
     caps: Capacities,
+    /// Whether the capacities are still the first guess (then they get floors from the
+    /// image size: a few large triangles make long tile lists).
+    guessed_caps: bool,
     frame: Option<Frame>,
     timer: GpuTimer,
     upload_ms: f64,
@@ -499,14 +533,19 @@ impl TiledRenderer {
             ctx,
             "coarse",
             stage_wgsl(&params, "coarse")?,
-            "urrrwww",
-            &["coarse_count", "coarse_fill"],
+            "urrrwwww",
+            &[
+                "coarse_batches",
+                "+coarse_dispatch",
+                "coarse_count",
+                "coarse_fill",
+            ],
         )?;
         let fine = Stage::new(
             ctx,
             "fine",
             stage_wgsl(&params, "fine")?,
-            "urrrrww",
+            "urrrrwwr",
             &["fine"],
         )?;
 
@@ -560,6 +599,7 @@ impl TiledRenderer {
             coarse,
             fine,
             caps,
+            guessed_caps: true,
             frame: None,
             timer: GpuTimer::new(ctx, 4),
             upload_ms,
@@ -581,6 +621,7 @@ impl TiledRenderer {
             bin: caps.bin.max(1),
             tile: caps.tile.max(1),
         };
+        self.guessed_caps = false;
         self.frame = None;
     }
 
@@ -618,6 +659,10 @@ impl TiledRenderer {
         }
         let n_bins = bins_x * bins_y;
         let n_tiles = tiles_x * tiles_y;
+        if self.guessed_caps {
+            self.caps.bin = self.caps.bin.max(n_bins.saturating_mul(4));
+            self.caps.tile = self.caps.tile.max(n_tiles.saturating_mul(2));
+        }
         let caps = self.caps;
         let batch = (caps.screen as u64 * n_bins as u64)
             .div_ceil(MATRIX_ENTRIES)
@@ -626,6 +671,14 @@ impl TiledRenderer {
         let matrix_len = n_bins as u64 * n_batches as u64 + 1;
         if matrix_len > u32::MAX as u64 {
             bail!("gpu-raster-tiled: the bin count matrix would have {matrix_len} entries");
+        }
+        // Coarse raster: a bin's list in batches of COARSE_BATCH, at most one partial
+        // batch per bin; its (bin, tile, batch) count matrix and one extra entry.
+        let cap_batches = caps.bin.div_ceil(COARSE_BATCH) + n_bins;
+        let bin_tiles = (p.bin_size / p.tile_size).pow(2);
+        let cmatrix_len = cap_batches as u64 * bin_tiles as u64 + 1;
+        if cmatrix_len > u32::MAX as u64 {
+            bail!("gpu-raster-tiled: the tile count matrix would have {cmatrix_len} entries");
         }
         let uniform = TiledUniform {
             raster,
@@ -640,7 +693,7 @@ impl TiledRenderer {
             n_batches,
             n_bins,
             n_tiles,
-            pad: 0,
+            cap_batches,
         };
         let none = wgpu::BufferUsages::empty();
         let screen = buffers::storage(
@@ -663,11 +716,23 @@ impl TiledRenderer {
         )?;
         let bin_list =
             buffers::storage(ctx, "gpu-raster-tiled bin lists", caps.bin as u64 * 4, none)?;
-        let tile_start = buffers::storage(
+        let batch_base = buffers::storage(
             ctx,
-            "gpu-raster-tiled tile starts",
-            (n_tiles as u64 + 1) * 4,
+            "gpu-raster-tiled coarse batches per bin",
+            (n_bins as u64 + 1) * 4,
+            none,
+        )?;
+        let cmatrix = buffers::storage(
+            ctx,
+            "gpu-raster-tiled tile count matrix",
+            cmatrix_len * 4,
             wgpu::BufferUsages::COPY_DST,
+        )?;
+        let coarse_args = buffers::storage(
+            ctx,
+            "gpu-raster-tiled coarse dispatch",
+            16,
+            wgpu::BufferUsages::INDIRECT,
         )?;
         let tile_list = buffers::storage(
             ctx,
@@ -686,7 +751,8 @@ impl TiledRenderer {
             &matrix,
             &bin_start,
             &bin_list,
-            &tile_start,
+            &batch_base,
+            &cmatrix,
             &tile_list,
             &hits,
         ]
@@ -716,16 +782,32 @@ impl TiledRenderer {
                 &screen,
                 &bin_start,
                 &bin_list,
-                &tile_start,
+                &batch_base,
+                &cmatrix,
                 &tile_list,
                 st,
             ],
+        );
+        let args_bg = bind(
+            ctx,
+            "tiled coarse dispatch",
+            self.coarse.extra.as_ref().unwrap(),
+            &[&coarse_args],
         );
         let fine_bg = bind(
             ctx,
             "tiled fine",
             &self.fine.layout,
-            &[u, &self.tris, &screen, &tile_start, &tile_list, &hits, st],
+            &[
+                u,
+                &self.tris,
+                &screen,
+                &batch_base,
+                &cmatrix,
+                &hits,
+                st,
+                &tile_list,
+            ],
         );
         let piece_scan = Scan::new(
             ctx,
@@ -743,11 +825,19 @@ impl TiledRenderer {
             ST_BIN as u32,
             st,
         )?;
+        let batch_scan = Scan::new(
+            ctx,
+            &self.scan,
+            &batch_base,
+            n_bins + 1,
+            ST_BATCHES as u32,
+            st,
+        )?;
         let tile_scan = Scan::new(
             ctx,
             &self.scan,
-            &tile_start,
-            n_tiles + 1,
+            &cmatrix,
+            cmatrix_len as u32,
             ST_TILE as u32,
             st,
         )?;
@@ -760,13 +850,16 @@ impl TiledRenderer {
             uniform,
             hits,
             matrix,
-            tile_start,
+            cmatrix,
+            coarse_args,
             setup_bg,
             bin_bg,
             coarse_bg,
+            args_bg,
             fine_bg,
             piece_scan,
             matrix_scan,
+            batch_scan,
             tile_scan,
             bytes,
         });
@@ -791,7 +884,7 @@ impl TiledRenderer {
         // whose counting pass only touches the bins a batch reaches.
         enc.clear_buffer(&self.piece_offset, self.n_tris as u64 * 4, Some(4));
         enc.clear_buffer(&f.matrix, 0, None);
-        enc.clear_buffer(&f.tile_start, u.n_tiles as u64 * 4, Some(4));
+        enc.clear_buffer(&f.cmatrix, 0, None);
         let writes = |i: u32| {
             if timed {
                 self.timer.compute_writes(i)
@@ -837,11 +930,18 @@ impl TiledRenderer {
             });
             pass.set_pipeline(&self.coarse.pipelines[0]);
             pass.set_bind_group(0, &f.coarse_bg, &[]);
-            pass.dispatch_workgroups(u.bins_x, u.bins_y, 1);
-            f.tile_scan.encode(&mut pass, &self.scan, max);
+            pass.dispatch_workgroups((u.n_bins + 1).div_ceil(64), 1, 1);
+            f.batch_scan.encode(&mut pass, &self.scan, max);
             pass.set_pipeline(&self.coarse.pipelines[1]);
             pass.set_bind_group(0, &f.coarse_bg, &[]);
-            pass.dispatch_workgroups(u.bins_x, u.bins_y, 1);
+            pass.set_bind_group(1, &f.args_bg, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+            pass.set_pipeline(&self.coarse.pipelines[2]);
+            pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
+            f.tile_scan.encode(&mut pass, &self.scan, max);
+            pass.set_pipeline(&self.coarse.pipelines[3]);
+            pass.set_bind_group(0, &f.coarse_bg, &[]);
+            pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
         }
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -901,8 +1001,10 @@ impl TiledRenderer {
             self.ctx.queue.submit([self.encode(false)]);
             let s = self.read_status()?;
             if !self.grow(&s) {
+                self.check_cut(&s)?;
                 return Ok((s, reruns));
             }
+            self.guessed_caps = false;
             reruns += 1;
             // Each run fills every queue up to the first that overflowed, so the
             // totals only grow between runs: this ends after a few runs.
@@ -910,6 +1012,21 @@ impl TiledRenderer {
                 bail!("gpu-raster-tiled: the queues still overflow after {reruns} re-runs (status {s:?})");
             }
         }
+    }
+
+    /// An error when the adapter stopped some invocation's loops early (llvmpipe does
+    /// after 65535 iterations in all): that frame is incomplete.
+    fn check_cut(&self, s: &[u32; STATUS_SLOTS]) -> Result<()> {
+        if s[ST_CUT] > 0 {
+            bail!(
+                "gpu-raster-tiled: {} invocations had their loops cut short on {}: the adapter stops a shader invocation's loops after a fixed number of iterations in all (llvmpipe: 65535) and a bin batch or a tile list was longer; use smaller bins ({}) or tiles ({}), or a GPU",
+                s[ST_CUT],
+                self.ctx.info.name,
+                self.params.bin_size,
+                self.params.tile_size
+            );
+        }
+        Ok(())
     }
 
     fn stats_from(&self, s: &[u32; STATUS_SLOTS], reruns: u32) -> TiledStats {
@@ -981,6 +1098,7 @@ impl Renderer for TiledRenderer {
             }
         }
         let s = self.read_status()?;
+        self.check_cut(&s)?;
         if self.grow(&s) {
             bail!("gpu-raster-tiled: a queue overflowed during timing although the view did not change (status {s:?})");
         }

@@ -38,6 +38,8 @@ fn no_hit() -> Hit {
 @compute @workgroup_size(WG_X, WG_Y)
 fn main(@builtin(global_invocation_id) gid: vec3u) {
     let rg = params.rg;
+    F32_INF = params.inf;
+    SLAB_PAD = params.slab_pad;
     if gid.x >= rg.width || gid.y >= rg.height {
         return;
     }

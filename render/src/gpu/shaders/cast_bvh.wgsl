@@ -11,9 +11,8 @@ fn trace(ray: Ray) -> Hit {
     if params.n_nodes == 0u {
         return best;
     }
-    let pad = params.slab_pad;
     let root = nodes[0];
-    if ray_box(ray, root.min, root.max, best.t, pad) < 0.0 {
+    if ray_box(ray, root.min, root.max, best.t) < 0.0 {
         return best;
     }
     var stack_node: array<u32, STACK_SIZE>;
@@ -26,8 +25,8 @@ fn trace(ray: Ray) -> Hit {
         if node_kind(n.packed) == KIND_INTERNAL {
             let a = nodes[first];
             let b = nodes[first + 1u];
-            let ta = ray_box(ray, a.min, a.max, best.t, pad);
-            let tb = ray_box(ray, b.min, b.max, best.t, pad);
+            let ta = ray_box(ray, a.min, a.max, best.t);
+            let tb = ray_box(ray, b.min, b.max, best.t);
             if ta >= 0.0 && tb >= 0.0 {
                 let a_near = ta <= tb;
                 if sp == STACK_SIZE {
@@ -55,8 +54,8 @@ fn trace(ray: Ray) -> Hit {
             }
         }
         // Pop the next node that ray_box(.., best.t) would still accept: its box
-        // passed with a larger t_max when pushed, so that test is `entry <= best.t * pad`.
-        let limit = best.t * pad;
+        // passed with a larger t_max when pushed, so that test is `entry <= best.t * SLAB_PAD`.
+        let limit = best.t * SLAB_PAD;
         loop {
             if sp == 0u {
                 return best;

@@ -10,9 +10,8 @@ fn trace(ray: Ray) -> Hit {
     if params.n_nodes == 0u {
         return best;
     }
-    let pad = params.slab_pad;
     let root = nodes[0];
-    let t_root = ray_box(ray, root.min, root.max, best.t, pad);
+    let t_root = ray_box(ray, root.min, root.max, best.t);
     if t_root < 0.0 {
         return best;
     }
@@ -44,7 +43,7 @@ fn trace(ray: Ray) -> Hit {
         var slot_t: array<f32, 8>;
         for (var c = first; c < first + count; c++) {
             let child = nodes[c];
-            let t = ray_box(ray, child.min, child.max, best.t, pad);
+            let t = ray_box(ray, child.min, child.max, best.t);
             if t >= 0.0 {
                 let s = node_tag(child.packed) ^ oct;
                 slot_node[s] = c;

@@ -4,9 +4,10 @@
 // render/src/camera.rs (RayGen::ray). Keep the two sides in step: the layout test
 // (tests/tests/gpu_layout.rs) checks the structs, tests/tests/gpu_cast.rs the results.
 //
-// Floating point: WGSL lets an implementation assume no NaN or infinity, so every
-// test that must see one (a NaN from 0 * inf in the slab test, a non-finite
-// determinant) is done on the bits, which no compiler can fold away.
+// Floating point: WGSL lets an implementation assume no NaN or infinity, so no test
+// here relies on seeing a NaN (the slab test keeps them out by construction, as its
+// CPU twin does), and a non-finite determinant or distance is caught on the bits,
+// which no compiler can fold away. Infinities from 1/0 and from the CPU are used.
 
 // The flat node of accel::layout::Node: 32 bytes, `min` at 0, `first` at 12, `max`
 // at 16, `packed` (Rust's `meta`, a reserved word in WGSL) at 28: bits 0..2 kind,
@@ -71,20 +72,15 @@ struct Hit {
 
 const NONE_ID: u32 = 0xffffffffu;
 
-fn is_nan(x: f32) -> bool {
-    return (bitcast<u32>(x) & 0x7fffffffu) > 0x7f800000u;
-}
 fn is_finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
 }
 
-// Rust's f32::max / f32::min (IEEE maxNum / minNum): a NaN operand is dropped.
-fn max_num(a: f32, b: f32) -> f32 {
-    return select(a, b, b > a || is_nan(a));
-}
-fn min_num(a: f32, b: f32) -> f32 {
-    return select(a, b, b < a || is_nan(a));
-}
+// Set by the entry point that uses ray_box, before any test (gpu::cast::CastParams):
+// +inf, which WGSL cannot write as a literal, and 1 + 2 * gamma(3) as the CPU
+// computes it in f32.
+var<private> F32_INF: f32;
+var<private> SLAB_PAD: f32;
 
 // RayGen::ray: the ray through the centre of pixel (x, y).
 fn primary_ray(rg: RayGen, x: u32, y: u32) -> Ray {
@@ -110,16 +106,17 @@ fn better_than(best: Hit, t: f32, prim: u32) -> bool {
 const BOX_MISS: f32 = -1.0;
 
 // accel::intersect::ray_box: the entry distance (>= 0) when the ray meets the box
-// within (0, t_max], else BOX_MISS. glam's Vec3::min/max keep the second operand
-// unless the first is strictly smaller/larger (so a NaN lands in one slot only), the
-// scalar reductions are Rust's NaN-dropping f32::max/min; both are spelled out.
-fn ray_box(ray: Ray, bmin: vec3f, bmax: vec3f, t_max: f32, pad: f32) -> f32 {
+// within (0, t_max], else BOX_MISS. An axis with a zero direction component and the
+// origin on one of its planes (where 0 * inf would be NaN) constrains nothing; with
+// that, no NaN reaches min/max and the builtins equal glam's and Rust's.
+fn ray_box(ray: Ray, bmin: vec3f, bmax: vec3f, t_max: f32) -> f32 {
     let t0 = (bmin - ray.origin) * ray.inv_dir;
     let t1 = (bmax - ray.origin) * ray.inv_dir;
-    let tn = select(t1, t0, t0 < t1);
-    let tf = select(t1, t0, t0 > t1);
-    let t_enter = max_num(max_num(max_num(tn.x, tn.y), tn.z), 0.0);
-    let t_exit = min_num(min_num(min_num(tf.x, tf.y), tf.z), t_max) * pad;
+    let on_plane = (ray.dir == vec3f(0.0)) & ((ray.origin == bmin) | (ray.origin == bmax));
+    let tn = select(min(t0, t1), vec3f(-F32_INF), on_plane);
+    let tf = select(max(t0, t1), vec3f(F32_INF), on_plane);
+    let t_enter = max(max(max(tn.x, tn.y), tn.z), 0.0);
+    let t_exit = min(min(min(tf.x, tf.y), tf.z), t_max) * SLAB_PAD;
     return select(BOX_MISS, t_enter, t_enter <= t_exit);
 }
 

@@ -71,7 +71,9 @@ fn clip_intersect(vi: ClipVertex, vo: ClipVertex, k: u32) -> ClipVertex {
 }
 
 // One Sutherland–Hodgman step, in place. Pushes past MAX_CLIP_VERTICES (possible only
-// for slivers whose rounded distances zigzag around a plane) are dropped.
+// for slivers whose rounded distances zigzag around a plane) are dropped. The
+// intersection has one call site, so the compiler's choices of fused multiply-adds
+// are the same for every edge (two triangles sharing an edge get the same point).
 fn clip_plane(poly: ptr<function, ClipPoly>, k: u32) {
     var out: ClipPoly;
     out.len = 0u;
@@ -79,19 +81,20 @@ fn clip_plane(poly: ptr<function, ClipPoly>, k: u32) {
     for (var i = 0u; i < n; i++) {
         let a = (*poly).v[i];
         let b = (*poly).v[select(i + 1u, 0u, i + 1u == n)];
-        let da = plane_distance(a.pos, k);
-        let db = plane_distance(b.pos, k);
-        if da >= 0.0 {
-            if out.len < MAX_CLIP_VERTICES {
-                out.v[out.len] = a;
-                out.len += 1u;
+        let a_in = plane_distance(a.pos, k) >= 0.0;
+        let b_in = plane_distance(b.pos, k) >= 0.0;
+        if a_in && out.len < MAX_CLIP_VERTICES {
+            out.v[out.len] = a;
+            out.len += 1u;
+        }
+        if a_in != b_in && out.len < MAX_CLIP_VERTICES {
+            var vin = b;
+            var vout = a;
+            if a_in {
+                vin = a;
+                vout = b;
             }
-            if db < 0.0 && out.len < MAX_CLIP_VERTICES {
-                out.v[out.len] = clip_intersect(a, b, k);
-                out.len += 1u;
-            }
-        } else if db >= 0.0 && out.len < MAX_CLIP_VERTICES {
-            out.v[out.len] = clip_intersect(b, a, k);
+            out.v[out.len] = clip_intersect(vin, vout, k);
             out.len += 1u;
         }
     }
@@ -141,8 +144,11 @@ fn make_edge(p: vec2f, q: vec2f, orient: f32) -> Edge {
     return Edge(a, d, sign, gx > 0.0 || (gx == 0.0 && gy < 0.0));
 }
 
+// An explicit fma: the rounding is then the same wherever the compiler inlines this
+// (a contracted a*b - c*d could round differently at different call sites, and the
+// two triangles of a shared edge evaluate it at different sites).
 fn edge_value(e: Edge, s: vec2f) -> f32 {
-    return e.sign * (e.d.x * (s.y - e.a.y) - e.d.y * (s.x - e.a.x));
+    return e.sign * fma(e.d.x, s.y - e.a.y, -(e.d.y * (s.x - e.a.x)));
 }
 
 fn edge_covers(e: Edge, value: f32) -> bool {
@@ -162,12 +168,14 @@ struct ScreenTri {
     valid: bool,
 }
 
-// NDC of pixel centres, as primary_ray computes them.
+// NDC of pixel centres, the formula of primary_ray, with explicit fmas so every call
+// site gives the same bits (primary_ray itself may differ from these by an ulp where the
+// compiler leaves its multiply-add unfused; ~1e-7 NDC, below the ray/matrix mismatch).
 fn sample_x(rg: RayGen, x: u32) -> f32 {
-    return (f32(x) + 0.5) * rg.sx_scale - 1.0;
+    return fma(f32(x) + 0.5, rg.sx_scale, -1.0);
 }
 fn sample_y(rg: RayGen, y: u32) -> f32 {
-    return 1.0 - (f32(y) + 0.5) * rg.sy_scale;
+    return fma(-(f32(y) + 0.5), rg.sy_scale, 1.0);
 }
 
 // setup::pixel_rect; valid == false when empty or non-finite.
@@ -233,4 +241,37 @@ fn sample_tri(t: ScreenTri, s: vec2f) -> Fragment {
     let num = e0 * t.inv_w.x + e1 * t.inv_w.y + e2 * t.inv_w.z;
     let b = (t.bw0 * e0 + t.bw1 * e1 + t.bw2 * e2) / num;
     return Fragment(true, num / sum, b.y, b.z);
+}
+
+// setup::ScreenTri::row_span: the columns (x, y inclusive) of the row at NDC sy that
+// may hold covered samples, rect narrowed by the steep edges and widened by 2 pixels;
+// empty when x > y.
+const ROW_SPAN_MIN_SLOPE: f32 = 1e-2;
+const ROW_SPAN_MARGIN: f32 = 2.0;
+
+fn edge_bound(e: Edge, sy: f32, rg: RayGen, span: ptr<function, vec2f>) {
+    if !(abs(e.d.y) >= ROW_SPAN_MIN_SLOPE * abs(e.d.x)) || e.d.y == 0.0 {
+        return;
+    }
+    let xs = e.a.x + e.d.x * (sy - e.a.y) / e.d.y;
+    let px = (xs + 1.0) / rg.sx_scale - 0.5;
+    if !is_finite(px) {
+        return;
+    }
+    if -e.sign * e.d.y > 0.0 {
+        (*span).x = max((*span).x, floor(px) - ROW_SPAN_MARGIN);
+    } else {
+        (*span).y = min((*span).y, ceil(px) + ROW_SPAN_MARGIN);
+    }
+}
+
+fn row_span(t: ScreenTri, sy: f32, rg: RayGen) -> vec2u {
+    var span = vec2f(f32(t.rect.x), f32(t.rect.z));
+    edge_bound(t.e0, sy, rg, &span);
+    edge_bound(t.e1, sy, rg, &span);
+    edge_bound(t.e2, sy, rg, &span);
+    if span.x > span.y {
+        return vec2u(1u, 0u);
+    }
+    return vec2u(u32(span.x), u32(span.y));
 }

@@ -7,24 +7,55 @@
 
 @group(0) @binding(0) var<uniform> params: RasterParams;
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
+// [1]: triangles whose loops the adapter cut short (see below); [0] is the resolve's.
+@group(0) @binding(3) var<storage, read_write> raster_counters: array<atomic<u32>>;
 
 override WG: u32 = 64u;
 
-fn raster_piece(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32) {
+// One sample: coverage, depth, the atomic.
+fn raster_sample(t: ScreenTri, x: u32, y: u32, sy: f32, id: u32) {
+    let f = sample_tri(t, vec2f(sample_x(params.rg, x), sy));
+    if f.covered {
+        write_fragment(y * params.rg.width + x, f.inv_w, id);
+    }
+}
+
+// Samples one fan piece, row by row over its row spans, four samples per iteration
+// (independent, so one invocation keeps several in flight). Returns false when a loop
+// ended before its own condition did: llvmpipe (lavapipe) silently stops every loop of
+// an invocation once the invocation has run 65535 loop iterations in all, so a large
+// triangle is cut short there; the caller counts it, and the renderer turns the count
+// into an error instead of a wrong image. Real GPUs have no such cap.
+fn raster_piece(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32) -> bool {
     let rg = params.rg;
     let t = screen_triangle(v0, v1, v2, orient, rg);
     if !t.valid {
-        return;
+        return true;
     }
-    for (var y = t.rect.y; y <= t.rect.w; y++) {
+    var y = t.rect.y;
+    while y <= t.rect.w {
         let sy = sample_y(rg, y);
-        for (var x = t.rect.x; x <= t.rect.z; x++) {
-            let f = sample_tri(t, vec2f(sample_x(rg, x), sy));
-            if f.covered {
-                write_fragment(y * rg.width + x, f.inv_w, id);
+        let span = row_span(t, sy, rg);
+        var x = span.x;
+        while x <= span.y {
+            raster_sample(t, x, y, sy, id);
+            if x + 1u <= span.y {
+                raster_sample(t, x + 1u, y, sy, id);
             }
+            if x + 2u <= span.y {
+                raster_sample(t, x + 2u, y, sy, id);
+            }
+            if x + 3u <= span.y {
+                raster_sample(t, x + 3u, y, sy, id);
+            }
+            x += 4u;
         }
+        if x <= span.y {
+            return false;
+        }
+        y++;
     }
+    return y > t.rect.w;
 }
 
 @compute @workgroup_size(WG)
@@ -49,13 +80,30 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
         return;
     }
     let crossing = ca | cb | cc;
-    if crossing == 0u {
-        // The common case: no local arrays.
-        raster_piece(id, ClipVertex(a, vec3f(1.0, 0.0, 0.0)), ClipVertex(b, vec3f(0.0, 1.0, 0.0)), ClipVertex(c, vec3f(0.0, 0.0, 1.0)), orient);
-        return;
+    // Unclipped (the common case) the piece is the triangle itself and no local array
+    // is read; either way raster_piece has one call site (see edge_value on why).
+    var poly: ClipPoly;
+    var pieces = 1u;
+    if crossing != 0u {
+        poly = clip_triangle(a, b, c, crossing);
+        pieces = max(poly.len, 2u) - 2u;
     }
-    var poly = clip_triangle(a, b, c, crossing);
-    for (var i = 1u; i + 1u < poly.len; i++) {
-        raster_piece(id, poly.v[0], poly.v[i], poly.v[i + 1u], orient);
+    var complete = true;
+    var i = 0u;
+    while i < pieces {
+        var p0 = ClipVertex(a, vec3f(1.0, 0.0, 0.0));
+        var p1 = ClipVertex(b, vec3f(0.0, 1.0, 0.0));
+        var p2 = ClipVertex(c, vec3f(0.0, 0.0, 1.0));
+        if crossing != 0u {
+            p0 = poly.v[0];
+            p1 = poly.v[i + 1u];
+            p2 = poly.v[i + 2u];
+        }
+        let ok = raster_piece(id, p0, p1, p2, orient);
+        complete = complete && ok;
+        i++;
+    }
+    if !complete || i < pieces {
+        atomicAdd(&raster_counters[1], 1u);
     }
 }

@@ -31,10 +31,14 @@ fn screen_count() -> u32 {
 fn walk_batch(batch: u32, write: bool) {
     let first = batch * u.batch;
     let last = min(first + u.batch, screen_count());
-    for (var s = first; s < last; s++) {
+    var complete = true;
+    var s = first;
+    for (; s < last; s++) {
         let b = bin_range(s);
-        for (var by = b.y; by <= b.w; by++) {
-            for (var bx = b.x; bx <= b.z; bx++) {
+        var by = b.y;
+        for (; by <= b.w; by++) {
+            var bx = b.x;
+            for (; bx <= b.z; bx++) {
                 let m = (by * u.bins_x + bx) * u.n_batches + batch;
                 let k = matrix[m];
                 if write && k < u.cap_bin {
@@ -42,7 +46,12 @@ fn walk_batch(batch: u32, write: bool) {
                 }
                 matrix[m] = k + 1u;
             }
+            complete = complete && bx > b.z;
         }
+        complete = complete && by > b.w;
+    }
+    if !(complete && s >= last) {
+        atomicAdd(&status[ST_CUT], 1u);
     }
 }
 

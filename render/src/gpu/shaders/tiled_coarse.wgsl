@@ -1,92 +1,154 @@
 // gpu-raster-tiled, stage (c), coarse raster: each bin's list into TILE_SIZE x
-// TILE_SIZE pixel tiles. One workgroup per bin; each invocation owns some of the bin's
-// tiles and walks the bin's list in order (read in chunks through workgroup memory),
-// keeping the triangles whose pixel rectangle touches its tile. So a tile's list is in
-// the bin's (triangle id, piece) order. `coarse_count` writes the count per tile; an
-// exclusive scan over all tiles gives `tile_start`; `coarse_fill` walks again and
-// writes. No atomics.
+// TILE_SIZE pixel tiles. A bin's list is cut into batches of COARSE_BATCH entries; one
+// workgroup per (bin, batch), its invocations owning the bin's tiles, reads its batch
+// into workgroup memory and keeps, per tile, the triangles whose pixel rectangle
+// touches it. Counting sort again: `coarse_count` writes a count per (bin, tile of the
+// bin, batch) into a matrix ordered the same way, a scan gives every segment its place,
+// `coarse_fill` writes. So a tile's list is its batches' segments in order: the bin's
+// (triangle id, piece) order. Every invocation runs a bounded number of loop iterations
+// (at most COARSE_BATCH per tile it owns), whatever the scene.
+//
+// Matrix layout: bin b owns the entries [base_b * BIN_TILES^2, base_{b+1} * BIN_TILES^2)
+// with base_b = batch_base[b] (the exclusive scan of the bins' batch counts); inside it,
+// entry (tile t of the bin, batch k) is at t * batches_b + k.
 
 @group(0) @binding(0) var<uniform> u: TiledUniform;
 @group(0) @binding(1) var<storage, read> screen: array<Rec>;
 @group(0) @binding(2) var<storage, read> bin_start: array<u32>;
 @group(0) @binding(3) var<storage, read> bin_list: array<u32>;
-// n_tiles + 1 entries: counts, scanned in place into starts
-@group(0) @binding(4) var<storage, read_write> tile_start: array<u32>;
-@group(0) @binding(5) var<storage, read_write> tile_list: array<u32>;
-@group(0) @binding(6) var<storage, read_write> status: array<atomic<u32>>;
+// n_bins + 1 entries: batches per bin, scanned in place into batch_base
+@group(0) @binding(4) var<storage, read_write> batch_base: array<u32>;
+@group(0) @binding(5) var<storage, read_write> cmatrix: array<u32>;
+@group(0) @binding(6) var<storage, read_write> tile_list: array<u32>;
+@group(0) @binding(7) var<storage, read_write> status: array<atomic<u32>>;
+// dispatch_workgroups_indirect arguments of coarse_count and coarse_fill (bound only
+// for coarse_dispatch: a buffer may not be arguments and storage of one dispatch)
+@group(1) @binding(0) var<storage, read_write> coarse_args: array<u32>;
 
 // invocations per workgroup: min(BIN_TILES^2, 256), written in by the Rust side
 const COARSE_WG: u32 = 256u;
+const BIN_TILE_COUNT: u32 = BIN_TILES * BIN_TILES;
 // tiles of a bin per invocation (BIN_TILES <= 32)
-const COARSE_OWN: u32 = (BIN_TILES * BIN_TILES + COARSE_WG - 1u) / COARSE_WG;
+const COARSE_OWN: u32 = (BIN_TILE_COUNT + COARSE_WG - 1u) / COARSE_WG;
+const COARSE_BATCH: u32 = 256u;
+const MAX_GROUPS_X: u32 = 65535u;
 
-// the chunk of the bin's list: screen-triangle index and rectangle in tile units
-var<workgroup> chunk_id: array<u32, COARSE_WG>;
-var<workgroup> chunk_rect: array<vec4u, COARSE_WG>;
+var<workgroup> chunk_id: array<u32, COARSE_BATCH>;
+var<workgroup> wg_batches: u32;
+var<workgroup> chunk_rect: array<vec4u, COARSE_BATCH>;
 
-fn coarse(bin: u32, lid: u32, write: bool) {
-    let bx = bin % u.bins_x;
-    let by = bin / u.bins_x;
-    // the tiles this invocation owns (tile index, or NONE_ID outside the image)
-    var own: array<u32, COARSE_OWN>;
-    var own_x: array<u32, COARSE_OWN>;
-    var own_y: array<u32, COARSE_OWN>;
-    var count: array<u32, COARSE_OWN>;
-    var base: array<u32, COARSE_OWN>;
+// The bin's list [start, end), within the buffer.
+fn bin_range(b: u32) -> vec2u {
+    return vec2u(min(bin_start[b], u.cap_bin), min(bin_start[b + 1u], u.cap_bin));
+}
+
+@compute @workgroup_size(64)
+fn coarse_batches(@builtin(global_invocation_id) gid: vec3u) {
+    let b = gid.x;
+    if b < u.n_bins {
+        let r = bin_range(b);
+        batch_base[b] = (r.y - r.x + COARSE_BATCH - 1u) / COARSE_BATCH;
+    } else if b == u.n_bins {
+        batch_base[b] = 0u;
+    }
+}
+
+@compute @workgroup_size(1)
+fn coarse_dispatch() {
+    let groups = min(atomicLoad(&status[ST_BATCHES]), u.cap_batches);
+    let x = min(groups, MAX_GROUPS_X);
+    coarse_args[0] = x;
+    coarse_args[1] = select(1u, (groups + MAX_GROUPS_X - 1u) / MAX_GROUPS_X, groups > MAX_GROUPS_X);
+    coarse_args[2] = 1u;
+}
+
+// The bin whose batches hold global batch g: the last b with batch_base[b] <= g.
+fn bin_of_batch(g: u32) -> u32 {
+    var lo = 0u;
+    var hi = u.n_bins - 1u;
+    for (var step = 0u; step < 32u && lo < hi; step++) {
+        let mid = (lo + hi + 1u) / 2u;
+        if batch_base[mid] <= g {
+            lo = mid;
+        } else {
+            hi = mid - 1u;
+        }
+    }
+    return lo;
+}
+
+fn coarse(g: u32, lid: u32, write: bool) {
+    let b = bin_of_batch(g);
+    let base = batch_base[b];
+    let batches = batch_base[b + 1u] - base;
+    let k = g - base;
+    let r = bin_range(b);
+    let first = r.x + k * COARSE_BATCH;
+    let n = min(COARSE_BATCH, r.y - first);
+    for (var j = lid; j < n; j += COARSE_WG) {
+        let s = bin_list[first + j];
+        chunk_id[j] = s;
+        chunk_rect[j] = rec_rect(screen[s]) / TILE_SIZE;
+    }
+    workgroupBarrier();
+    let bx = b % u.bins_x;
+    let by = b / u.bins_x;
+    var complete = true;
     for (var q = 0u; q < COARSE_OWN; q++) {
-        let k = lid + q * COARSE_WG;
-        let tx = bx * BIN_TILES + k % BIN_TILES;
-        let ty = by * BIN_TILES + k / BIN_TILES;
-        own_x[q] = tx;
-        own_y[q] = ty;
-        own[q] = select(NONE_ID, ty * u.tiles_x + tx, k < BIN_TILES * BIN_TILES && tx < u.tiles_x && ty < u.tiles_y);
-        count[q] = 0u;
-        base[q] = 0u;
-        if write && own[q] != NONE_ID {
-            base[q] = tile_start[own[q]];
+        let t = lid + q * COARSE_WG;
+        if t >= BIN_TILE_COUNT {
+            break;
         }
-    }
-    let start = min(bin_start[bin], u.cap_bin);
-    let end = min(bin_start[bin + 1u], u.cap_bin);
-    for (var c = start; c < end; c += COARSE_WG) {
-        if c + lid < end {
-            let s = bin_list[c + lid];
-            chunk_id[lid] = s;
-            chunk_rect[lid] = rec_rect(screen[s]) / TILE_SIZE;
+        let tx = bx * BIN_TILES + t % BIN_TILES;
+        let ty = by * BIN_TILES + t / BIN_TILES;
+        let m = base * BIN_TILE_COUNT + t * batches + k;
+        var slot = 0u;
+        if write {
+            slot = cmatrix[m];
         }
-        workgroupBarrier();
-        let m = min(COARSE_WG, end - c);
-        for (var j = 0u; j < m; j++) {
-            let r = chunk_rect[j];
-            for (var q = 0u; q < COARSE_OWN; q++) {
-                if own[q] != NONE_ID && own_x[q] >= r.x && own_x[q] <= r.z && own_y[q] >= r.y && own_y[q] <= r.w {
-                    if write {
-                        let slot = base[q] + count[q];
-                        if slot < u.cap_tile {
-                            tile_list[slot] = chunk_id[j];
-                        }
-                    }
-                    count[q] += 1u;
+        var count = 0u;
+        var j = 0u;
+        for (; j < n; j++) {
+            let rr = chunk_rect[j];
+            if tx >= rr.x && tx <= rr.z && ty >= rr.y && ty <= rr.w {
+                if write && slot + count < u.cap_tile {
+                    tile_list[slot + count] = chunk_id[j];
                 }
+                count += 1u;
             }
         }
-        workgroupBarrier();
+        complete = complete && j >= n;
+        if !write {
+            cmatrix[m] = count;
+        }
     }
-    if !write {
-        for (var q = 0u; q < COARSE_OWN; q++) {
-            if own[q] != NONE_ID {
-                tile_start[own[q]] = count[q];
-            }
-        }
+    if !complete {
+        atomicAdd(&status[ST_CUT], 1u);
     }
 }
 
 @compute @workgroup_size(COARSE_WG)
-fn coarse_count(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_index) lid: u32) {
-    coarse(wid.y * u.bins_x + wid.x, lid, false);
+fn coarse_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) lid: u32) {
+    if lid == 0u {
+        wg_batches = min(atomicLoad(&status[ST_BATCHES]), u.cap_batches);
+    }
+    // the batch count, uniform across the workgroup (its barrier is in coarse())
+    let batches = workgroupUniformLoad(&wg_batches);
+    let g = wid.y * nwg.x + wid.x;
+    if g < batches {
+        coarse(g, lid, false);
+    }
 }
 
 @compute @workgroup_size(COARSE_WG)
-fn coarse_fill(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_index) lid: u32) {
-    coarse(wid.y * u.bins_x + wid.x, lid, true);
+fn coarse_fill(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) lid: u32) {
+    if lid == 0u {
+        wg_batches = min(atomicLoad(&status[ST_BATCHES]), u.cap_batches);
+    }
+    // the batch count, uniform across the workgroup (its barrier is in coarse())
+    let batches = workgroupUniformLoad(&wg_batches);
+    let g = wid.y * nwg.x + wid.x;
+    if g < batches {
+        coarse(g, lid, true);
+    }
 }

@@ -24,7 +24,8 @@ struct TiledUniform {
     n_batches: u32,
     n_bins: u32,
     n_tiles: u32,
-    pad: u32,
+    // capacity of the coarse raster's batches (workgroups)
+    cap_batches: u32,
 }
 
 // Slots of the status buffer (array<atomic<u32>>). The first three are exact totals,
@@ -39,6 +40,11 @@ const ST_CLIPPED_PARTLY: u32 = 5u;
 const ST_FRAGMENTS: u32 = 6u;
 const ST_FALLBACKS: u32 = 7u;
 const ST_COVERED: u32 = 8u;
+// invocations whose loops ended early: llvmpipe (lavapipe) stops all loops of an
+// invocation after 65535 iterations in all; a real GPU never does. Non-zero: an error.
+const ST_CUT: u32 = 9u;
+// coarse-raster batches (workgroups) of this frame
+const ST_BATCHES: u32 = 10u;
 
 // One screen triangle (setup::ScreenTri without the barycentric planes, which the
 // resolve does not need: it recomputes u, v from the ray), 80 bytes.

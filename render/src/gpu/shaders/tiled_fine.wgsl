@@ -9,8 +9,10 @@
 @group(0) @binding(0) var<uniform> u: TiledUniform;
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
 @group(0) @binding(2) var<storage, read> screen: array<Rec>;
-@group(0) @binding(3) var<storage, read> tile_start: array<u32>;
-@group(0) @binding(4) var<storage, read> tile_list: array<u32>;
+// the coarse stage's batch_base and scanned count matrix (layout in tiled_coarse.wgsl)
+@group(0) @binding(3) var<storage, read> batch_base: array<u32>;
+@group(0) @binding(4) var<storage, read> cmatrix: array<u32>;
+@group(0) @binding(7) var<storage, read> tile_list: array<u32>;
 // per pixel (prim, t bits, u bits, v bits)
 @group(0) @binding(5) var<storage, read_write> hits: array<vec4u>;
 @group(0) @binding(6) var<storage, read_write> status: array<atomic<u32>>;
@@ -32,24 +34,32 @@ fn fine(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid3: v
         atomicStore(&wg_fallbacks, 0u);
         atomicStore(&wg_covered, 0u);
     }
-    let tile = wid.y * u.tiles_x + wid.x;
+    // the tile's list: from its first batch segment to the next tile's
+    let b = (wid.y / BIN_TILES) * u.bins_x + wid.x / BIN_TILES;
+    let t = (wid.y % BIN_TILES) * BIN_TILES + wid.x % BIN_TILES;
+    let base = batch_base[b];
+    let batches = batch_base[b + 1u] - base;
+    let m = base * BIN_TILES * BIN_TILES + t * batches;
     let px = wid.x * TILE_SIZE + lid3.x;
     let py = wid.y * TILE_SIZE + lid3.y;
     let inside = px < rg.width && py < rg.height;
     let s = vec2f(sample_x(rg, px), sample_y(rg, py));
-    let start = min(tile_start[tile], u.cap_tile);
-    let end = min(tile_start[tile + 1u], u.cap_tile);
+    let start = min(cmatrix[m], u.cap_tile);
+    let end = min(cmatrix[m + batches], u.cap_tile);
     var best_w = 0.0;
     var best_id = NONE_ID;
     var fragments = 0u;
-    for (var c = start; c < end; c += FINE_CHUNK) {
+    var complete = true;
+    var c = start;
+    for (; c < end; c += FINE_CHUNK) {
         if lid < FINE_CHUNK && c + lid < end {
             chunk[lid] = screen[tile_list[c + lid]];
         }
         workgroupBarrier();
-        let m = min(FINE_CHUNK, end - c);
+        let n = min(FINE_CHUNK, end - c);
         if inside {
-            for (var j = 0u; j < m; j++) {
+            var j = 0u;
+            for (; j < n; j++) {
                 let r = chunk[j];
                 let rect = rec_rect(r);
                 if px < rect.x || px > rect.z || py < rect.y || py > rect.w {
@@ -64,16 +74,20 @@ fn fine(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid3: v
                     }
                 }
             }
+            complete = complete && j >= n;
         }
         workgroupBarrier();
+    }
+    if !(complete && c >= end) {
+        atomicAdd(&status[ST_CUT], 1u);
     }
     if inside {
         let i = py * rg.width + px;
         if best_id == NONE_ID {
             hits[i] = vec4u(NONE_ID, 0u, 0u, 0u);
         } else {
-            let b = 3u * best_id;
-            let h = resolve_hit(primary_ray(rg, px, py), tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz, best_w);
+            let v = 3u * best_id;
+            let h = resolve_hit(primary_ray(rg, px, py), tris[v].xyz, tris[v + 1u].xyz, tris[v + 2u].xyz, best_w);
             hits[i] = vec4u(best_id, bitcast<u32>(h.t), bitcast<u32>(h.u), bitcast<u32>(h.v));
             atomicAdd(&wg_covered, 1u);
             if h.kind != RESOLVE_EXACT {

@@ -1,0 +1,172 @@
+//! Times and validates `cpu-raster` and `gpu-raster-triangle` (with its per-pass split
+//! and, where the adapter has 64-bit atomics, both key modes) against Embree.
+//!
+//! ```text
+//! cargo run --release -p bench --example raster_time -- [--size 1920x1080] [--reps 7]
+//!     [--scenes cornell,dragon,elephant] [--wg 1,32,64,256] [--out FILE.json]
+//! ```
+//! One JSON object per (scene, view, method) goes to `--out` (and a table to stdout).
+
+use anyhow::{Context, Result};
+use render::raster::gpu_triangle::{GpuTriangleOptions, GpuTriangleRenderer, KeyMode};
+use render::raster::Cull;
+use render::{camera_for, compare, load_scene, Method, Renderer, View};
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    if s.is_empty() {
+        f64::NAN
+    } else {
+        s[s.len() / 2]
+    }
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let size = arg("--size").unwrap_or_else(|| "1920x1080".into());
+    let (w, h) = size
+        .split_once('x')
+        .map(|(a, b)| (a.parse::<u32>(), b.parse::<u32>()))
+        .context("--size WxH")?;
+    let (w, h) = (w?, h?);
+    let reps: usize = arg("--reps").map(|s| s.parse()).transpose()?.unwrap_or(7);
+    let scenes = arg("--scenes").unwrap_or_else(|| "cornell,dragon,elephant".into());
+    let out = arg("--out");
+    let wgs: Vec<u32> = arg("--wg")
+        .map(|s| s.split(',').map(|x| x.parse()).collect::<Result<_, _>>())
+        .transpose()?
+        .unwrap_or_default();
+
+    let ctx = render::gpu::GpuContext::shared()?;
+    let cpus = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    eprintln!(
+        "adapter: {}; {} CPU threads; {w}x{h}, {reps} timed runs after 2 warm-up",
+        ctx.describe(),
+        cpus
+    );
+    let mut rows = Vec::new();
+    println!(
+        "{:<10} {:<7} {:<34} {:>10} {:>10} {:>7} {:>6} {:>6} {:>9}  passes",
+        "scene", "view", "method", "render ms", "wall ms", "errors", "dties", "eties", "fallback"
+    );
+    for name in scenes.split(',') {
+        let scene = load_scene(name, None)?;
+        let mut embree = Method::Embree.prepare(&scene)?;
+        let mut methods: Vec<(String, Box<dyn Renderer>)> =
+            vec![("cpu-raster".into(), Method::CpuRaster.prepare(&scene)?)];
+        let tris = scene.triangles();
+        let mut modes = vec![KeyMode::for_context(ctx)];
+        if modes[0] == KeyMode::Atomic64 {
+            modes.push(KeyMode::TwoPass32);
+        }
+        for m in modes {
+            let g = GpuTriangleRenderer::with_options(
+                &tris,
+                Cull::for_scene(&scene),
+                GpuTriangleOptions {
+                    key_mode: Some(m),
+                    ..Default::default()
+                },
+            )?;
+            methods.push((format!("gpu-raster-triangle[{m:?}]"), Box::new(g)));
+        }
+        for view in View::ALL {
+            let cam = camera_for(&scene, view, w, h);
+            let reference = embree.render(&cam)?;
+            for (label, r) in methods.iter_mut() {
+                let hb = match r.render(&cam) {
+                    Ok(hb) => hb,
+                    Err(e) => {
+                        println!(
+                            "{:<10} {:<7} {:<34} failed: {e:#}",
+                            scene.name,
+                            view.name(),
+                            label
+                        );
+                        rows.push(serde_json::json!({"scene": scene.name, "view": view.name(), "method": label, "error": format!("{e:#}")}));
+                        continue;
+                    }
+                };
+                let c = compare(&hb, &reference);
+                let t = r.time(&cam, 2, reps)?;
+                let (rm, wm) = (median(&t.render_ms), median(&t.wall_ms));
+                rows.push(serde_json::json!({
+                    "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name(), "width": w, "height": h,
+                    "method": label, "clock": format!("{:?}", t.clock), "render_ms_median": rm, "wall_ms_median": wm,
+                    "render_ms": t.render_ms, "wall_ms": t.wall_ms,
+                    "errors": c.errors, "depth_ties": c.depth_ties, "edge_ties": c.edge_ties, "same": c.same,
+                    "reference_hits": c.reference_hits, "max_rel_t_err": c.max_rel_t_err,
+                    "adapter": ctx.describe(), "cpu_threads": cpus,
+                }));
+                println!(
+                    "{:<10} {:<7} {:<34} {:>10.3} {:>10.3} {:>7} {:>6} {:>6}",
+                    scene.name,
+                    view.name(),
+                    label,
+                    rm,
+                    wm,
+                    c.errors,
+                    c.depth_ties,
+                    c.edge_ties
+                );
+            }
+            // Workgroup size of the per-triangle kernel: how the few large triangles of a
+            // scene share warps decides their cost.
+            for &wg in &wgs {
+                let mut g = GpuTriangleRenderer::with_options(
+                    &tris,
+                    Cull::for_scene(&scene),
+                    GpuTriangleOptions {
+                        workgroup: Some(wg),
+                        ..Default::default()
+                    },
+                )?;
+                match g.time(&cam, 1, reps) {
+                    Ok(t) => {
+                        let rm = median(&t.render_ms);
+                        println!(
+                            "{:<10} {:<7} {:<34} {:>10.3} {:>10.3}  passes {:?}",
+                            scene.name,
+                            view.name(),
+                            format!("  gpu-raster-triangle wg {wg}"),
+                            rm,
+                            median(&t.wall_ms),
+                            g.last_pass_ms
+                        );
+                        rows.push(serde_json::json!({"scene": scene.name, "view": view.name(), "method": "gpu-raster-triangle", "workgroup": wg, "render_ms_median": rm, "wall_ms_median": median(&t.wall_ms), "pass_ms": g.last_pass_ms}));
+                    }
+                    Err(e) => println!(
+                        "{:<10} {:<7} wg {wg} failed: {e:#}",
+                        scene.name,
+                        view.name()
+                    ),
+                }
+            }
+            // Per-pass split of the GPU rasterizer (raster pass(es), resolve).
+            let mut g = GpuTriangleRenderer::with_options(
+                &tris,
+                Cull::for_scene(&scene),
+                GpuTriangleOptions::default(),
+            )?;
+            let Ok(hb) = g.render(&cam) else { continue };
+            let fallbacks = g.last_fallbacks;
+            g.time(&cam, 1, 3)?;
+            println!("{:<10} {:<7} {:<34} coverage {:.3}, resolve fallbacks {fallbacks}, last pass ms {:?}", scene.name, view.name(), "  gpu-raster-triangle passes", hb.coverage(), g.last_pass_ms);
+            rows.push(serde_json::json!({"scene": scene.name, "view": view.name(), "method": "gpu-raster-triangle passes", "pass_ms": g.last_pass_ms, "fallbacks": fallbacks, "coverage": hb.coverage()}));
+        }
+    }
+    if let Some(p) = out {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("cannot write {p}"))?;
+    }
+    Ok(())
+}

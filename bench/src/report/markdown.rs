@@ -1,0 +1,231 @@
+//! REPORT.md, written only from the `Results` of the same run (and the seed's published
+//! figures, labelled as such).
+
+use super::results::{Results, Row};
+use std::fmt::Write;
+
+/// The seed's renderer rows (Sans & Carmona 2016, Tables II and III, GTX 660 and
+/// i7-3770) with the method that reproduces each, and its published milliseconds for
+/// Cornell box, dragon, elephant: (row, method, base ms, zoom50 ms).
+pub const SEED_ROWS: [(&str, &str, [f64; 3], [f64; 3]); 5] = [
+    (
+        "CPU rasterization",
+        "cpu-raster",
+        [11.30, 80.50, 101.30],
+        [29.40, 87.70, 126.50],
+    ),
+    (
+        "GPU rasterization (one thread per triangle; its images were wrong)",
+        "gpu-raster-triangle",
+        [262.50, 354.00, 458.60],
+        [900.10, 438.46, 648.56],
+    ),
+    (
+        "OpenGL rasterization",
+        "hw-raster",
+        [0.39, 1.04, 0.79],
+        [0.46, 1.35, 0.83],
+    ),
+    (
+        "CPU ray casting (octree)",
+        "cpu-cast:octree-seed",
+        [254.00, 270.00, 332.00],
+        [334.00, 348.00, 660.00],
+    ),
+    (
+        "GPU ray casting (linear octree)",
+        "gpu-cast:octree-seed",
+        [5.65, 8.80, 18.10],
+        [7.50, 18.24, 47.40],
+    ),
+];
+
+fn find<'a>(res: &'a Results, scene: &str, view: &str, method: &str) -> Option<&'a Row> {
+    res.rows
+        .iter()
+        .find(|r| r.scene == scene && r.view == view && r.method == method)
+}
+
+fn ms(r: Option<&Row>) -> String {
+    match r {
+        Some(r) if r.ok() => format!("{:.3}", r.render_median_ms),
+        Some(r) if r.status.starts_with("skipped") => "skipped".into(),
+        Some(_) => "failed".into(),
+        None => "not run".into(),
+    }
+}
+
+fn fps(r: Option<&Row>) -> String {
+    match r {
+        Some(r) if r.ok() && r.fps > 0.0 => format!("{:.1}", r.fps),
+        _ => "-".into(),
+    }
+}
+
+fn seed_table(out: &mut String, res: &Results, view: &str, idx: usize, title: &str) {
+    // The seed's three models; our stand-ins are the first three scenes of the run.
+    let scenes: Vec<&str> = {
+        let mut v: Vec<&str> = Vec::new();
+        for r in &res.rows {
+            if !v.contains(&r.scene.as_str()) {
+                v.push(&r.scene);
+            }
+        }
+        v.into_iter().take(3).collect()
+    };
+    let _ = writeln!(out, "### {title}\n");
+    let mut head = "| renderer (seed's row) | our method |".to_string();
+    let mut sep = "|---|---|".to_string();
+    for s in &scenes {
+        let _ = write!(head, " {s} ms | FPS | seed ms |");
+        sep.push_str("---:|---:|---:|");
+    }
+    let _ = writeln!(out, "{head}\n{sep}");
+    for (row, method, base, zoom) in SEED_ROWS {
+        let seed = if idx == 0 { base } else { zoom };
+        let mut line = format!("| {row} | `{method}` |");
+        for (k, s) in scenes.iter().enumerate() {
+            let r = find(res, s, view, method);
+            let _ = write!(line, " {} | {} | {:.2} |", ms(r), fps(r), seed[k]);
+        }
+        let _ = writeln!(out, "{line}");
+    }
+    let _ = writeln!(out);
+}
+
+pub fn report(res: &Results, plots: &[(String, String)]) -> String {
+    let mut o = String::new();
+    let m = &res.machine;
+    let _ = writeln!(
+        o,
+        "# Primary visibility: acceleration structures and rasterizers\n"
+    );
+    let _ = writeln!(o, "Produced by:\n\n```\n{}\n```\n", res.command);
+    let _ = writeln!(o, "- date: {}", m.date_utc);
+    let _ = writeln!(o, "- CPU: {} ({} threads), {}", m.cpu, m.cpu_threads, m.os);
+    let _ = writeln!(
+        o,
+        "- GPU: {}, backend {}, driver {}, timestamp queries: {}",
+        m.gpu_adapter,
+        m.gpu_backend,
+        if m.gpu_driver.is_empty() {
+            "-"
+        } else {
+            &m.gpu_driver
+        },
+        m.gpu_timestamps
+    );
+    let _ = writeln!(
+        o,
+        "- image {}x{}, {} timed runs after {} warm-up runs per row{}\n",
+        res.width,
+        res.height,
+        res.reps,
+        res.warmup,
+        if res.interrupted {
+            "; **the run was interrupted: rows are missing**"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        o,
+        "## Set-up\n\nEvery method renders the same primary rays (one per pixel centre) or samples the same pixel centres, \
+and returns per pixel the triangle id, the distance `t` along the ray (eye-space depth) and the barycentrics. Each \
+result is compared pixel by pixel with Intel Embree 4 (`rtcIntersect1`, robust scene flag): *errors* are pixels with a \
+different triangle at a different distance, or a hit against a miss; *ties* (counted apart) are different triangles at \
+distances within 1e-4 relative (shared edges, coplanar faces) or hit-against-miss at an edge (within 1e-4 barycentric). \
+*At edges* counts the errors where Embree's hit grazes an edge and the method went through the crack between two \
+triangles to a farther one (f32 Möller–Trumbore is not watertight). Render time is the median of the timed runs: GPU \
+methods are timed with GPU timestamp queries around their passes where the adapter has them (clock `gpu-timestamp`), \
+else the wall clock around submit and wait; CPU methods with the wall clock. Structure build and upload times are \
+listed apart and not included in render time. Views: `base` frames the model's bounding sphere (eye 2.2 radii from \
+its centre, 45° vertical field of view); `zoom50` is the seed's Table III view, the camera 50% closer.\n"
+    );
+    let _ = writeln!(o, "## The seed's tables, reproduced\n");
+    let _ = writeln!(
+        o,
+        "The seed (Sans & Carmona 2016) measured on a GeForce GTX 660 and an i7-3770 at an unstated resolution; its \
+figures are shown beside ours as *seed ms*, labelled as the seed's GTX 660 results. Its elephant had 84,698 triangles; \
+where the real models are absent, the columns are the built-in stand-ins named in the full table below.\n"
+    );
+    seed_table(&mut o, res, "base", 0, "Table II: base view (ms, FPS)");
+    seed_table(&mut o, res, "zoom50", 1, "Table III: zoom 50% (ms, FPS)");
+
+    let _ = writeln!(o, "## All methods\n");
+    let mut scenes: Vec<(&str, &str, usize)> = Vec::new();
+    for r in &res.rows {
+        if !scenes.iter().any(|s| s.0 == r.scene) {
+            scenes.push((&r.scene, &r.scene_label, r.triangles));
+        }
+    }
+    for (scene, label, n) in &scenes {
+        let _ = writeln!(o, "### {label} — `{scene}`, {n} triangles\n");
+        let _ = writeln!(o, "| method | view | render ms (median) | IQR ms | FPS | Mrays/s | build ms | upload ms | structure MiB | errors (at edges) | ties depth/edge | max rel t err | coverage | clock |");
+        let _ = writeln!(
+            o,
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+        );
+        for r in res.rows.iter().filter(|r| r.scene == *scene) {
+            if !r.ok() {
+                let _ = writeln!(
+                    o,
+                    "| `{}` | {} | {} | | | | | | | | | | | |",
+                    r.method,
+                    r.view,
+                    r.status.replace('|', "/")
+                );
+                continue;
+            }
+            let _ = writeln!(
+                o,
+                "| `{}` | {} | {:.3} | {:.3} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {} ({}) | {}/{} | {:.2e} | {:.1}% | {} |",
+                r.method, r.view, r.render_median_ms, r.render_iqr_ms, r.fps, r.mrays_per_s, r.build_ms, r.upload_ms,
+                r.structure_bytes as f64 / 1048576.0, r.errors, r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err,
+                r.coverage * 100.0, r.clock
+            );
+        }
+        let _ = writeln!(o);
+    }
+    if !res.sweep.is_empty() {
+        let _ = writeln!(o, "## Scaling sweep (built-in sphere, base view)\n");
+        let _ = writeln!(
+            o,
+            "| method | triangles | render ms | build ms | errors |\n|---|---:|---:|---:|---:|"
+        );
+        for p in &res.sweep {
+            let _ = writeln!(
+                o,
+                "| `{}` | {} | {:.3} | {:.2} | {} |",
+                p.method, p.triangles, p.render_median_ms, p.build_ms, p.errors
+            );
+        }
+        let _ = writeln!(o);
+    }
+    if !plots.is_empty() {
+        let _ = writeln!(o, "## Plots\n");
+        for (file, caption) in plots {
+            let _ = writeln!(o, "![{caption}](plots/{file})\n\n*{caption}*\n");
+        }
+    }
+    let notes: Vec<&Row> = res
+        .rows
+        .iter()
+        .filter(|r| !r.notes.is_empty() && r.view == "base")
+        .collect();
+    if !notes.is_empty() {
+        let _ = writeln!(o, "## Method notes\n");
+        let mut seen: Vec<String> = Vec::new();
+        for r in notes {
+            let key = format!("{}{}", r.method, r.notes);
+            if seen.contains(&key) {
+                continue;
+            }
+            seen.push(key);
+            let _ = writeln!(o, "- `{}` on `{}`: {}", r.method, r.scene, r.notes);
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o, "Every figure above is read from `results.json` of this run (also `results.csv`). Images: `images/`.");
+    o
+}

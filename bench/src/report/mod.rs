@@ -1,0 +1,404 @@
+//! `bench report`: every scene x view x method rendered, validated against Embree and
+//! timed; written as REPORT.md, results.json, results.csv, images and plots.
+
+pub mod machine;
+pub mod markdown;
+pub mod plots;
+pub mod results;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use render::{camera_for, compare, load_scene, Method, View};
+use results::{Results, Row, SweepPoint};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+#[derive(clap::Args, Clone, Debug)]
+pub struct ReportArgs {
+    /// Comma-separated scenes. Default: cornell, dragon, elephant, bunny_70k,
+    /// teapot_in_stadium when the assets folder is found; else cornell and built-in
+    /// stand-ins of similar size (sphere:100000 for the dragon, knot:40000 for the elephant).
+    #[arg(long, value_delimiter = ',')]
+    pub scenes: Vec<String>,
+    /// Comma-separated methods (default: every registered method).
+    #[arg(long, value_delimiter = ',')]
+    pub methods: Vec<String>,
+    /// Image size WxH.
+    #[arg(long, default_value = "1920x1080")]
+    pub size: String,
+    /// Timed runs per row (after the warm-up runs).
+    #[arg(long, default_value_t = 7)]
+    pub reps: usize,
+    /// Untimed warm-up runs per row.
+    #[arg(long, default_value_t = 2)]
+    pub warmup: usize,
+    /// Output folder.
+    #[arg(long, default_value = "reports/latest")]
+    pub out: PathBuf,
+    /// Smoke test: 320x180, 2 reps, 1 warm-up, small scaling sweep (what CI runs).
+    #[arg(long)]
+    pub quick: bool,
+    /// Brute-force rows whose work (triangles x pixels) exceeds this are skipped, and say
+    /// so, on CPUs (and CPU-emulated GPUs such as lavapipe). 0 = never skip.
+    #[arg(long, default_value_t = 3e8)]
+    pub max_brute_work: f64,
+    /// Largest sphere of the scaling sweep (triangles; the sweep is 10^3, 10^4, ... up to it).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub sweep_max: usize,
+}
+
+struct SceneSpec {
+    spec: String,
+    label: String,
+}
+
+fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
+    let s = |spec: &str, label: &str| SceneSpec {
+        spec: spec.into(),
+        label: label.into(),
+    };
+    if render::scene::find_assets(assets).is_some() {
+        vec![
+            s("cornell", "Cornell box (32 triangles)"),
+            s("dragon", "Stanford dragon (100,000 triangles)"),
+            s(
+                "elephant",
+                "elephant (40,022 triangles; the seed's had 84,698)",
+            ),
+            s("bunny_70k", "Stanford bunny (69,666 triangles)"),
+            s(
+                "teapot_in_stadium",
+                "teapot in a stadium (12,970 triangles)",
+            ),
+        ]
+    } else {
+        vec![
+            s("cornell", "Cornell box (32 triangles)"),
+            s(
+                "sphere:100000",
+                "built-in stand-in for the dragon: sphere:100000",
+            ),
+            s(
+                "knot:40000",
+                "built-in stand-in for the elephant: knot:40000",
+            ),
+        ]
+    }
+}
+
+fn family(m: &Method) -> &'static str {
+    let n = m.name();
+    if n == "embree" {
+        "reference"
+    } else if n.contains("raster") {
+        "rasterizer"
+    } else {
+        "ray caster"
+    }
+}
+
+fn is_brute(m: &Method) -> bool {
+    m.name().contains(":brute")
+}
+
+pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<()> {
+    let mut a = args.clone();
+    if a.quick {
+        a.size = "320x180".into();
+        a.reps = 2;
+        a.warmup = 1;
+        a.sweep_max = a.sweep_max.min(10_000);
+    }
+    let (w, h) = crate::cli::parse_size(&a.size)?;
+    let scenes: Vec<SceneSpec> = if a.scenes.is_empty() {
+        default_scenes(assets)
+    } else {
+        a.scenes
+            .iter()
+            .map(|s| SceneSpec {
+                spec: s.clone(),
+                label: s.clone(),
+            })
+            .collect()
+    };
+    let methods: Vec<Method> = if a.methods.is_empty() {
+        Method::all()
+    } else {
+        a.methods
+            .iter()
+            .map(|m| Method::parse(m))
+            .collect::<Result<_>>()?
+    };
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing the current row, then writing the results gathered so far (Ctrl-C again to quit at once)");
+    });
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
+    let machine = machine::describe();
+    eprintln!(
+        "report: {w}x{h}, {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
+        a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
+    );
+    let gpu_is_cpu = render::gpu::GpuContext::shared()
+        .map(|c| c.is_cpu_emulated())
+        .unwrap_or(true);
+
+    let mut res = Results {
+        command,
+        machine,
+        width: w,
+        height: h,
+        reps: a.reps,
+        warmup: a.warmup,
+        ..Default::default()
+    };
+    let pb = ProgressBar::new((scenes.len() * methods.len()) as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    let img_dir = a.out.join("images");
+    std::fs::create_dir_all(&img_dir)?;
+
+    'scenes: for sc in &scenes {
+        let scene = load_scene(&sc.spec, assets)?;
+        pb.println(scene.summary());
+        let cams: Vec<(View, render::Camera)> = View::ALL
+            .iter()
+            .map(|&v| (v, camera_for(&scene, v, w, h)))
+            .collect();
+        let mut embree = Method::Embree.prepare(&scene)?;
+        let refs: Vec<render::HitBuffer> = cams
+            .iter()
+            .map(|(_, c)| embree.render(c))
+            .collect::<Result<_>>()?;
+        drop(embree);
+        let tris = scene.triangles();
+        for (i, (v, c)) in cams.iter().enumerate() {
+            if *v == View::Base {
+                render::hitbuffer::save_png(
+                    &render::hitbuffer::shade(&refs[i], &tris, c.forward),
+                    &img_dir.join(format!(
+                        "{}_{}_embree.png",
+                        file_safe(&scene.name),
+                        v.name()
+                    )),
+                )?;
+            }
+        }
+        for m in &methods {
+            if INTERRUPTED.load(Ordering::SeqCst) {
+                res.interrupted = true;
+                break 'scenes;
+            }
+            pb.set_message(format!("{} / {}", scene.name, m.name()));
+            let base_row = |view: &View| Row {
+                scene: scene.name.clone(),
+                scene_label: sc.label.clone(),
+                triangles: scene.triangle_count(),
+                view: view.name().into(),
+                width: w,
+                height: h,
+                method: m.name(),
+                family: family(m).into(),
+                gpu: m.is_gpu(),
+                reps: a.reps,
+                ..Default::default()
+            };
+            let work = scene.triangle_count() as f64 * (w * h) as f64;
+            if is_brute(m)
+                && a.max_brute_work > 0.0
+                && work > a.max_brute_work
+                && (!m.is_gpu() || gpu_is_cpu)
+            {
+                for (v, _) in &cams {
+                    let mut r = base_row(v);
+                    r.status = format!("skipped: brute force would test {:.1e} ray/triangle pairs per frame on a CPU (over --max-brute-work {:.0e})", work, a.max_brute_work);
+                    res.rows.push(r);
+                }
+                pb.inc(1);
+                continue;
+            }
+            let mut prepared = match m.prepare(&scene) {
+                Ok(p) => p,
+                Err(e) => {
+                    for (v, _) in &cams {
+                        let mut r = base_row(v);
+                        r.status = format!("failed: {e:#}");
+                        res.rows.push(r);
+                    }
+                    pb.println(format!("{} on {}: {e:#}", m.name(), scene.name));
+                    pb.inc(1);
+                    continue;
+                }
+            };
+            let info = prepared.build_info();
+            for (i, (v, cam)) in cams.iter().enumerate() {
+                let mut r = base_row(v);
+                r.build_ms = info.build_ms;
+                r.upload_ms = info.upload_ms;
+                r.structure_bytes = info.structure_bytes;
+                if let Some(s) = &info.stats {
+                    r.nodes = s.nodes;
+                    r.max_leaf_depth = s.max_leaf_depth;
+                    r.sah_cost = s.sah_cost;
+                }
+                r.notes = info.notes.clone();
+                let outcome = (|| -> Result<()> {
+                    let hb = prepared.render(cam)?;
+                    let c = compare(&hb, &refs[i]);
+                    r.coverage = hb.coverage();
+                    r.non_finite = hb.non_finite();
+                    r.errors = c.errors;
+                    r.errors_hit_vs_miss = c.errors_hit_vs_miss;
+                    r.errors_at_edges = c.errors_at_edges;
+                    r.depth_ties = c.depth_ties;
+                    r.edge_ties = c.edge_ties;
+                    r.max_rel_t_err = c.max_rel_t_err;
+                    r.rms_rel_t_err = c.rms_rel_t_err;
+                    if *v == View::Base && c.errors + c.ties() > 0 {
+                        let p = img_dir.join(format!(
+                            "{}_{}_{}_diff.png",
+                            file_safe(&scene.name),
+                            v.name(),
+                            file_safe(&m.name())
+                        ));
+                        render::hitbuffer::save_png(
+                            &render::hitbuffer::diff_image(&hb, &refs[i]),
+                            &p,
+                        )?;
+                    }
+                    drop(hb);
+                    let t = prepared.time(cam, a.warmup, a.reps)?;
+                    let (med, min, max, iqr) = results::summary(&t.render_ms);
+                    r.clock = match t.clock {
+                        render::methods::Clock::Wall => "wall",
+                        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
+                        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
+                    }
+                    .into();
+                    r.render_median_ms = med;
+                    r.render_min_ms = min;
+                    r.render_max_ms = max;
+                    r.render_iqr_ms = iqr;
+                    r.wall_median_ms = results::summary(&t.wall_ms).0;
+                    if med > 0.0 {
+                        r.fps = 1e3 / med;
+                        r.mrays_per_s = (w * h) as f64 / med / 1e3;
+                        r.mtris_per_s = scene.triangle_count() as f64 / med / 1e3;
+                    }
+                    Ok(())
+                })();
+                r.status = match outcome {
+                    Ok(()) => "ok".into(),
+                    Err(e) => format!("failed: {e:#}"),
+                };
+                res.rows.push(r);
+            }
+            pb.inc(1);
+        }
+    }
+    if !res.interrupted {
+        res.sweep = sweep(&a, &methods, w, h, &pb)?;
+        res.interrupted = INTERRUPTED.load(Ordering::SeqCst);
+    }
+    pb.finish_and_clear();
+    write_all(&res, &a.out)?;
+    eprintln!("wrote {}", a.out.join("REPORT.md").display());
+    Ok(())
+}
+
+/// Methods of the scaling sweep: the reference and the fastest-expected of each family.
+const SWEEP_METHODS: [&str; 8] = [
+    "embree",
+    "cpu-cast:bvh",
+    "cpu-raster",
+    "gpu-cast:bvh",
+    "gpu-cast:kdtree",
+    "gpu-cast:octree",
+    "gpu-raster-tiled",
+    "hw-raster",
+];
+
+fn sweep(
+    a: &ReportArgs,
+    methods: &[Method],
+    w: u32,
+    h: u32,
+    pb: &ProgressBar,
+) -> Result<Vec<SweepPoint>> {
+    let mut out = Vec::new();
+    let mut n = 1000usize;
+    let chosen: Vec<Method> = methods
+        .iter()
+        .copied()
+        .filter(|m| SWEEP_METHODS.contains(&m.name().as_str()))
+        .collect();
+    while n <= a.sweep_max {
+        let scene = render::builtin::sphere(n);
+        let cam = camera_for(&scene, View::Base, w, h);
+        let reference = Method::Embree.prepare(&scene)?.render(&cam)?;
+        for m in &chosen {
+            if INTERRUPTED.load(Ordering::SeqCst) {
+                return Ok(out);
+            }
+            pb.set_message(format!("sweep {} / {}", scene.name, m.name()));
+            let mut p = match m.prepare(&scene) {
+                Ok(p) => p,
+                Err(e) => {
+                    pb.println(format!("sweep: {} on {}: {e:#}", m.name(), scene.name));
+                    continue;
+                }
+            };
+            let build_ms = p.build_info().build_ms;
+            let hb = p.render(&cam)?;
+            let errors = compare(&hb, &reference).errors;
+            let t = p.time(&cam, a.warmup, a.reps.min(5))?;
+            out.push(SweepPoint {
+                method: m.name(),
+                scene: scene.name.clone(),
+                triangles: scene.triangle_count(),
+                render_median_ms: results::summary(&t.render_ms).0,
+                build_ms,
+                errors,
+            });
+        }
+        n *= 10;
+    }
+    Ok(out)
+}
+
+pub fn file_safe(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+pub fn write_all(res: &Results, out: &Path) -> Result<()> {
+    std::fs::write(out.join("results.json"), serde_json::to_string_pretty(res)?)?;
+    std::fs::write(out.join("results.csv"), results::to_csv(&res.rows))?;
+    let plot_dir = out.join("plots");
+    std::fs::create_dir_all(&plot_dir)?;
+    let plots = plots::draw_all(res, &plot_dir);
+    let plots = match plots {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("plots not drawn: {e:#}");
+            Vec::new()
+        }
+    };
+    std::fs::write(out.join("REPORT.md"), markdown::report(res, &plots))?;
+    Ok(())
+}

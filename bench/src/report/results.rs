@@ -1,0 +1,133 @@
+//! One result row per scene x view x method, and the files they are written to.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Row {
+    pub scene: String,
+    /// What the scene stands for in the report (a built-in stand-in says so).
+    pub scene_label: String,
+    pub triangles: usize,
+    pub view: String,
+    pub width: u32,
+    pub height: u32,
+    pub method: String,
+    /// "reference", "ray caster" or "rasterizer".
+    pub family: String,
+    pub gpu: bool,
+    /// "ok", or why the row has no figures ("skipped: ...", "failed: ...").
+    pub status: String,
+    /// How `render_*` was timed: wall, gpu-timestamp, wall-submit-wait.
+    pub clock: String,
+    pub reps: usize,
+    pub render_median_ms: f64,
+    pub render_min_ms: f64,
+    pub render_max_ms: f64,
+    /// Interquartile range of the render time, in ms.
+    pub render_iqr_ms: f64,
+    pub wall_median_ms: f64,
+    pub fps: f64,
+    /// Primary rays (pixels) per second over the render median, in millions.
+    pub mrays_per_s: f64,
+    /// Triangles per second over the render median, in millions.
+    pub mtris_per_s: f64,
+    pub build_ms: f64,
+    pub upload_ms: f64,
+    pub structure_bytes: usize,
+    pub nodes: usize,
+    pub max_leaf_depth: u32,
+    pub sah_cost: f64,
+    pub coverage: f64,
+    pub errors: usize,
+    pub errors_hit_vs_miss: usize,
+    pub errors_at_edges: usize,
+    pub depth_ties: usize,
+    pub edge_ties: usize,
+    pub max_rel_t_err: f64,
+    pub rms_rel_t_err: f64,
+    pub non_finite: usize,
+    pub notes: String,
+}
+
+impl Row {
+    pub fn ok(&self) -> bool {
+        self.status == "ok"
+    }
+}
+
+/// A point of the scaling sweep (time against triangle count).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SweepPoint {
+    pub method: String,
+    pub scene: String,
+    pub triangles: usize,
+    pub render_median_ms: f64,
+    pub build_ms: f64,
+    pub errors: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Machine {
+    pub date_utc: String,
+    pub cpu: String,
+    pub cpu_threads: usize,
+    pub os: String,
+    pub gpu_adapter: String,
+    pub gpu_backend: String,
+    pub gpu_driver: String,
+    pub gpu_timestamps: bool,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Results {
+    pub command: String,
+    pub machine: Machine,
+    pub width: u32,
+    pub height: u32,
+    pub reps: usize,
+    pub warmup: usize,
+    /// True when the run was stopped (Ctrl-C) before it finished.
+    pub interrupted: bool,
+    pub rows: Vec<Row>,
+    pub sweep: Vec<SweepPoint>,
+}
+
+pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes";
+
+fn q(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\""))
+}
+
+pub fn to_csv(rows: &[Row]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for r in rows {
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            q(&r.scene), q(&r.scene_label), r.triangles, r.view, r.width, r.height, q(&r.method), q(&r.family), r.gpu, q(&r.status), r.clock, r.reps,
+            r.render_median_ms, r.render_min_ms, r.render_max_ms, r.render_iqr_ms, r.wall_median_ms, r.fps, r.mrays_per_s, r.mtris_per_s,
+            r.build_ms, r.upload_ms, r.structure_bytes, r.nodes, r.max_leaf_depth, r.sah_cost, r.coverage, r.errors, r.errors_hit_vs_miss,
+            r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err, r.rms_rel_t_err, r.non_finite, q(&r.notes)
+        ));
+    }
+    out
+}
+
+/// Median, min, max and interquartile range of a sample.
+pub fn summary(xs: &[f64]) -> (f64, f64, f64, f64) {
+    if xs.is_empty() {
+        return (0.0, 0.0, 0.0, 0.0);
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(|a, b| a.total_cmp(b));
+    let at = |p: f64| {
+        let x = p * (v.len() - 1) as f64;
+        let (i, f) = (x.floor() as usize, x.fract());
+        if i + 1 < v.len() {
+            v[i] * (1.0 - f) + v[i + 1] * f
+        } else {
+            v[i]
+        }
+    };
+    (at(0.5), v[0], v[v.len() - 1], at(0.75) - at(0.25))
+}
