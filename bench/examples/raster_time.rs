@@ -22,6 +22,42 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
+/// Image-space distance in pixels from the centre of pixel (x, y) to the nearest edge
+/// line of triangle `id` projected in f64 with the f32 view-projection matrix (negative:
+/// outside that edge).
+fn edge_distance_px(tris: &accel::Triangles, cam: &render::Camera, id: u32, x: u32, y: u32) -> f64 {
+    let m = cam.view_proj().as_dmat4();
+    let p: Vec<(f64, f64)> = tris
+        .verts(id as usize)
+        .iter()
+        .map(|v| {
+            let c = m * v.as_dvec3().extend(1.0);
+            ((c.x / c.w + 1.0) * cam.width as f64 / 2.0, (1.0 - c.y / c.w) * cam.height as f64 / 2.0)
+        })
+        .collect();
+    let (sx, sy) = (x as f64 + 0.5, y as f64 + 0.5);
+    let area = (p[1].0 - p[0].0) * (p[2].1 - p[0].1) - (p[1].1 - p[0].1) * (p[2].0 - p[0].0);
+    (0..3)
+        .map(|k| {
+            let (a, b) = (p[(k + 1) % 3], p[(k + 2) % 3]);
+            let e = (b.0 - a.0) * (sy - a.1) - (b.1 - a.1) * (sx - a.0);
+            e * area.signum() / ((b.0 - a.0).hypot(b.1 - a.1))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// One line on an error pixel: both answers, the f64 oracle's, and how far (in pixels)
+/// the pixel centre is from the edges of the two triangles.
+fn explain(tris: &accel::Triangles, cam: &render::Camera, hb: &render::HitBuffer, r: &render::HitBuffer, x: u32, y: u32) -> String {
+    let i = (y * cam.width + x) as usize;
+    let oracle = render::cpu_cast::brute_f64(tris, &cam.raygen().ray(x, y));
+    let dist = |id: u32| if id == render::HitBuffer::NONE { f64::NAN } else { edge_distance_px(tris, cam, id, x, y) };
+    format!(
+        "({x},{y}): method id {} t {:.7} (edge dist {:.2e} px) | embree id {} t {:.7} u {:.3e} v {:.3e} (edge dist {:.2e} px) | f64 id {} t {:.7}",
+        hb.prim[i], hb.t[i], dist(hb.prim[i]), r.prim[i], r.t[i], r.u[i], r.v[i], dist(r.prim[i]), oracle.prim, oracle.t
+    )
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str| {
@@ -118,6 +154,9 @@ fn main() -> Result<()> {
                     c.depth_ties,
                     c.edge_ties
                 );
+                for &(x, y) in &c.first_errors {
+                    println!("    error pixel {}", explain(&tris, &cam, &hb, &reference, x, y));
+                }
             }
             // Workgroup size of the per-triangle kernel: how the few large triangles of a
             // scene share warps decides their cost.

@@ -72,6 +72,8 @@ enum Cmd {
     Methods,
     /// The benchmark report: every scene x view x method timed and validated against Embree.
     Report(crate::report::ReportArgs),
+    /// Stress cases (huge offsets, slivers, degenerate and coincident triangles, camera inside a closed mesh, axis-parallel and grazing rays, near/far extremes) for every method: errors vs the f64 oracle and Embree, leaks, NaN/inf, time.
+    Stress(crate::stress::StressArgs),
     /// Rewrite REPORT.md and the plots of a report folder from its results.json.
     Replot {
         /// The report folder (holding results.json).
@@ -142,6 +144,7 @@ pub fn run() -> Result<()> {
                 .join(" ");
             crate::report::run(&args, assets, command)?;
         }
+        Cmd::Stress(args) => crate::stress::run(&args)?,
         Cmd::Replot { dir } => {
             let path = dir.join("results.json");
             let text = std::fs::read_to_string(&path)

@@ -3,6 +3,7 @@
 mod build_table;
 mod cli;
 mod report;
+mod stress;
 
 fn main() {
     if let Err(e) = cli::run() {

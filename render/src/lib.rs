@@ -12,6 +12,7 @@ pub mod hitbuffer;
 pub mod methods;
 pub mod raster;
 pub mod scene;
+pub mod stress;
 
 pub use camera::{Camera, View};
 pub use hitbuffer::{compare, Comparison, HitBuffer};

@@ -697,7 +697,7 @@ fn row_spans_never_drop_a_covered_sample() {
     for id in 0..3000u32 {
         // Mostly small and thin triangles, some large, some nearly horizontal edges.
         let c = Vec2::new(rng.gen_range(-1.2..1.2), rng.gen_range(-1.2..1.2));
-        let s = if rng.gen_bool(0.2) { 1.5 } else { 0.15 };
+        let s = if rng.gen_bool(0.4) { 1.5 } else { 0.15 };
         let mut p = || {
             c + Vec2::new(
                 rng.gen_range(-s..s),

@@ -353,14 +353,14 @@ fn tiled_params_are_checked() {
     }
 }
 
-/// A bin raster batch of the Cornell box's large triangles with 4 px bins walks more
+/// A bin raster batch of the Cornell box's large triangles with 2 px bins walks more
 /// than 65535 (triangle, bin) pairs in one invocation: llvmpipe stops such loops, and the
 /// renderer must say so instead of returning an incomplete image; a GPU renders it.
 #[test]
 fn tiled_reports_loops_cut_short_by_the_adapter() {
     let scene = render::load_scene("cornell", None).unwrap();
     let cam = &cameras(&scene, 640, 480)[1].1;
-    let mut g = tiled(&scene, 4, 4);
+    let mut g = tiled(&scene, 2, 2);
     let ctx = render::gpu::GpuContext::shared().unwrap();
     match g.render(cam) {
         Err(e) => {

@@ -13,12 +13,19 @@
 //!   recomputes each fragment with the same code, so it finds the same depth bits.
 //!
 //! A per-pixel resolve pass (`raster_resolve_pass.wgsl` over `raster_resolve.wgsl`'s
-//! `resolve_hit`) then turns the key into the HitBuffer
-//! entry from the pixel's ray against the original triangle (common.wgsl's
-//! `primary_ray` and `ray_triangle`). Because the key order is total, every run gives
-//! the same bits. Large triangles are this design's weakness: one invocation loops over
-//! every pixel of its rectangle (a screen-filling triangle is one thread for the whole
-//! image).
+//! `resolve_hit`) then turns the key into the HitBuffer entry from the pixel's ray
+//! against the original triangle (common.wgsl's `primary_ray` and `ray_triangle`).
+//! Because the key order is total, every run gives the same bits.
+//!
+//! Large triangles are this design's weakness: one invocation walks every pixel of its
+//! triangle (row spans, four samples per iteration), so a screen-filling triangle is one
+//! thread for the whole image, and triangles sharing a warp wait for the slowest lane.
+//! [`default_workgroup`] gives scenes of few triangles one triangle per workgroup.
+//! Edge functions and sample positions use explicit `fma` and the per-piece code has one
+//! call site, so the compiler's contraction choices cannot differ between the two
+//! triangles of a shared edge (watertightness). On llvmpipe, which silently ends a
+//! shader invocation's loops after 65535 iterations in all, a triangle that needs more
+//! is counted and `render`/`time` return an error (tests render small images there).
 
 use super::setup::Cull;
 use crate::camera::{Camera, RayGen};

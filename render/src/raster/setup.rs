@@ -169,6 +169,9 @@ pub struct Fragment {
 pub const ROW_SPAN_MIN_SLOPE: f32 = 1e-2;
 /// Pixels added on each side of a row's span for rounding (of x* and of the sample test).
 pub const ROW_SPAN_MARGIN: f32 = 2.0;
+/// Rectangles narrower than this many pixels are scanned whole: narrowing would cost
+/// more than the samples it saves.
+pub const ROW_SPAN_MIN_WIDTH: u32 = 16;
 
 impl ScreenTri {
     /// Columns `(x0, x1)` of the row at NDC `sy` that may hold covered samples: the
@@ -178,6 +181,9 @@ impl ScreenTri {
     /// only the number of samples tested. `None` when empty.
     #[inline]
     pub fn row_span(&self, sy: f32, vp: &Viewport) -> Option<(u32, u32)> {
+        if self.rect.x1 - self.rect.x0 < ROW_SPAN_MIN_WIDTH {
+            return Some((self.rect.x0, self.rect.x1));
+        }
         let (mut lo, mut hi) = (self.rect.x0 as f32, self.rect.x1 as f32);
         for e in &self.edges {
             if !(e.dy.abs() >= ROW_SPAN_MIN_SLOPE * e.dx.abs()) || e.dy == 0.0 {
@@ -190,9 +196,9 @@ impl ScreenTri {
             }
             // The value grows with x when -sign * dy > 0: inside to the right of x*.
             if -e.sign * e.dy > 0.0 {
-                lo = lo.max(px.floor() - ROW_SPAN_MARGIN);
+                lo = lo.max(floor(px) - ROW_SPAN_MARGIN);
             } else {
-                hi = hi.min(px.ceil() + ROW_SPAN_MARGIN);
+                hi = hi.min(ceil(px) + ROW_SPAN_MARGIN);
             }
         }
         (lo <= hi).then(|| (lo as u32, hi as u32))
@@ -236,6 +242,23 @@ impl ScreenTri {
     }
 }
 
+/// `f32::floor` without the libm call that x86-64 without SSE4.1 makes of it (it is hot
+/// in setup and row spans); the same value for every finite input.
+#[inline(always)]
+fn floor(x: f32) -> f32 {
+    if !(x.abs() < 8_388_608.0) {
+        return x; // |x| >= 2^23 is integral already (or NaN, passed on)
+    }
+    let i = x as i32 as f32;
+    if i > x { i - 1.0 } else { i }
+}
+
+/// `f32::ceil`, as `floor` above.
+#[inline(always)]
+fn ceil(x: f32) -> f32 {
+    -floor(-x)
+}
+
 /// Whether fragment `(inv_w, id)` beats the stored `(best_inv_w, best_id)`: nearer, or
 /// as near with a lower id. `best_id == u32::MAX` with `best_inv_w == 0` is empty.
 #[inline(always)]
@@ -271,8 +294,22 @@ pub fn setup_triangle(
         return SetupOutcome::Culled;
     }
     let orient = if det > 0.0 { 1.0 } else { -1.0 };
-    let poly = clip::clip_triangle(c[0], c[1], c[2]);
     let clipped = (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0;
+    if !clipped {
+        // The common case, without the clipper's 9-vertex buffers.
+        let v = [
+            ClipVertex { pos: c[0], bary: Vec3::X },
+            ClipVertex { pos: c[1], bary: Vec3::Y },
+            ClipVertex { pos: c[2], bary: Vec3::Z },
+        ];
+        let t = screen_triangle(id, &v, orient, vp);
+        let pieces = t.is_some() as usize;
+        if let Some(t) = t {
+            emit(t);
+        }
+        return SetupOutcome::Emitted { pieces, clipped };
+    }
+    let poly = clip::clip_triangle(c[0], c[1], c[2]);
     if poly.triangle_count() == 0 {
         return SetupOutcome::Clipped;
     }
@@ -325,10 +362,10 @@ pub fn pixel_rect(p: [Vec2; 3], vp: &Viewport) -> Option<PixelRect> {
         return None;
     }
     // Invert sx = (x + 0.5) * sx_scale - 1 and sy = 1 - (y + 0.5) * sy_scale.
-    let fx0 = ((min.x + 1.0) / vp.sx_scale - 0.5).floor() - 1.0;
-    let fx1 = ((max.x + 1.0) / vp.sx_scale - 0.5).ceil() + 1.0;
-    let fy0 = ((1.0 - max.y) / vp.sy_scale - 0.5).floor() - 1.0;
-    let fy1 = ((1.0 - min.y) / vp.sy_scale - 0.5).ceil() + 1.0;
+    let fx0 = floor((min.x + 1.0) / vp.sx_scale - 0.5) - 1.0;
+    let fx1 = ceil((max.x + 1.0) / vp.sx_scale - 0.5) + 1.0;
+    let fy0 = floor((1.0 - max.y) / vp.sy_scale - 0.5) - 1.0;
+    let fy1 = ceil((1.0 - min.y) / vp.sy_scale - 0.5) + 1.0;
     let (wm, hm) = ((vp.width - 1) as f32, (vp.height - 1) as f32);
     if fx1 < 0.0 || fy1 < 0.0 || fx0 > wm || fy0 > hm {
         return None;

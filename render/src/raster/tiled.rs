@@ -14,8 +14,19 @@
 //! 2. **Bin raster** (`tiled_bin.wgsl`): screen triangles into `bin_size` px bins by
 //!    their rectangles, through a (bin, batch) count matrix and its scan: each bin's list
 //!    is in triangle order.
-//! 3. **Coarse raster** (`tiled_coarse.wgsl`): one workgroup per bin; each tile of the
-//!    bin keeps, in order, the triangles whose rectangle touches it; counts, scan, fill.
+//! 3. **Coarse raster** (`tiled_coarse.wgsl`): each bin's list cut into batches of 256
+//!    entries, one workgroup per (bin, batch) (an indirect dispatch: the batch count is
+//!    known on the GPU only); each tile of the bin keeps, in order, the triangles whose
+//!    rectangle touches it; counts per (bin, tile, batch), scan, fill. Every invocation
+//!    runs a bounded number of loop iterations, so long bin lists spread over many
+//!    workgroups.
+//!
+//! **Adapters that cut loops.** llvmpipe (lavapipe, CI) stops all loops of a shader
+//! invocation after 65535 iterations in all. The kernels check that each loop ran to
+//! its own end and count the invocations that did not; a non-zero count is an error
+//! (never a silently incomplete image). Only the bin raster (batch x bins touched) and
+//! the fine raster (a tile's list) can run long, for large triangles over many small
+//! bins or for tiles under very many triangles.
 //! 4. **Fine raster** (`tiled_fine.wgsl`): one workgroup per `tile_size` px tile, one
 //!    invocation per pixel, the depth test in registers on `(1/w larger, then id
 //!    smaller)`, no atomics on the framebuffer; then `t`, `u`, `v` from the pixel's ray
@@ -1019,7 +1030,7 @@ impl TiledRenderer {
     fn check_cut(&self, s: &[u32; STATUS_SLOTS]) -> Result<()> {
         if s[ST_CUT] > 0 {
             bail!(
-                "gpu-raster-tiled: {} invocations had their loops cut short on {}: the adapter stops a shader invocation's loops after a fixed number of iterations in all (llvmpipe: 65535) and a bin batch or a tile list was longer; use smaller bins ({}) or tiles ({}), or a GPU",
+                "gpu-raster-tiled: {} invocations had their loops cut short on {}: the adapter stops a shader invocation's loops after a fixed number of iterations in all (llvmpipe: 65535), and a bin-raster batch (triangles x bins) or a tile list (bins {} px, tiles {} px) needed more; other bin and tile sizes or a smaller image may fit, or use a GPU",
                 s[ST_CUT],
                 self.ctx.info.name,
                 self.params.bin_size,

@@ -244,8 +244,8 @@ fn sample_tri(t: ScreenTri, s: vec2f) -> Fragment {
 }
 
 // setup::ScreenTri::row_span: the columns (x, y inclusive) of the row at NDC sy that
-// may hold covered samples, rect narrowed by the steep edges and widened by 2 pixels;
-// empty when x > y.
+// may hold covered samples, rect narrowed by the steep edges and widened by 2 pixels
+// (rects under 16 pixels wide are scanned whole); empty when x > y.
 const ROW_SPAN_MIN_SLOPE: f32 = 1e-2;
 const ROW_SPAN_MARGIN: f32 = 2.0;
 
@@ -265,7 +265,12 @@ fn edge_bound(e: Edge, sy: f32, rg: RayGen, span: ptr<function, vec2f>) {
     }
 }
 
+const ROW_SPAN_MIN_WIDTH: u32 = 16u;
+
 fn row_span(t: ScreenTri, sy: f32, rg: RayGen) -> vec2u {
+    if t.rect.z - t.rect.x < ROW_SPAN_MIN_WIDTH {
+        return vec2u(t.rect.x, t.rect.z);
+    }
     var span = vec2f(f32(t.rect.x), f32(t.rect.z));
     edge_bound(t.e0, sy, rg, &span);
     edge_bound(t.e1, sy, rg, &span);

@@ -1,0 +1,211 @@
+//! `bench stress`: every stress case (`render::stress`) for every method, as a table on
+//! stdout (or JSON), and `stress.json` + `STRESS.md` in the output folder.
+
+use anyhow::{bail, Context, Result};
+use render::stress::{self, StressRow};
+use render::Method;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Clone)]
+pub struct StressArgs {
+    /// Image size WxH (some cameras use the next odd size with an exact centre ray).
+    #[arg(long, default_value = "160x120")]
+    pub size: String,
+    /// Comma-separated case names (default: all; see the table for the names).
+    #[arg(long)]
+    pub cases: Option<String>,
+    /// Comma-separated method names (default: every registered method).
+    #[arg(long)]
+    pub methods: Option<String>,
+    /// Print the rows as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Output folder for stress.json and STRESS.md.
+    #[arg(long, default_value = "reports/stress-latest")]
+    pub out: PathBuf,
+}
+
+fn opt(v: Option<usize>) -> String {
+    v.map_or("-".into(), |x| x.to_string())
+}
+
+/// The table of the rows, as Markdown (also printed).
+pub fn table(rows: &[StressRow]) -> String {
+    let mut s = String::new();
+    s.push_str("| case | method | errors vs f64 (hit/miss) | errors vs embree | ties vs f64 | leaks | non-finite | max rel err | ms | status |\n");
+    s.push_str("|---|---|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    for r in rows {
+        let status = r.status.replace('|', "/").replace('\n', " ");
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} ({}) | {} | {} | {} | {} | {:.2e} | {:.1} | {} |",
+            r.case,
+            r.method,
+            opt(r.errors_vs_f64),
+            opt(r.hit_miss_vs_f64),
+            opt(r.errors_vs_embree),
+            opt(r.ties_vs_f64),
+            opt(r.leaks),
+            r.non_finite,
+            r.max_rel_err,
+            r.ms,
+            status
+        );
+    }
+    s
+}
+
+/// Per case, the methods that differ from the f64 oracle, leak, write non-finite
+/// values or fail (a Markdown list); cases where every method agrees are named at the end.
+pub fn breaks(rows: &[StressRow]) -> String {
+    let mut s = String::new();
+    let mut clean = Vec::new();
+    let mut cases: Vec<&str> = Vec::new();
+    for r in rows {
+        if !cases.contains(&r.case.as_str()) {
+            cases.push(&r.case);
+        }
+    }
+    for case in cases {
+        let bad: Vec<String> = rows
+            .iter()
+            .filter(|r| r.case == case)
+            .filter_map(|r| {
+                let mut what = Vec::new();
+                if !r.ok() && !r.status.starts_with("skipped") {
+                    what.push(r.status.clone());
+                }
+                if let Some(e) = r.errors_vs_f64.filter(|&e| e > 0) {
+                    what.push(format!(
+                        "{e} errors vs f64 ({:.2}% of {} pixels, {} hit/miss, max rel err {:.2e})",
+                        100.0 * e as f64 / r.pixels.max(1) as f64,
+                        r.pixels,
+                        r.hit_miss_vs_f64.unwrap_or(0),
+                        r.max_rel_err
+                    ));
+                }
+                if let Some(l) = r.leaks.filter(|&l| l > 0) {
+                    what.push(format!("{l} leaks"));
+                }
+                if r.non_finite > 0 {
+                    what.push(format!("{} NaN/inf values", r.non_finite));
+                }
+                (!what.is_empty()).then(|| format!("`{}`: {}", r.method, what.join(", ")))
+            })
+            .collect();
+        if bad.is_empty() {
+            clean.push(case);
+        } else {
+            let _ = writeln!(s, "- **{case}**: {}", bad.join("; "));
+        }
+    }
+    if !clean.is_empty() {
+        let _ = writeln!(
+            s,
+            "- every method agrees with the f64 oracle (ties aside) on: {}",
+            clean.join(", ")
+        );
+    }
+    s
+}
+
+pub fn run(args: &StressArgs) -> Result<()> {
+    let (w, h) = crate::cli::parse_size(&args.size)?;
+    let methods: Vec<Method> = match &args.methods {
+        Some(list) => list
+            .split(',')
+            .map(|m| Method::parse(m.trim()))
+            .collect::<Result<_>>()?,
+        None => Method::all(),
+    };
+    let names: Vec<String> = match &args.cases {
+        Some(list) => {
+            let known = stress::case_names();
+            let v: Vec<String> = list.split(',').map(|c| c.trim().to_string()).collect();
+            for c in &v {
+                if !known.contains(&c.as_str()) {
+                    bail!(
+                        "unknown stress case '{c}'; the cases are: {}",
+                        known.join(", ")
+                    );
+                }
+            }
+            v
+        }
+        None => stress::case_names().into_iter().map(String::from).collect(),
+    };
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    for name in &names {
+        let Some(case) = stress::build_case(name, w, h) else {
+            eprintln!("{name}: not available here (assets folder not found), skipped");
+            continue;
+        };
+        eprintln!(
+            "{}: {} triangles, {} camera(s){}",
+            case.name,
+            case.scene.triangle_count(),
+            case.cameras.len(),
+            if case.closed_inside {
+                ", every ray must hit"
+            } else {
+                ""
+            }
+        );
+        notes.push((
+            case.name.clone(),
+            case.scene.triangle_count(),
+            case.cameras.len(),
+            case.closed_inside,
+            case.notes.clone(),
+        ));
+        rows.extend(stress::run_case(&case, &methods));
+    }
+    let md_table = table(&rows);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        print!("{md_table}");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let json = serde_json::json!({
+        "width": w, "height": h, "seed": stress::SEED,
+        "tie_rel_t": render::hitbuffer::TIE_REL_T, "tie_edge_bary": render::hitbuffer::TIE_EDGE_BARY,
+        "cases": notes.iter().map(|(n, t, c, ci, no)| serde_json::json!({
+            "name": n, "triangles": t, "cameras": c, "closed_inside": ci, "notes": no})).collect::<Vec<_>>(),
+        "rows": rows,
+    });
+    let jp = args.out.join("stress.json");
+    std::fs::write(&jp, serde_json::to_string_pretty(&json)?)
+        .with_context(|| format!("{}: cannot write", jp.display()))?;
+    let mut md = String::new();
+    let _ = writeln!(md, "# Stress cases\n\nImage {w}x{h} per camera; figures summed over each case's cameras. References: the f64 brute-force caster (`cpu-cast:brute-f64`) and Embree (robust flag). Ties and errors as in `render::hitbuffer::compare`; *leaks* are misses in cases where every ray must hit; *max rel err* is the largest `|t - t_f64| / t_f64` where both hit; *ms* is one render per camera, wall clock, after a cold prepare.\n");
+    md.push_str("## Cases\n\n| case | triangles | cameras | every ray hits | what |\n|---|---:|---:|---|---|\n");
+    for (n, t, c, ci, no) in &notes {
+        let _ = writeln!(
+            md,
+            "| {n} | {t} | {c} | {} | {no} |",
+            if *ci { "yes" } else { "no" }
+        );
+    }
+    md.push_str("\n## What breaks\n\n");
+    md.push_str(&breaks(&rows));
+    md.push_str("\n## Results\n\n");
+    md.push_str(&md_table);
+    let mp = args.out.join("STRESS.md");
+    std::fs::write(&mp, md).with_context(|| format!("{}: cannot write", mp.display()))?;
+    let failed = rows
+        .iter()
+        .filter(|r| !r.ok() && !r.status.starts_with("skipped"))
+        .count();
+    eprintln!(
+        "{} rows, {} failed; wrote {} and {}",
+        rows.len(),
+        failed,
+        jp.display(),
+        mp.display()
+    );
+    Ok(())
+}
