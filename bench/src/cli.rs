@@ -79,6 +79,8 @@ enum Cmd {
         /// The report folder (holding results.json).
         dir: PathBuf,
     },
+    /// Fit the cost model of the `auto` method from a report's results.json (per method ms = a + b*triangles + c*covered_pixels) and print its quality.
+    FitCostModel(crate::cost_model::FitArgs),
     /// Build every acceleration structure for a scene and print its statistics table.
     Build {
         /// Scene (as for render).
@@ -145,6 +147,7 @@ pub fn run() -> Result<()> {
             crate::report::run(&args, assets, command)?;
         }
         Cmd::Stress(args) => crate::stress::run(&args)?,
+        Cmd::FitCostModel(args) => crate::cost_model::run(&args)?,
         Cmd::Replot { dir } => {
             let path = dir.join("results.json");
             let text = std::fs::read_to_string(&path)

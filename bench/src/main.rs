@@ -2,6 +2,7 @@
 
 mod build_table;
 mod cli;
+mod cost_model;
 mod report;
 mod stress;
 

@@ -3,6 +3,8 @@
 
 pub use accel;
 
+pub mod analysis;
+pub mod auto;
 pub mod builtin;
 pub mod camera;
 pub mod cpu_cast;

@@ -28,6 +28,8 @@ pub enum Method {
     /// Laine–Karras style tiled rasterizer in WGSL compute (setup, bin, coarse, fine),
     /// `raster::tiled`.
     GpuRasterTiled,
+    /// Picks the method predicted fastest for the scene and view (`auto`).
+    Auto,
 }
 
 impl Method {
@@ -44,6 +46,7 @@ impl Method {
         );
         v.push(Method::HwRaster);
         v.push(Method::GpuRasterTiled);
+        v.push(Method::Auto);
         v
     }
 
@@ -57,6 +60,7 @@ impl Method {
             Method::GpuCast(k) => format!("gpu-cast:{}", k.name()),
             Method::HwRaster => "hw-raster".into(),
             Method::GpuRasterTiled => "gpu-raster-tiled".into(),
+            Method::Auto => "auto".into(),
         }
     }
 
@@ -76,15 +80,20 @@ impl Method {
             })
     }
 
-    /// Whether the method runs on the GPU (and so needs an adapter).
+    /// Whether the method runs on the GPU (and so needs an adapter). `auto` runs on
+    /// the GPU exactly when it picks among GPU methods: when a non-CPU-emulated adapter
+    /// exists (`auto::uses_gpu`, which opens the shared GPU context).
     pub fn is_gpu(&self) -> bool {
-        matches!(
-            self,
-            Method::GpuCast(_)
-                | Method::HwRaster
-                | Method::GpuRasterTriangle
-                | Method::GpuRasterTiled
-        )
+        match self {
+            Method::Auto => crate::auto::uses_gpu(),
+            _ => matches!(
+                self,
+                Method::GpuCast(_)
+                    | Method::HwRaster
+                    | Method::GpuRasterTriangle
+                    | Method::GpuRasterTiled
+            ),
+        }
     }
 
     /// Builds what the method needs for `scene` (structure, GPU buffers).
@@ -112,6 +121,7 @@ impl Method {
             Method::GpuCast(kind) => Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind)?),
             Method::HwRaster => Box::new(crate::raster::hw::HwRasterRenderer::new(scene)?),
             Method::GpuRasterTiled => Box::new(crate::raster::tiled::TiledRenderer::new(scene)?),
+            Method::Auto => Box::new(crate::auto::AutoRenderer::new(scene)?),
         })
     }
 }
