@@ -21,7 +21,10 @@ fn scene() -> render::Scene {
 fn rays(scene: &render::Scene) -> Vec<accel::Ray> {
     let cam = camera_for(scene, View::Base, 320, 180);
     let rg = cam.raygen();
-    (0..180).flat_map(|y| (0..320).map(move |x| (x, y))).map(|(x, y)| rg.ray(x, y)).collect()
+    (0..180)
+        .flat_map(|y| (0..320).map(move |x| (x, y)))
+        .map(|(x, y)| rg.ray(x, y))
+        .collect()
 }
 
 fn builds(c: &mut Criterion) {
@@ -29,10 +32,15 @@ fn builds(c: &mut Criterion) {
     let tris = s.triangles();
     let mut g = c.benchmark_group(format!("build/{}", s.name));
     g.sample_size(10);
-    for kind in StructureKind::ALL.into_iter().filter(|k| *k != StructureKind::Brute) {
+    for kind in StructureKind::ALL
+        .into_iter()
+        .filter(|k| *k != StructureKind::Brute)
+    {
         g.bench_function(kind.name(), |b| b.iter(|| black_box(build(kind, &tris))));
     }
-    g.bench_function("embree", |b| b.iter(|| black_box(render::embree::EmbreeScene::new(&s, true).unwrap())));
+    g.bench_function("embree", |b| {
+        b.iter(|| black_box(render::embree::EmbreeScene::new(&s, true).unwrap()))
+    });
     g.finish();
 }
 
@@ -43,21 +51,32 @@ fn traversal(c: &mut Criterion) {
     let mut g = c.benchmark_group(format!("trace/{}", s.name));
     g.sample_size(10);
     g.throughput(Throughput::Elements(rays.len() as u64));
-    for kind in StructureKind::ALL.into_iter().filter(|k| *k != StructureKind::Brute) {
+    for kind in StructureKind::ALL
+        .into_iter()
+        .filter(|k| *k != StructureKind::Brute)
+    {
         let a = build(kind, &tris);
-        g.bench_with_input(BenchmarkId::from_parameter(kind.name()), &rays, |b, rays| {
-            b.iter(|| {
-                let mut hits = 0u32;
-                for r in rays {
-                    hits += a.intersect(&tris, r).is_hit() as u32;
-                }
-                black_box(hits)
-            })
-        });
+        g.bench_with_input(
+            BenchmarkId::from_parameter(kind.name()),
+            &rays,
+            |b, rays| {
+                b.iter(|| {
+                    let mut hits = 0u32;
+                    for r in rays {
+                        hits += a.intersect(&tris, r).is_hit() as u32;
+                    }
+                    black_box(hits)
+                })
+            },
+        );
     }
     for robust in [true, false] {
         let e = render::embree::EmbreeScene::new(&s, robust).unwrap();
-        let name = if robust { "embree-robust" } else { "embree-default" };
+        let name = if robust {
+            "embree-robust"
+        } else {
+            "embree-default"
+        };
         g.bench_with_input(BenchmarkId::from_parameter(name), &rays, |b, rays| {
             b.iter(|| {
                 let mut hits = 0u32;

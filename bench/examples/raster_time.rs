@@ -32,7 +32,10 @@ fn edge_distance_px(tris: &accel::Triangles, cam: &render::Camera, id: u32, x: u
         .iter()
         .map(|v| {
             let c = m * v.as_dvec3().extend(1.0);
-            ((c.x / c.w + 1.0) * cam.width as f64 / 2.0, (1.0 - c.y / c.w) * cam.height as f64 / 2.0)
+            (
+                (c.x / c.w + 1.0) * cam.width as f64 / 2.0,
+                (1.0 - c.y / c.w) * cam.height as f64 / 2.0,
+            )
         })
         .collect();
     let (sx, sy) = (x as f64 + 0.5, y as f64 + 0.5);
@@ -48,10 +51,23 @@ fn edge_distance_px(tris: &accel::Triangles, cam: &render::Camera, id: u32, x: u
 
 /// One line on an error pixel: both answers, the f64 oracle's, and how far (in pixels)
 /// the pixel centre is from the edges of the two triangles.
-fn explain(tris: &accel::Triangles, cam: &render::Camera, hb: &render::HitBuffer, r: &render::HitBuffer, x: u32, y: u32) -> String {
+fn explain(
+    tris: &accel::Triangles,
+    cam: &render::Camera,
+    hb: &render::HitBuffer,
+    r: &render::HitBuffer,
+    x: u32,
+    y: u32,
+) -> String {
     let i = (y * cam.width + x) as usize;
     let oracle = render::cpu_cast::brute_f64(tris, &cam.raygen().ray(x, y));
-    let dist = |id: u32| if id == render::HitBuffer::NONE { f64::NAN } else { edge_distance_px(tris, cam, id, x, y) };
+    let dist = |id: u32| {
+        if id == render::HitBuffer::NONE {
+            f64::NAN
+        } else {
+            edge_distance_px(tris, cam, id, x, y)
+        }
+    };
     format!(
         "({x},{y}): method id {} t {:.7} (edge dist {:.2e} px) | embree id {} t {:.7} u {:.3e} v {:.3e} (edge dist {:.2e} px) | f64 id {} t {:.7}",
         hb.prim[i], hb.t[i], dist(hb.prim[i]), r.prim[i], r.t[i], r.u[i], r.v[i], dist(r.prim[i]), oracle.prim, oracle.t
@@ -155,7 +171,10 @@ fn main() -> Result<()> {
                     c.edge_ties
                 );
                 for &(x, y) in &c.first_errors {
-                    println!("    error pixel {}", explain(&tris, &cam, &hb, &reference, x, y));
+                    println!(
+                        "    error pixel {}",
+                        explain(&tris, &cam, &hb, &reference, x, y)
+                    );
                 }
             }
             // Workgroup size of the per-triangle kernel: how the few large triangles of a

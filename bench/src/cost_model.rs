@@ -77,7 +77,9 @@ fn fit(x: &[[f64; 3]], y: &[f64]) -> [f64; 3] {
     }
     let mut best = ([0.0; 3], f64::INFINITY);
     for mask in 1u32..8 {
-        let cols: Vec<usize> = (0..3).filter(|k| mask & (1 << k) != 0 && scale[*k] > 0.0).collect();
+        let cols: Vec<usize> = (0..3)
+            .filter(|k| mask & (1 << k) != 0 && scale[*k] > 0.0)
+            .collect();
         if cols.is_empty() || cols.len() != (mask.count_ones() as usize) {
             continue;
         }
@@ -173,7 +175,12 @@ pub fn run(args: &FitArgs) -> Result<()> {
         let [a, b, c] = fit(&x, &y);
         let pred: Vec<f64> = x.iter().map(|r| a + b * r[1] + c * r[2]).collect();
         let r2 = r2_log(&pred, &y);
-        let rel = pred.iter().zip(&y).map(|(p, y)| (p / y - 1.0).abs()).sum::<f64>() / y.len() as f64;
+        let rel = pred
+            .iter()
+            .zip(&y)
+            .map(|(p, y)| (p / y - 1.0).abs())
+            .sum::<f64>()
+            / y.len() as f64;
         println!(
             "{:<22} {:>4} {:>11.4e} {:>11.4e} {:>11.4e} {:>8.3} {:>8.1}%",
             name,
@@ -224,7 +231,10 @@ pub fn run(args: &FitArgs) -> Result<()> {
 fn regret(model: &CostModel, ok: &[&Row], gpu: bool) -> (f64, f64) {
     let mut pairs: BTreeMap<(&str, &str), Vec<&Row>> = BTreeMap::new();
     for r in ok {
-        pairs.entry((r.scene.as_str(), r.view.as_str())).or_default().push(r);
+        pairs
+            .entry((r.scene.as_str(), r.view.as_str()))
+            .or_default()
+            .push(r);
     }
     println!(
         "\n{} candidates: pick (predicted ms, measured ms) vs measured fastest",
@@ -290,10 +300,16 @@ mod tests {
 
     #[test]
     fn fit_recovers_exact_nonnegative_coefficients() {
-        let x: Vec<[f64; 3]> = [(32.0, 1e6), (1e5, 3e5), (4e4, 8e5), (7e4, 2e6), (1.3e4, 5e5)]
-            .iter()
-            .map(|&(t, p)| [1.0, t, p])
-            .collect();
+        let x: Vec<[f64; 3]> = [
+            (32.0, 1e6),
+            (1e5, 3e5),
+            (4e4, 8e5),
+            (7e4, 2e6),
+            (1.3e4, 5e5),
+        ]
+        .iter()
+        .map(|&(t, p)| [1.0, t, p])
+        .collect();
         let y: Vec<f64> = x.iter().map(|r| 0.2 + 3e-5 * r[1] + 7e-8 * r[2]).collect();
         let c = fit(&x, &y);
         for (got, want) in c.iter().zip([0.2, 3e-5, 7e-8]) {

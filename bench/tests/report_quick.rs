@@ -8,7 +8,15 @@ fn quick_report_writes_files_that_parse() {
     let out = std::env::temp_dir().join(format!("accel-report-quick-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let status = Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args(["report", "--quick", "--scenes", "cornell,sphere:2000", "--sweep-max", "1000", "--out"])
+        .args([
+            "report",
+            "--quick",
+            "--scenes",
+            "cornell,sphere:2000",
+            "--sweep-max",
+            "1000",
+            "--out",
+        ])
         .arg(&out)
         .status()
         .expect("run bench");
@@ -16,14 +24,31 @@ fn quick_report_writes_files_that_parse() {
     let json = std::fs::read_to_string(out.join("results.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    let methods = Command::new(env!("CARGO_BIN_EXE_bench")).arg("methods").output().unwrap();
+    let methods = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .arg("methods")
+        .output()
+        .unwrap();
     let n_methods = String::from_utf8(methods.stdout).unwrap().lines().count();
-    assert_eq!(rows.len(), 2 * 2 * n_methods, "one row per scene x view x method");
+    assert_eq!(
+        rows.len(),
+        2 * 2 * n_methods,
+        "one row per scene x view x method"
+    );
     for r in rows {
         let status = r["status"].as_str().unwrap();
-        assert!(status == "ok" || status.starts_with("skipped") || status.starts_with("failed: no GPU adapter"), "{}: {status}", r["method"]);
+        assert!(
+            status == "ok"
+                || status.starts_with("skipped")
+                || status.starts_with("failed: no GPU adapter"),
+            "{}: {status}",
+            r["method"]
+        );
         if status == "ok" {
-            assert!(r["render_median_ms"].as_f64().unwrap() > 0.0, "{}", r["method"]);
+            assert!(
+                r["render_median_ms"].as_f64().unwrap() > 0.0,
+                "{}",
+                r["method"]
+            );
             assert_eq!(r["non_finite"].as_u64().unwrap(), 0, "{}", r["method"]);
         }
     }
@@ -39,7 +64,12 @@ fn quick_report_writes_files_that_parse() {
         let ms = format!("| {:.3} |", r["render_median_ms"].as_f64().unwrap());
         assert!(md.contains(&ms), "REPORT.md lacks {ms} of {}", r["method"]);
     }
-    for plot in ["time_per_method.svg", "error_vs_time.svg", "scaling.svg", "build_vs_render.svg"] {
+    for plot in [
+        "time_per_method.svg",
+        "error_vs_time.svg",
+        "scaling.svg",
+        "build_vs_render.svg",
+    ] {
         let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
         assert!(svg.starts_with("<svg") || svg.contains("<svg"), "{plot}");
     }

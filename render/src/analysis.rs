@@ -143,10 +143,26 @@ impl SceneAnalysis {
                     (1.0 - (c.y / c.w) as f64) * 0.5 * h as f64,
                 ]
             });
-            let x0 = s.iter().map(|q| q[0]).fold(f64::INFINITY, f64::min).max(0.0);
-            let x1 = s.iter().map(|q| q[0]).fold(f64::NEG_INFINITY, f64::max).min(w as f64);
-            let y0 = s.iter().map(|q| q[1]).fold(f64::INFINITY, f64::min).max(0.0);
-            let y1 = s.iter().map(|q| q[1]).fold(f64::NEG_INFINITY, f64::max).min(h as f64);
+            let x0 = s
+                .iter()
+                .map(|q| q[0])
+                .fold(f64::INFINITY, f64::min)
+                .max(0.0);
+            let x1 = s
+                .iter()
+                .map(|q| q[0])
+                .fold(f64::NEG_INFINITY, f64::max)
+                .min(w as f64);
+            let y0 = s
+                .iter()
+                .map(|q| q[1])
+                .fold(f64::INFINITY, f64::min)
+                .max(0.0);
+            let y1 = s
+                .iter()
+                .map(|q| q[1])
+                .fold(f64::NEG_INFINITY, f64::max)
+                .min(h as f64);
             let (bw, bh) = ((x1 - x0).max(0.0), (y1 - y0).max(0.0));
             sizes.push(bw * bh);
             if bw > BIN_SIZE as f64 || bh > BIN_SIZE as f64 {
@@ -447,7 +463,10 @@ impl From<&SceneAnalysis> for StagePlan {
             )
         };
         let cull_allowed = if a.outward {
-            choice(true, "closed, consistently wound, outward mesh: back faces are hidden")
+            choice(
+                true,
+                "closed, consistently wound, outward mesh: back faces are hidden",
+            )
         } else if !a.closed {
             choice(
                 false,
@@ -479,7 +498,10 @@ impl From<&SceneAnalysis> for StagePlan {
             )
         };
         let bin_size = if a.width <= BIN_SIZE && a.height <= BIN_SIZE {
-            choice(0, format!("the {}x{} image fits one bin", a.width, a.height))
+            choice(
+                0,
+                format!("the {}x{} image fits one bin", a.width, a.height),
+            )
         } else if a.sizes.p90 <= 256.0 && a.sizes.count >= 1 << 16 {
             choice(
                 64,
@@ -506,10 +528,7 @@ impl From<&SceneAnalysis> for StagePlan {
                 ),
             )
         } else {
-            choice(
-                8,
-                format!("default (median bbox {:.1} px)", a.sizes.median),
-            )
+            choice(8, format!("default (median bbox {:.1} px)", a.sizes.median))
         };
         StagePlan {
             clip_needed,

@@ -73,8 +73,21 @@ type CamKey = [u32; 18];
 fn cam_key(c: &Camera) -> CamKey {
     let mut k = [0u32; 18];
     let f = [
-        c.eye.x, c.eye.y, c.eye.z, c.forward.x, c.forward.y, c.forward.z, c.right.x,
-        c.right.y, c.right.z, c.up.x, c.up.y, c.up.z, c.fov_y, c.near, c.far,
+        c.eye.x,
+        c.eye.y,
+        c.eye.z,
+        c.forward.x,
+        c.forward.y,
+        c.forward.z,
+        c.right.x,
+        c.right.y,
+        c.right.z,
+        c.up.x,
+        c.up.y,
+        c.up.z,
+        c.fov_y,
+        c.near,
+        c.far,
     ];
     for (i, v) in f.iter().enumerate() {
         k[i] = v.to_bits();

@@ -8,7 +8,7 @@ use crate::hitbuffer::{compare, Comparison, HitBuffer};
 use crate::methods::Method;
 use crate::scene::Scene;
 use glam::{DVec3, Vec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::panic::AssertUnwindSafe;
 use std::time::Instant;
 
@@ -486,7 +486,7 @@ pub fn cases(w: u32, h: u32) -> Vec<StressCase> {
 }
 
 /// The figures of one method on one case, summed over the case's cameras.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct StressRow {
     pub case: String,
     pub method: String,

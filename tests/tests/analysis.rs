@@ -16,9 +16,21 @@ fn builtin_sphere_and_knot_are_closed_consistent_outward_and_not_two_sided() {
         let s = load_scene(spec, None).unwrap();
         let a = base_analysis(&s);
         eprintln!("{}", a.summary());
-        assert!(a.closed, "{spec}: {} boundary, {} non-manifold edges", a.boundary_edges, a.non_manifold_edges);
-        assert!(a.consistent_winding, "{spec}: {} inconsistent edges", a.inconsistent_edges);
-        assert!(a.signed_volume > 0.0, "{spec}: inward, volume {}", a.signed_volume);
+        assert!(
+            a.closed,
+            "{spec}: {} boundary, {} non-manifold edges",
+            a.boundary_edges, a.non_manifold_edges
+        );
+        assert!(
+            a.consistent_winding,
+            "{spec}: {} inconsistent edges",
+            a.inconsistent_edges
+        );
+        assert!(
+            a.signed_volume > 0.0,
+            "{spec}: inward, volume {}",
+            a.signed_volume
+        );
         assert!(a.outward);
         assert_eq!(a.degenerate, 0, "{spec}");
         // builtin.rs marks them one-sided: the analysis must agree.
@@ -54,7 +66,11 @@ fn reversed_winding_is_inward_and_flipping_one_triangle_is_inconsistent() {
         f.swap(1, 2);
     }
     let a = base_analysis(&s);
-    assert!(a.closed && a.consistent_winding && !a.outward, "{}", a.summary());
+    assert!(
+        a.closed && a.consistent_winding && !a.outward,
+        "{}",
+        a.summary()
+    );
     assert!(!StagePlan::from(&a).cull_allowed.value);
     s.indices[7].swap(1, 2);
     let a = base_analysis(&s);
@@ -94,7 +110,11 @@ fn sphere_base_view_needs_no_clip_and_zoom50_crosses_top_and_bottom() {
     let zoom = SceneAnalysis::of(&s, &cams[1].1);
     eprintln!("{}", zoom.summary());
     assert_eq!(zoom.planes_crossed[0], 0, "near");
-    assert!(zoom.planes_crossed[4] > 0 && zoom.planes_crossed[5] > 0, "{}", zoom.summary());
+    assert!(
+        zoom.planes_crossed[4] > 0 && zoom.planes_crossed[5] > 0,
+        "{}",
+        zoom.summary()
+    );
     assert!(StagePlan::from(&zoom).clip_needed.value);
 }
 
@@ -148,7 +168,11 @@ fn huge_triangle_is_larger_than_a_bin_and_covers_the_image() {
     let s = Scene::from_mesh(
         "huge",
         "test",
-        vec![[-100.0, -100.0, 0.0], [100.0, -100.0, 0.0], [0.0, 100.0, 0.0]],
+        vec![
+            [-100.0, -100.0, 0.0],
+            [100.0, -100.0, 0.0],
+            [0.0, 100.0, 0.0],
+        ],
         vec![[0, 1, 2]],
     )
     .unwrap();
@@ -201,7 +225,11 @@ fn coverage_estimate_matches_embree_and_depth_complexity_is_sane() {
             if a.outward {
                 // Front faces of a convex sphere overlap only along shared edges; the
                 // knot folds over itself a few times.
-                let max = if s.name.starts_with("sphere") { 1.2 } else { 4.0 };
+                let max = if s.name.starts_with("sphere") {
+                    1.2
+                } else {
+                    4.0
+                };
                 assert!(a.depth_complexity < max, "{}", a.summary());
             }
             let j = a.to_json();
@@ -215,11 +243,23 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
     assert_eq!(Method::parse("auto").unwrap(), Method::Auto);
     assert!(Method::all().contains(&Method::Auto));
     let model = render::analysis::CostModel::shipped();
-    assert!(!model.methods.is_empty(), "assets/cost_model.json has no methods");
+    assert!(
+        !model.methods.is_empty(),
+        "assets/cost_model.json has no methods"
+    );
     // Brute force was measured on the Cornell box only: no triangle term, not a candidate.
-    assert!(model.methods.iter().all(|m| m.rows >= 3 && !m.method.contains(":brute")
-        || m.method == "gpu-cast:brute"), "{:?}", model.methods.iter().map(|m| &m.method).collect::<Vec<_>>());
-    assert!(model.methods.iter().all(|m| m.a >= 0.0 && m.b >= 0.0 && m.c >= 0.0));
+    assert!(
+        model
+            .methods
+            .iter()
+            .all(|m| m.rows >= 3 && !m.method.contains(":brute") || m.method == "gpu-cast:brute"),
+        "{:?}",
+        model.methods.iter().map(|m| &m.method).collect::<Vec<_>>()
+    );
+    assert!(model
+        .methods
+        .iter()
+        .all(|m| m.a >= 0.0 && m.b >= 0.0 && m.c >= 0.0));
     for s in builtin_scenes() {
         let mut auto = Method::Auto.prepare(&s).unwrap();
         let mut e = Method::Embree.prepare(&s).unwrap();
@@ -242,7 +282,10 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
                 .and_then(|r| r.split_whitespace().next())
                 .unwrap_or_else(|| panic!("notes do not name the pick: {notes}"));
             let m = Method::parse(picked).unwrap();
-            assert!(!matches!(m, Method::Auto | Method::Embree | Method::CpuCastBruteF64));
+            assert!(!matches!(
+                m,
+                Method::Auto | Method::Embree | Method::CpuCastBruteF64
+            ));
             assert_eq!(m.is_gpu(), render::auto::uses_gpu(), "{notes}");
             assert!(notes.contains("predicted ms"));
         }

@@ -27,7 +27,10 @@ fn non_identical(a: &HitBuffer, b: &HitBuffer) -> usize {
 /// counted apart (`cracks`) rather than as errors. Returns (errors, cracks).
 fn errors_and_cracks(a: &HitBuffer, b: &HitBuffer) -> (usize, usize) {
     use render::hitbuffer::{TIE_EDGE_BARY, TIE_REL_T};
-    let grazes = |h: &HitBuffer, i: usize| h.prim[i] != HitBuffer::NONE && h.u[i].min(h.v[i]).min(1.0 - h.u[i] - h.v[i]) <= TIE_EDGE_BARY;
+    let grazes = |h: &HitBuffer, i: usize| {
+        h.prim[i] != HitBuffer::NONE
+            && h.u[i].min(h.v[i]).min(1.0 - h.u[i] - h.v[i]) <= TIE_EDGE_BARY
+    };
     let (mut errors, mut cracks) = (0, 0);
     for i in 0..a.len() {
         if a.prim[i] == b.prim[i] {
@@ -393,7 +396,11 @@ fn full_size_on_models_checked_and_timed() {
                 // brute force on the CPU at this size takes minutes: compare with Embree only
                 let vs_cpu = (k != StructureKind::Brute).then(|| {
                     let c = cpu.render(cam).unwrap();
-                    (compare(&g, &c), non_identical(&g, &c), errors_and_cracks(&g, &c))
+                    (
+                        compare(&g, &c),
+                        non_identical(&g, &c),
+                        errors_and_cracks(&g, &c),
+                    )
                 });
                 let vs_embree = compare(&g, r);
                 let (e_errors, e_cracks) = errors_and_cracks(&g, r);

@@ -202,6 +202,25 @@ where the real models are absent, the columns are the built-in stand-ins named i
         }
         let _ = writeln!(o);
     }
+    if !res.stress.is_empty() {
+        let _ = writeln!(o, "## Stress cases ({} per camera)\n", res.stress_size);
+        let _ = writeln!(
+            o,
+            "Built-in, seeded cases that are not friendly (see `render/src/stress.rs` and `bench stress`). Errors are \
+counted against the f64 brute-force oracle and against Embree; *leaks* are misses in cases where every ray must hit \
+(a closed mesh around the camera, a screen-covering triangle). Times are one cold render per camera.\n"
+        );
+        let _ = writeln!(
+            o,
+            "### What breaks\n\n{}",
+            crate::stress::breaks(&res.stress)
+        );
+        let _ = writeln!(
+            o,
+            "### All stress rows\n\n{}",
+            crate::stress::table(&res.stress)
+        );
+    }
     if !plots.is_empty() {
         let _ = writeln!(o, "## Plots\n");
         for (file, caption) in plots {

@@ -44,6 +44,12 @@ pub struct ReportArgs {
     /// so, on CPUs (and CPU-emulated GPUs such as lavapipe). 0 = never skip.
     #[arg(long, default_value_t = 3e8)]
     pub max_brute_work: f64,
+    /// Leave out the stress cases (render::stress; see `bench stress`).
+    #[arg(long)]
+    pub no_stress: bool,
+    /// Image size of the stress cases.
+    #[arg(long, default_value = "160x120")]
+    pub stress_size: String,
     /// Largest sphere of the scaling sweep (triangles; the sweep is 10^3, 10^4, ... up to it).
     #[arg(long, default_value_t = 1_000_000)]
     pub sweep_max: usize,
@@ -307,6 +313,18 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     if !res.interrupted {
         res.sweep = sweep(&a, &methods, w, h, &pb)?;
         res.interrupted = INTERRUPTED.load(Ordering::SeqCst);
+    }
+    if !res.interrupted && !a.no_stress {
+        let (sw, sh) = crate::cli::parse_size(&a.stress_size)?;
+        res.stress_size = a.stress_size.clone();
+        for case in render::stress::cases(sw, sh) {
+            if INTERRUPTED.load(Ordering::SeqCst) {
+                res.interrupted = true;
+                break;
+            }
+            pb.set_message(format!("stress {}", case.name));
+            res.stress.extend(render::stress::run_case(&case, &methods));
+        }
     }
     pb.finish_and_clear();
     write_all(&res, &a.out)?;

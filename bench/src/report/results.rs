@@ -90,6 +90,11 @@ pub struct Results {
     pub interrupted: bool,
     pub rows: Vec<Row>,
     pub sweep: Vec<SweepPoint>,
+    /// The stress cases (render::stress), one row per case x method; empty with --no-stress.
+    #[serde(default)]
+    pub stress: Vec<render::stress::StressRow>,
+    #[serde(default)]
+    pub stress_size: String,
 }
 
 pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes";

@@ -250,7 +250,11 @@ fn floor(x: f32) -> f32 {
         return x; // |x| >= 2^23 is integral already (or NaN, passed on)
     }
     let i = x as i32 as f32;
-    if i > x { i - 1.0 } else { i }
+    if i > x {
+        i - 1.0
+    } else {
+        i
+    }
 }
 
 /// `f32::ceil`, as `floor` above.
@@ -298,9 +302,18 @@ pub fn setup_triangle(
     if !clipped {
         // The common case, without the clipper's 9-vertex buffers.
         let v = [
-            ClipVertex { pos: c[0], bary: Vec3::X },
-            ClipVertex { pos: c[1], bary: Vec3::Y },
-            ClipVertex { pos: c[2], bary: Vec3::Z },
+            ClipVertex {
+                pos: c[0],
+                bary: Vec3::X,
+            },
+            ClipVertex {
+                pos: c[1],
+                bary: Vec3::Y,
+            },
+            ClipVertex {
+                pos: c[2],
+                bary: Vec3::Z,
+            },
         ];
         let t = screen_triangle(id, &v, orient, vp);
         let pieces = t.is_some() as usize;
