@@ -13,7 +13,9 @@
 //! the mean relative error, and per (scene, view) the regret of the model's pick (GPU
 //! candidates, CPU candidates, as `auto` picks them) against the measured fastest. The
 //! regret is in-sample (the same rows fitted the model) and uses the measured
-//! coverage, where `auto` uses the analysis's estimate.
+//! coverage, where `auto` uses the analysis's estimate. All rows of a report share one
+//! image size, so the constant `a` also holds the cost that grows with the image;
+//! `auto` scales it by the pixel count for other sizes (`CostModel::predict_ms`).
 
 use crate::report::results::{Results, Row};
 use anyhow::{bail, Context, Result};
@@ -243,7 +245,8 @@ fn regret(model: &CostModel, ok: &[&Row], gpu: bool) -> (f64, f64) {
     let mut regrets = Vec::new();
     for ((scene, view), rows) in &pairs {
         let (tris, px) = (rows[0].triangles as f64, covered(rows[0]));
-        let pred = render::auto::predictions_for(model, tris, px, gpu);
+        let pixels = rows[0].width as f64 * rows[0].height as f64;
+        let pred = render::auto::predictions_for(model, tris, px, pixels, gpu);
         let Some(&(pick, pred_ms)) = pred.first() else {
             continue;
         };

@@ -564,7 +564,11 @@ impl StagePlan {
     }
 }
 
-/// One method's fitted cost: `predicted_ms = a + b * triangles + c * covered_pixels`.
+/// One method's fitted cost: `predicted_ms = a + b * triangles + c * covered_pixels`
+/// at the model's image size. Every row of the fit has that size, so `a` holds the
+/// per-frame cost that scales with the image (ray generation, rays that miss, clearing
+/// and resolving the buffers) as well as any fixed overhead; [`CostModel::predict_ms`]
+/// scales it by the pixel count when predicting for another size.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct MethodCost {
     pub method: String,
@@ -581,6 +585,7 @@ pub struct MethodCost {
 }
 
 impl MethodCost {
+    /// The prediction at the model's image size.
     pub fn predict_ms(&self, triangles: f64, covered_pixels: f64) -> f64 {
         self.a + self.b * triangles + self.c * covered_pixels
     }
@@ -613,5 +618,13 @@ pub const COST_MODEL_JSON: &str = include_str!("../../assets/cost_model.json");
 impl CostModel {
     pub fn shipped() -> CostModel {
         serde_json::from_str(COST_MODEL_JSON).expect("assets/cost_model.json is a cost model")
+    }
+
+    /// Predicted milliseconds of `m` for an image of `pixels` pixels: the constant term
+    /// scaled by `pixels / (width * height)` of the fit (see [`MethodCost`]).
+    pub fn predict_ms(&self, m: &MethodCost, triangles: f64, covered_pixels: f64, pixels: f64) -> f64 {
+        let fit_pixels = self.width as f64 * self.height as f64;
+        let scale = if fit_pixels > 0.0 { pixels / fit_pixels } else { 1.0 };
+        m.a * scale + m.b * triangles + m.c * covered_pixels
     }
 }

@@ -49,20 +49,22 @@ fn candidates(model: &CostModel, gpu: bool) -> Vec<(Method, &crate::analysis::Me
 
 /// Predicted milliseconds per candidate for the analysed view, fastest first.
 pub fn predictions(model: &CostModel, a: &SceneAnalysis, gpu: bool) -> Vec<(Method, f64)> {
-    predictions_for(model, a.triangles as f64, a.covered_pixels, gpu)
+    let pixels = a.width as f64 * a.height as f64;
+    predictions_for(model, a.triangles as f64, a.covered_pixels, pixels, gpu)
 }
 
-/// Predicted milliseconds per candidate for a triangle count and covered pixel count,
-/// fastest first.
+/// Predicted milliseconds per candidate for a triangle count, covered pixel count and
+/// image pixel count, fastest first.
 pub fn predictions_for(
     model: &CostModel,
     triangles: f64,
     covered_pixels: f64,
+    pixels: f64,
     gpu: bool,
 ) -> Vec<(Method, f64)> {
     let mut v: Vec<(Method, f64)> = candidates(model, gpu)
         .into_iter()
-        .map(|(k, m)| (k, m.predict_ms(triangles, covered_pixels)))
+        .map(|(k, m)| (k, model.predict_ms(m, triangles, covered_pixels, pixels)))
         .collect();
     v.sort_by(|x, y| x.1.total_cmp(&y.1));
     v
