@@ -653,3 +653,17 @@ fn full_size_timing_and_validation() {
         }
     }
 }
+
+#[test]
+#[ignore]
+fn zz_profile() {
+    for name in ["dragon", "elephant"] {
+        let scene = asset_scenes(&[name]).pop().unwrap();
+        for (b, t) in [(128, 8), (64, 8), (128, 16)] {
+            let cam = &cameras(&scene, 320, 180)[0].1;
+            let mut g = tiled(&scene, b, t);
+            let ms = g.profile_stages_wall(cam).unwrap();
+            eprintln!("{name} {b}/{t}: stages {ms:?} {:?}", g.last_stats);
+        }
+    }
+}

@@ -103,16 +103,34 @@ impl TiledParams {
         {
             bail!("gpu-raster-tiled: a {t}x{t} tile is one workgroup of {} invocations, over the limits of {}", t * t, ctx.info.name);
         }
+        let shared = self.coarse_shared_bytes().max(self.fine_shared_bytes());
+        if shared > lim.max_compute_workgroup_storage_size {
+            bail!("gpu-raster-tiled: bins {b} / tiles {t} need {shared} bytes of workgroup memory, over the {} of {}", lim.max_compute_workgroup_storage_size, ctx.info.name);
+        }
         Ok(())
     }
-    /// Invocations of a coarse-raster workgroup (one bin).
-    fn coarse_wg(&self) -> u32 {
-        let n = (self.bin_size / self.tile_size).pow(2);
-        n.min(256)
+    /// Tiles of a bin.
+    fn bin_tiles(&self) -> u32 {
+        (self.bin_size / self.tile_size).pow(2)
     }
-    /// Screen triangles per fine-raster chunk.
+    /// Invocations of a coarse-raster workgroup.
+    fn coarse_wg(&self) -> u32 {
+        self.bin_tiles().min(256)
+    }
+    /// Bin-list entries per coarse-raster workgroup: a multiple of 32 (one mask word),
+    /// at most 256, with the tile masks (bin tiles x entries bits) within 8 KiB.
+    fn coarse_batch(&self) -> u32 {
+        32 * (2048 / self.bin_tiles()).clamp(1, 8)
+    }
+    fn coarse_shared_bytes(&self) -> u32 {
+        4 * self.coarse_batch() + self.bin_tiles() * self.coarse_batch() / 8 + 4
+    }
+    /// Screen triangles per fine-raster chunk (80 bytes each in workgroup memory).
     fn fine_chunk(&self) -> u32 {
-        (self.tile_size * self.tile_size).min(256)
+        (self.tile_size * self.tile_size).min(128)
+    }
+    fn fine_shared_bytes(&self) -> u32 {
+        80 * self.fine_chunk() + 12
     }
 }
 
@@ -160,8 +178,6 @@ const ST_BATCHES: usize = 10;
 const STATUS_SLOTS: usize = 16;
 
 const SCAN_BLOCK: u32 = 1024;
-/// Bin-list entries per coarse-raster workgroup (`COARSE_BATCH` in tiled_coarse.wgsl).
-const COARSE_BATCH: u32 = 256;
 const SETUP_WG: u32 = 64;
 const BIN_WG: u32 = 64;
 /// Bytes of one screen triangle (`Rec`).
@@ -368,7 +384,7 @@ pub fn stage_wgsl(params: &TiledParams, stage: &str) -> Result<String> {
         set_u32_const(&s, "TILE_SIZE", params.tile_size)?
     };
     Ok(match stage {
-        "coarse" => set_u32_const(&src, "COARSE_WG", params.coarse_wg())?,
+        "coarse" => set_u32_const(&set_u32_const(&src, "COARSE_WG", params.coarse_wg())?, "COARSE_BATCH", params.coarse_batch())?,
         "fine" => set_u32_const(&src, "FINE_CHUNK", params.fine_chunk())?,
         _ => src,
     })
@@ -685,7 +701,7 @@ impl TiledRenderer {
         }
         // Coarse raster: a bin's list in batches of COARSE_BATCH, at most one partial
         // batch per bin; its (bin, tile, batch) count matrix and one extra entry.
-        let cap_batches = caps.bin.div_ceil(COARSE_BATCH) + n_bins;
+        let cap_batches = caps.bin.div_ceil(p.coarse_batch()) + n_bins;
         let bin_tiles = (p.bin_size / p.tile_size).pow(2);
         let cmatrix_len = cap_batches as u64 * bin_tiles as u64 + 1;
         if cmatrix_len > u32::MAX as u64 {
@@ -880,93 +896,102 @@ impl TiledRenderer {
     /// One frame's commands: clears, then the four stages as four compute passes (each
     /// with its timestamp pair when `timed`).
     fn encode(&self, timed: bool) -> wgpu::CommandBuffer {
-        let f = self.frame.as_ref().expect("prepare_frame first");
-        let u = &f.uniform;
-        let max = self.ctx.limits.max_compute_workgroups_per_dimension;
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("gpu-raster-tiled"),
-            });
-        enc.clear_buffer(&self.status, 0, None);
-        // The entries no counting pass writes: the last count of each scanned array
-        // (it must be 0 so the scan's total is the sum of the real counts) and the matrix,
-        // whose counting pass only touches the bins a batch reaches.
-        enc.clear_buffer(&self.piece_offset, self.n_tris as u64 * 4, Some(4));
-        enc.clear_buffer(&f.matrix, 0, None);
-        enc.clear_buffer(&f.cmatrix, 0, None);
-        let writes = |i: u32| {
-            if timed {
-                self.timer.compute_writes(i)
-            } else {
-                None
-            }
-        };
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("tiled setup"),
-                timestamp_writes: writes(0),
-            });
-            let (x, y) = grid(self.n_tris.div_ceil(SETUP_WG), max);
-            pass.set_pipeline(&self.setup.pipelines[0]);
-            pass.set_bind_group(0, &f.setup_bg, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-            f.piece_scan.encode(&mut pass, &self.scan, max);
-            pass.set_pipeline(&self.setup.pipelines[1]);
-            pass.set_bind_group(0, &f.setup_bg, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("tiled bin"),
-                timestamp_writes: writes(1),
-            });
-            let (x, y) = grid(u.n_batches.div_ceil(BIN_WG), max);
-            pass.set_pipeline(&self.bin.pipelines[0]);
-            pass.set_bind_group(0, &f.bin_bg, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-            f.matrix_scan.encode(&mut pass, &self.scan, max);
-            let (sx, sy) = grid((u.n_bins + 1).div_ceil(BIN_WG), max);
-            pass.set_pipeline(&self.bin.pipelines[1]);
-            pass.set_bind_group(0, &f.bin_bg, &[]);
-            pass.dispatch_workgroups(sx, sy, 1);
-            pass.set_pipeline(&self.bin.pipelines[2]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("tiled coarse"),
-                timestamp_writes: writes(2),
-            });
-            pass.set_pipeline(&self.coarse.pipelines[0]);
-            pass.set_bind_group(0, &f.coarse_bg, &[]);
-            pass.dispatch_workgroups((u.n_bins + 1).div_ceil(64), 1, 1);
-            f.batch_scan.encode(&mut pass, &self.scan, max);
-            pass.set_pipeline(&self.coarse.pipelines[1]);
-            pass.set_bind_group(0, &f.coarse_bg, &[]);
-            pass.set_bind_group(1, &f.args_bg, &[]);
-            pass.dispatch_workgroups(1, 1, 1);
-            pass.set_pipeline(&self.coarse.pipelines[2]);
-            pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
-            f.tile_scan.encode(&mut pass, &self.scan, max);
-            pass.set_pipeline(&self.coarse.pipelines[3]);
-            pass.set_bind_group(0, &f.coarse_bg, &[]);
-            pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
-        }
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("tiled fine"),
-                timestamp_writes: writes(3),
-            });
-            pass.set_pipeline(&self.fine.pipelines[0]);
-            pass.set_bind_group(0, &f.fine_bg, &[]);
-            pass.dispatch_workgroups(u.tiles_x, u.tiles_y, 1);
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("gpu-raster-tiled") });
+        for stage in 0..4 {
+            self.encode_stage(&mut enc, stage, timed);
         }
         if timed {
             self.timer.resolve(&mut enc);
         }
         enc.finish()
+    }
+
+    /// Stage `stage` (0 setup with the frame's clears, 1 bin, 2 coarse, 3 fine) as one
+    /// compute pass.
+    fn encode_stage(&self, enc: &mut wgpu::CommandEncoder, stage: u32, timed: bool) {
+        let f = self.frame.as_ref().expect("prepare_frame first");
+        let u = &f.uniform;
+        let max = self.ctx.limits.max_compute_workgroups_per_dimension;
+        let label = ["tiled setup", "tiled bin", "tiled coarse", "tiled fine"][stage as usize];
+        if stage == 0 {
+            enc.clear_buffer(&self.status, 0, None);
+            // The entries no counting pass writes: the last count of the scanned piece
+            // counts (0, so the scan's total is the sum of the real counts) and the two
+            // matrices, whose counting passes only touch the entries of existing batches.
+            enc.clear_buffer(&self.piece_offset, self.n_tris as u64 * 4, Some(4));
+            enc.clear_buffer(&f.matrix, 0, None);
+            enc.clear_buffer(&f.cmatrix, 0, None);
+        }
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: if timed { self.timer.compute_writes(stage) } else { None },
+        });
+        match stage {
+            0 => {
+                let (x, y) = grid(self.n_tris.div_ceil(SETUP_WG), max);
+                pass.set_pipeline(&self.setup.pipelines[0]);
+                pass.set_bind_group(0, &f.setup_bg, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+                f.piece_scan.encode(&mut pass, &self.scan, max);
+                pass.set_pipeline(&self.setup.pipelines[1]);
+                pass.set_bind_group(0, &f.setup_bg, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            1 => {
+                let (x, y) = grid(u.n_batches.div_ceil(BIN_WG), max);
+                pass.set_pipeline(&self.bin.pipelines[0]);
+                pass.set_bind_group(0, &f.bin_bg, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+                f.matrix_scan.encode(&mut pass, &self.scan, max);
+                let (sx, sy) = grid((u.n_bins + 1).div_ceil(BIN_WG), max);
+                pass.set_pipeline(&self.bin.pipelines[1]);
+                pass.set_bind_group(0, &f.bin_bg, &[]);
+                pass.dispatch_workgroups(sx, sy, 1);
+                pass.set_pipeline(&self.bin.pipelines[2]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            2 => {
+                pass.set_pipeline(&self.coarse.pipelines[0]);
+                pass.set_bind_group(0, &f.coarse_bg, &[]);
+                pass.dispatch_workgroups((u.n_bins + 1).div_ceil(64), 1, 1);
+                f.batch_scan.encode(&mut pass, &self.scan, max);
+                pass.set_pipeline(&self.coarse.pipelines[1]);
+                pass.set_bind_group(0, &f.coarse_bg, &[]);
+                pass.set_bind_group(1, &f.args_bg, &[]);
+                pass.dispatch_workgroups(1, 1, 1);
+                pass.set_pipeline(&self.coarse.pipelines[2]);
+                pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
+                f.tile_scan.encode(&mut pass, &self.scan, max);
+                pass.set_pipeline(&self.coarse.pipelines[3]);
+                pass.set_bind_group(0, &f.coarse_bg, &[]);
+                pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
+            }
+            _ => {
+                pass.set_pipeline(&self.fine.pipelines[0]);
+                pass.set_bind_group(0, &f.fine_bg, &[]);
+                pass.dispatch_workgroups(u.tiles_x, u.tiles_y, 1);
+            }
+        }
+    }
+
+    /// Wall milliseconds of each stage (setup, bin, coarse, fine), each submitted and
+    /// waited for on its own after one checked frame: a stage profile for adapters
+    /// without timestamps (lavapipe). Includes each submission's overhead.
+    pub fn profile_stages_wall(&mut self, cam: &Camera) -> Result<[f64; 4]> {
+        self.run_checked(cam)?;
+        let mut ms = [0.0; 4];
+        for (stage, m) in ms.iter_mut().enumerate() {
+            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("gpu-raster-tiled stage") });
+            self.encode_stage(&mut enc, stage as u32, false);
+            let cmd = enc.finish();
+            let t0 = Instant::now();
+            self.ctx.queue.submit([cmd]);
+            self.ctx.wait()?;
+            *m = t0.elapsed().as_secs_f64() * 1e3;
+        }
+        let s = self.read_status()?;
+        self.check_cut(&s)?;
+        Ok(ms)
     }
 
     fn read_status(&self) -> Result<[u32; STATUS_SLOTS]> {

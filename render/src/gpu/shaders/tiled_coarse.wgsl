@@ -1,12 +1,16 @@
 // gpu-raster-tiled, stage (c), coarse raster: each bin's list into TILE_SIZE x
-// TILE_SIZE pixel tiles. A bin's list is cut into batches of COARSE_BATCH entries; one
-// workgroup per (bin, batch), its invocations owning the bin's tiles, reads its batch
-// into workgroup memory and keeps, per tile, the triangles whose pixel rectangle
-// touches it. Counting sort again: `coarse_count` writes a count per (bin, tile of the
-// bin, batch) into a matrix ordered the same way, a scan gives every segment its place,
-// `coarse_fill` writes. So a tile's list is its batches' segments in order: the bin's
-// (triangle id, piece) order. Every invocation runs a bounded number of loop iterations
-// (at most COARSE_BATCH per tile it owns), whatever the scene.
+// TILE_SIZE pixel tiles. A bin's list is cut into batches of COARSE_BATCH entries, one
+// workgroup per (bin, batch). As in Laine and Karras, the workgroup first marks, for
+// each tile of the bin, which of the batch's triangles touch it: one bit per triangle
+// in a per-tile mask in workgroup memory (each invocation takes triangles and sets the
+// bit of every tile their pixel rectangle covers, atomicOr); then each invocation takes
+// tiles and reads their masks in bit order, which is the batch's order. Counting sort
+// again: `coarse_count` writes a count per (bin, tile of the bin, batch) into a matrix
+// ordered that way, a scan gives every segment its place, `coarse_fill` writes. So a
+// tile's list is its batches' segments in order: the bin's (triangle id, piece) order,
+// with no order left to chance. The work is proportional to the (triangle, tile) pairs,
+// and every invocation's loops are bounded (at most COARSE_BATCH / COARSE_WG triangles
+// times the bin's tiles, and the tiles it owns times the mask words).
 //
 // Matrix layout: bin b owns the entries [base_b * BIN_TILES^2, base_{b+1} * BIN_TILES^2)
 // with base_b = batch_base[b] (the exclusive scan of the bins' batch counts); inside it,
@@ -30,12 +34,16 @@ const COARSE_WG: u32 = 256u;
 const BIN_TILE_COUNT: u32 = BIN_TILES * BIN_TILES;
 // tiles of a bin per invocation (BIN_TILES <= 32)
 const COARSE_OWN: u32 = (BIN_TILE_COUNT + COARSE_WG - 1u) / COARSE_WG;
+// bin-list entries per workgroup, a multiple of 32, written in by the Rust side (so that
+// the masks, BIN_TILE_COUNT * COARSE_BATCH bits, stay within 8 KiB)
 const COARSE_BATCH: u32 = 256u;
+const MASK_WORDS: u32 = COARSE_BATCH / 32u;
 const MAX_GROUPS_X: u32 = 65535u;
 
 var<workgroup> chunk_id: array<u32, COARSE_BATCH>;
+// bit j of word (t * MASK_WORDS + j / 32): triangle j of the batch touches tile t
+var<workgroup> masks: array<atomic<u32>, BIN_TILE_COUNT * MASK_WORDS>;
 var<workgroup> wg_batches: u32;
-var<workgroup> chunk_rect: array<vec4u, COARSE_BATCH>;
 
 // The bin's list [start, end), within the buffer.
 fn bin_range(b: u32) -> vec2u {
@@ -85,40 +93,67 @@ fn coarse(g: u32, lid: u32, write: bool) {
     let r = bin_range(b);
     let first = r.x + k * COARSE_BATCH;
     let n = min(COARSE_BATCH, r.y - first);
-    for (var j = lid; j < n; j += COARSE_WG) {
+    // the bin's tiles, in tile coordinates
+    let t0 = vec2u(b % u.bins_x, b / u.bins_x) * BIN_TILES;
+    var complete = true;
+    var i = lid;
+    for (; i < BIN_TILE_COUNT * MASK_WORDS; i += COARSE_WG) {
+        atomicStore(&masks[i], 0u);
+    }
+    complete = complete && i >= BIN_TILE_COUNT * MASK_WORDS;
+    workgroupBarrier();
+    // Triangles: set their bit in every tile of the bin their rectangle touches.
+    var j = lid;
+    for (; j < n; j += COARSE_WG) {
         let s = bin_list[first + j];
         chunk_id[j] = s;
-        chunk_rect[j] = rec_rect(screen[s]) / TILE_SIZE;
+        let rt = rec_rect(screen[s]) / TILE_SIZE;
+        let lo = max(rt.xy, t0) - t0;
+        let hi = min(rt.zw, t0 + BIN_TILES - 1u) - t0;
+        let bit = 1u << (j & 31u);
+        var ty = lo.y;
+        for (; ty <= hi.y; ty++) {
+            var tx = lo.x;
+            for (; tx <= hi.x; tx++) {
+                atomicOr(&masks[(ty * BIN_TILES + tx) * MASK_WORDS + j / 32u], bit);
+            }
+            complete = complete && tx > hi.x;
+        }
+        complete = complete && ty > hi.y;
     }
+    complete = complete && j >= n;
     workgroupBarrier();
-    let bx = b % u.bins_x;
-    let by = b / u.bins_x;
-    var complete = true;
-    for (var q = 0u; q < COARSE_OWN; q++) {
+    // Tiles: count the bits, or write the triangles in bit order.
+    var q = 0u;
+    for (; q < COARSE_OWN; q++) {
         let t = lid + q * COARSE_WG;
         if t >= BIN_TILE_COUNT {
             break;
         }
-        let tx = bx * BIN_TILES + t % BIN_TILES;
-        let ty = by * BIN_TILES + t / BIN_TILES;
         let m = base * BIN_TILE_COUNT + t * batches + k;
-        var slot = 0u;
         if write {
-            slot = cmatrix[m];
-        }
-        var count = 0u;
-        var j = 0u;
-        for (; j < n; j++) {
-            let rr = chunk_rect[j];
-            if tx >= rr.x && tx <= rr.z && ty >= rr.y && ty <= rr.w {
-                if write && slot + count < u.cap_tile {
-                    tile_list[slot + count] = chunk_id[j];
+            var slot = cmatrix[m];
+            var w = 0u;
+            for (; w < MASK_WORDS; w++) {
+                var bits = atomicLoad(&masks[t * MASK_WORDS + w]);
+                var guard = 0u;
+                for (; bits != 0u && guard < 32u; guard++) {
+                    if slot < u.cap_tile {
+                        tile_list[slot] = chunk_id[w * 32u + firstTrailingBit(bits)];
+                    }
+                    slot += 1u;
+                    bits &= bits - 1u;
                 }
-                count += 1u;
+                complete = complete && bits == 0u;
             }
-        }
-        complete = complete && j >= n;
-        if !write {
+            complete = complete && w >= MASK_WORDS;
+        } else {
+            var count = 0u;
+            var w = 0u;
+            for (; w < MASK_WORDS; w++) {
+                count += countOneBits(atomicLoad(&masks[t * MASK_WORDS + w]));
+            }
+            complete = complete && w >= MASK_WORDS;
             cmatrix[m] = count;
         }
     }

@@ -60,11 +60,13 @@ fn fine(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid3: v
         if inside {
             var j = 0u;
             for (; j < n; j++) {
-                let r = chunk[j];
-                let rect = rec_rect(r);
-                if px < rect.x || px > rect.z || py < rect.y || py > rect.w {
+                // the rectangle first: most of a tile's triangles miss most of its pixels
+                let lo = chunk[j].rect_lo;
+                let hi = chunk[j].rect_hi;
+                if px < (lo & 0xffffu) || px > (hi & 0xffffu) || py < (lo >> 16u) || py > (hi >> 16u) {
                     continue;
                 }
+                let r = chunk[j];
                 let f = sample_tri(rec_tri(r), s);
                 if f.covered {
                     fragments += 1u;
