@@ -622,9 +622,19 @@ impl CostModel {
 
     /// Predicted milliseconds of `m` for an image of `pixels` pixels: the constant term
     /// scaled by `pixels / (width * height)` of the fit (see [`MethodCost`]).
-    pub fn predict_ms(&self, m: &MethodCost, triangles: f64, covered_pixels: f64, pixels: f64) -> f64 {
+    pub fn predict_ms(
+        &self,
+        m: &MethodCost,
+        triangles: f64,
+        covered_pixels: f64,
+        pixels: f64,
+    ) -> f64 {
         let fit_pixels = self.width as f64 * self.height as f64;
-        let scale = if fit_pixels > 0.0 { pixels / fit_pixels } else { 1.0 };
+        let scale = if fit_pixels > 0.0 {
+            pixels / fit_pixels
+        } else {
+            1.0
+        };
         m.a * scale + m.b * triangles + m.c * covered_pixels
     }
 }

@@ -667,3 +667,12 @@ fn zz_profile() {
         }
     }
 }
+
+#[test]
+fn zz_dbg() {
+    let scene = render::load_scene("cornell", None).unwrap();
+    for (view, cam) in cameras(&scene, W, H) {
+        let mut g = tiled(&scene, 16, 16);
+        eprintln!("{} {:?}", view.name(), g.render(&cam).err());
+    }
+}

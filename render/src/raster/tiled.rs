@@ -384,7 +384,11 @@ pub fn stage_wgsl(params: &TiledParams, stage: &str) -> Result<String> {
         set_u32_const(&s, "TILE_SIZE", params.tile_size)?
     };
     Ok(match stage {
-        "coarse" => set_u32_const(&set_u32_const(&src, "COARSE_WG", params.coarse_wg())?, "COARSE_BATCH", params.coarse_batch())?,
+        "coarse" => set_u32_const(
+            &set_u32_const(&src, "COARSE_WG", params.coarse_wg())?,
+            "COARSE_BATCH",
+            params.coarse_batch(),
+        )?,
         "fine" => set_u32_const(&src, "FINE_CHUNK", params.fine_chunk())?,
         _ => src,
     })
@@ -896,7 +900,12 @@ impl TiledRenderer {
     /// One frame's commands: clears, then the four stages as four compute passes (each
     /// with its timestamp pair when `timed`).
     fn encode(&self, timed: bool) -> wgpu::CommandBuffer {
-        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("gpu-raster-tiled") });
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("gpu-raster-tiled"),
+            });
         for stage in 0..4 {
             self.encode_stage(&mut enc, stage, timed);
         }
@@ -924,7 +933,11 @@ impl TiledRenderer {
         }
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some(label),
-            timestamp_writes: if timed { self.timer.compute_writes(stage) } else { None },
+            timestamp_writes: if timed {
+                self.timer.compute_writes(stage)
+            } else {
+                None
+            },
         });
         match stage {
             0 => {
@@ -981,7 +994,12 @@ impl TiledRenderer {
         self.run_checked(cam)?;
         let mut ms = [0.0; 4];
         for (stage, m) in ms.iter_mut().enumerate() {
-            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("gpu-raster-tiled stage") });
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("gpu-raster-tiled stage"),
+                });
             self.encode_stage(&mut enc, stage as u32, false);
             let cmd = enc.finish();
             let t0 = Instant::now();

@@ -100,7 +100,7 @@ fn coarse(g: u32, lid: u32, write: bool) {
     for (; i < BIN_TILE_COUNT * MASK_WORDS; i += COARSE_WG) {
         atomicStore(&masks[i], 0u);
     }
-    complete = complete && i >= BIN_TILE_COUNT * MASK_WORDS;
+    if !(i >= BIN_TILE_COUNT * MASK_WORDS) { atomicAdd(&status[ST_CUT], 1u); }
     workgroupBarrier();
     // Triangles: set their bit in every tile of the bin their rectangle touches.
     var j = lid;
@@ -117,11 +117,11 @@ fn coarse(g: u32, lid: u32, write: bool) {
             for (; tx <= hi.x; tx++) {
                 atomicOr(&masks[(ty * BIN_TILES + tx) * MASK_WORDS + j / 32u], bit);
             }
-            complete = complete && tx > hi.x;
+            if !(tx > hi.x) { atomicAdd(&status[ST_CUT], 10u); }
         }
-        complete = complete && ty > hi.y;
+        if !(ty > hi.y) { atomicAdd(&status[ST_CUT], 100u); }
     }
-    complete = complete && j >= n;
+    if !(j >= n) { atomicAdd(&status[ST_CUT], 1000u); }
     workgroupBarrier();
     // Tiles: count the bits, or write the triangles in bit order.
     var q = 0u;
@@ -144,21 +144,21 @@ fn coarse(g: u32, lid: u32, write: bool) {
                     slot += 1u;
                     bits &= bits - 1u;
                 }
-                complete = complete && bits == 0u;
+                if !(bits == 0u) { atomicAdd(&status[ST_CUT], 10000u); }
             }
-            complete = complete && w >= MASK_WORDS;
+            if !(w >= MASK_WORDS) { atomicAdd(&status[ST_CUT], 100000u); }
         } else {
             var count = 0u;
             var w = 0u;
             for (; w < MASK_WORDS; w++) {
                 count += countOneBits(atomicLoad(&masks[t * MASK_WORDS + w]));
             }
-            complete = complete && w >= MASK_WORDS;
+            if !(w >= MASK_WORDS) { atomicAdd(&status[ST_CUT], 1000000u); }
             cmatrix[m] = count;
         }
     }
     if !complete {
-        atomicAdd(&status[ST_CUT], 1u);
+        atomicAdd(&status[ST_CUT], 1000u);
     }
 }
 
