@@ -650,29 +650,11 @@ fn full_size_timing_and_validation() {
                     view.name()
                 );
             }
+            // Where timestamps are missing (lavapipe): the stages' wall times, each stage
+            // submitted on its own.
+            let mut g = TiledRenderer::new(scene).unwrap();
+            let ms = g.profile_stages_wall(&cam).unwrap();
+            eprintln!("{:>9} {:>6} gpu-raster-tiled stages setup/bin/coarse/fine, wall ms each submitted alone: {ms:.3?}; {:?}", scene.name, view.name(), g.last_stats);
         }
-    }
-}
-
-#[test]
-#[ignore]
-fn zz_profile() {
-    for name in ["dragon", "elephant"] {
-        let scene = asset_scenes(&[name]).pop().unwrap();
-        for (b, t) in [(128, 8), (64, 8), (128, 16)] {
-            let cam = &cameras(&scene, 320, 180)[0].1;
-            let mut g = tiled(&scene, b, t);
-            let ms = g.profile_stages_wall(cam).unwrap();
-            eprintln!("{name} {b}/{t}: stages {ms:?} {:?}", g.last_stats);
-        }
-    }
-}
-
-#[test]
-fn zz_dbg() {
-    let scene = render::load_scene("cornell", None).unwrap();
-    for (view, cam) in cameras(&scene, W, H) {
-        let mut g = tiled(&scene, 16, 16);
-        eprintln!("{} {:?}", view.name(), g.render(&cam).err());
     }
 }

@@ -113,9 +113,10 @@ impl TiledParams {
     fn bin_tiles(&self) -> u32 {
         (self.bin_size / self.tile_size).pow(2)
     }
-    /// Invocations of a coarse-raster workgroup.
+    /// Invocations of a coarse-raster workgroup: one per tile of the bin, within 64..256
+    /// (the triangle phase uses them all; small groups also run long on llvmpipe).
     fn coarse_wg(&self) -> u32 {
-        self.bin_tiles().min(256)
+        self.bin_tiles().clamp(64, 256)
     }
     /// Bin-list entries per coarse-raster workgroup: a multiple of 32 (one mask word),
     /// at most 256, with the tile masks (bin tiles x entries bits) within 8 KiB.
@@ -991,7 +992,8 @@ impl TiledRenderer {
     /// waited for on its own after one checked frame: a stage profile for adapters
     /// without timestamps (lavapipe). Includes each submission's overhead.
     pub fn profile_stages_wall(&mut self, cam: &Camera) -> Result<[f64; 4]> {
-        self.run_checked(cam)?;
+        let (s, reruns) = self.run_checked(cam)?;
+        self.last_stats = self.stats_from(&s, reruns);
         let mut ms = [0.0; 4];
         for (stage, m) in ms.iter_mut().enumerate() {
             let mut enc = self

@@ -29,7 +29,7 @@
 // for coarse_dispatch: a buffer may not be arguments and storage of one dispatch)
 @group(1) @binding(0) var<storage, read_write> coarse_args: array<u32>;
 
-// invocations per workgroup: min(BIN_TILES^2, 256), written in by the Rust side
+// invocations per workgroup: BIN_TILES^2 within 64..256, written in by the Rust side
 const COARSE_WG: u32 = 256u;
 const BIN_TILE_COUNT: u32 = BIN_TILES * BIN_TILES;
 // tiles of a bin per invocation (BIN_TILES <= 32)
@@ -100,7 +100,7 @@ fn coarse(g: u32, lid: u32, write: bool) {
     for (; i < BIN_TILE_COUNT * MASK_WORDS; i += COARSE_WG) {
         atomicStore(&masks[i], 0u);
     }
-    if !(i >= BIN_TILE_COUNT * MASK_WORDS) { atomicAdd(&status[ST_CUT], 1u); }
+    complete = complete && i >= BIN_TILE_COUNT * MASK_WORDS;
     workgroupBarrier();
     // Triangles: set their bit in every tile of the bin their rectangle touches.
     var j = lid;
@@ -117,11 +117,11 @@ fn coarse(g: u32, lid: u32, write: bool) {
             for (; tx <= hi.x; tx++) {
                 atomicOr(&masks[(ty * BIN_TILES + tx) * MASK_WORDS + j / 32u], bit);
             }
-            if !(tx > hi.x) { atomicAdd(&status[ST_CUT], 10u); }
+            complete = complete && tx > hi.x;
         }
-        if !(ty > hi.y) { atomicAdd(&status[ST_CUT], 100u); }
+        complete = complete && ty > hi.y;
     }
-    if !(j >= n) { atomicAdd(&status[ST_CUT], 1000u); }
+    complete = complete && j >= n;
     workgroupBarrier();
     // Tiles: count the bits, or write the triangles in bit order.
     var q = 0u;
@@ -144,21 +144,21 @@ fn coarse(g: u32, lid: u32, write: bool) {
                     slot += 1u;
                     bits &= bits - 1u;
                 }
-                if !(bits == 0u) { atomicAdd(&status[ST_CUT], 10000u); }
+                complete = complete && bits == 0u;
             }
-            if !(w >= MASK_WORDS) { atomicAdd(&status[ST_CUT], 100000u); }
+            complete = complete && w >= MASK_WORDS;
         } else {
             var count = 0u;
             var w = 0u;
             for (; w < MASK_WORDS; w++) {
                 count += countOneBits(atomicLoad(&masks[t * MASK_WORDS + w]));
             }
-            if !(w >= MASK_WORDS) { atomicAdd(&status[ST_CUT], 1000000u); }
+            complete = complete && w >= MASK_WORDS;
             cmatrix[m] = count;
         }
     }
     if !complete {
-        atomicAdd(&status[ST_CUT], 1000u);
+        atomicAdd(&status[ST_CUT], 1u);
     }
 }
 

@@ -81,7 +81,7 @@ fn fine(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid3: v
         workgroupBarrier();
     }
     if !(complete && c >= end) {
-        atomicAdd(&status[ST_CUT], 1000000u);
+        atomicAdd(&status[ST_CUT], 1u);
     }
     if inside {
         let i = py * rg.width + px;
