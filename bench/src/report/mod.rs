@@ -98,6 +98,8 @@ fn family(m: &Method) -> &'static str {
     let n = m.name();
     if n == "embree" {
         "reference"
+    } else if n == "auto" {
+        "auto"
     } else if n.contains("raster") {
         "rasterizer"
     } else {
@@ -294,6 +296,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.render_max_ms = max;
                     r.render_iqr_ms = iqr;
                     r.wall_median_ms = results::summary(&t.wall_ms).0;
+                    // Notes again after timing: GPU rasterizers add their per-stage medians
+                    // and `auto` its pick for this camera.
+                    r.notes = prepared.build_info().notes;
                     if med > 0.0 {
                         r.fps = 1e3 / med;
                         r.mrays_per_s = (w * h) as f64 / med / 1e3;
