@@ -316,8 +316,9 @@ pub fn flatten(
         .map(|c| c.max(balanced_levels(count[0], split_leaf)))
         .unwrap_or(u32::MAX);
 
-    let placeholder = Node::new(&Aabb::EMPTY, NodeKind::Leaf, 0, 0, 0);
-    tree.nodes.push(placeholder);
+    // Slot reserved for a node, overwritten when the node is emitted.
+    let reserved_slot = Node::new(&Aabb::EMPTY, NodeKind::Leaf, 0, 0, 0);
+    tree.nodes.push(reserved_slot);
     tree.prims.reserve(tris.len());
     let mut scratch: Vec<u32> = Vec::new();
     let mut max_depth = 0u32;
@@ -347,8 +348,8 @@ pub fn flatten(
     let emit_internal = |tree: &mut FlatTree, dst: u32| -> u32 {
         let first = tree.nodes.len() as u32;
         tree.nodes[dst as usize] = Node::new(&Aabb::EMPTY, NodeKind::Internal, first, 2, 0);
-        tree.nodes.push(placeholder);
-        tree.nodes.push(placeholder);
+        tree.nodes.push(reserved_slot);
+        tree.nodes.push(reserved_slot);
         first
     };
 
