@@ -202,6 +202,21 @@ where the real models are absent, the columns are the built-in stand-ins named i
         }
         let _ = writeln!(o);
     }
+    if !res.plans.is_empty() {
+        let _ = writeln!(o, "## Scene analysis and stage plan\n");
+        let _ = writeln!(
+            o,
+            "What each scene and view needs (`render::analysis`): the plan is reported here; the renderers do not read it \
+yet, so every figure above ran every stage.\n"
+        );
+        for p in &res.plans {
+            let _ = writeln!(o, "- **{} / {}**: {}", p.scene, p.view, p.analysis);
+            for line in p.plan.lines() {
+                let _ = writeln!(o, "  - {line}");
+            }
+        }
+        let _ = writeln!(o);
+    }
     if !res.stress.is_empty() {
         let _ = writeln!(o, "## Stress cases ({} per camera)\n", res.stress_size);
         let _ = writeln!(

@@ -181,6 +181,16 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .iter()
             .map(|&v| (v, camera_for(&scene, v, w, h)))
             .collect();
+        for (v, c) in &cams {
+            let an = render::analysis::SceneAnalysis::of(&scene, c);
+            let plan = render::analysis::StagePlan::from(&an);
+            res.plans.push(results::PlanRow {
+                scene: scene.name.clone(),
+                view: v.name().into(),
+                analysis: an.summary(),
+                plan: plan.explain(),
+            });
+        }
         let mut embree = Method::Embree.prepare(&scene)?;
         let refs: Vec<render::HitBuffer> = cams
             .iter()

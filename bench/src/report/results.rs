@@ -95,6 +95,18 @@ pub struct Results {
     pub stress: Vec<render::stress::StressRow>,
     #[serde(default)]
     pub stress_size: String,
+    /// Per scene and view: the scene analysis and the stage plan it implies
+    /// (render::analysis; the renderers do not read the plan yet).
+    #[serde(default)]
+    pub plans: Vec<PlanRow>,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PlanRow {
+    pub scene: String,
+    pub view: String,
+    pub analysis: String,
+    pub plan: String,
 }
 
 pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes";
