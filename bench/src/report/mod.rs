@@ -155,6 +155,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     let gpu_is_cpu = render::gpu::GpuContext::shared()
         .map(|c| c.is_cpu_emulated())
         .unwrap_or(true);
+    if gpu_is_cpu && !a.quick {
+        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes a long time (use --quick or a smaller --size for a first look)");
+    }
 
     let mut res = Results {
         command,
