@@ -16,10 +16,14 @@
 //! an error, so no pixel is ever silently wrong.
 
 use super::shader::{set_f32_const, set_u32_const, shader_source, COMMON};
-use super::{buffers, timing::GpuTimer, GpuContext};
+use super::{
+    buffers,
+    timing::{time_frames, GpuTimer},
+    GpuContext,
+};
 use crate::camera::{Camera, RayGen};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::intersect::SLAB_GAMMA3;
 use accel::{StructureKind, Triangles};
@@ -507,39 +511,15 @@ impl Renderer for GpuCastRenderer {
     /// the overflow counter.
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.prepare_frame(cam)?;
-        for _ in 0..warmup {
-            self.ctx.queue.submit([self.encode(false)]);
-            self.ctx.wait()?;
-        }
-        let mut render_ms = Vec::with_capacity(reps);
-        let mut wall_ms = Vec::with_capacity(reps);
-        for _ in 0..reps {
-            let cmd = self.encode(true);
-            let t0 = Instant::now();
-            self.ctx.queue.submit([cmd]);
-            self.ctx.wait()?;
-            let wall = t0.elapsed().as_secs_f64() * 1e3;
-            wall_ms.push(wall);
-            match self.timer.read_ms(self.ctx, 1)? {
-                Some((per, _)) => render_ms.push(per[0]),
-                None => render_ms.push(wall),
-            }
-        }
+        let ft = time_frames(self.ctx, &self.timer, 1, warmup, reps, |t| {
+            Ok(self.encode(t))
+        })?;
         // Every frame is the same dispatch, and the counter is cleared per frame: the
         // last frame's count stands for all.
         if self.read_overflows()? > 0 {
             return Err(self.overflow_error());
         }
-        let clock = if self.timer.available() {
-            Clock::GpuTimestamp
-        } else {
-            Clock::WallSubmitWait
-        };
-        Ok(Timings {
-            clock,
-            render_ms,
-            wall_ms,
-        })
+        Ok(ft.timings)
     }
 
     fn build_info(&self) -> BuildInfo {

@@ -96,3 +96,61 @@ impl GpuTimer {
         Ok(Some((per, span)))
     }
 }
+
+/// What [`time_frames`] measured: the timings, and per timed frame the milliseconds of
+/// each timestamped pass (empty when the timer has no timestamps).
+pub struct FrameTimes {
+    pub timings: crate::methods::Timings,
+    pub per_pass_ms: Vec<Vec<f64>>,
+}
+
+/// The timing loop every GPU renderer shares: `warmup` untimed frames, then `reps`
+/// timed ones, each submitted and waited for. Wall time is taken around submit and
+/// wait; where the timer has timestamps, a frame's render time is the span from the
+/// first of its `passes` passes to the end of the last, else its wall time.
+/// `encode(timed)` records one frame's commands.
+pub fn time_frames(
+    ctx: &GpuContext,
+    timer: &GpuTimer,
+    passes: u32,
+    warmup: usize,
+    reps: usize,
+    mut encode: impl FnMut(bool) -> Result<wgpu::CommandBuffer>,
+) -> Result<FrameTimes> {
+    use crate::methods::{Clock, Timings};
+    for _ in 0..warmup {
+        ctx.queue.submit([encode(false)?]);
+        ctx.wait()?;
+    }
+    let mut render_ms = Vec::with_capacity(reps);
+    let mut wall_ms = Vec::with_capacity(reps);
+    let mut per_pass_ms = Vec::new();
+    for _ in 0..reps {
+        let cmd = encode(true)?;
+        let t0 = std::time::Instant::now();
+        ctx.queue.submit([cmd]);
+        ctx.wait()?;
+        let wall = t0.elapsed().as_secs_f64() * 1e3;
+        wall_ms.push(wall);
+        match timer.read_ms(ctx, passes)? {
+            Some((per, span)) => {
+                render_ms.push(span);
+                per_pass_ms.push(per);
+            }
+            None => render_ms.push(wall),
+        }
+    }
+    let clock = if timer.available() {
+        Clock::GpuTimestamp
+    } else {
+        Clock::WallSubmitWait
+    };
+    Ok(FrameTimes {
+        timings: Timings {
+            clock,
+            render_ms,
+            wall_ms,
+        },
+        per_pass_ms,
+    })
+}

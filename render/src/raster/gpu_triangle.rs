@@ -30,9 +30,13 @@
 use super::setup::Cull;
 use crate::camera::{Camera, RayGen};
 use crate::gpu::shader::{shader_source, COMMON};
-use crate::gpu::{buffers, timing::GpuTimer, GpuContext};
+use crate::gpu::{
+    buffers,
+    timing::{time_frames, GpuTimer},
+    GpuContext,
+};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Result};
@@ -612,40 +616,15 @@ impl Renderer for GpuTriangleRenderer {
     /// (which includes the clears) always. Nothing is read back but the timestamps.
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.prepare_frame(cam)?;
-        for _ in 0..warmup {
-            let cmd = self.encode(false)?;
-            self.ctx.queue.submit([cmd]);
-            self.ctx.wait()?;
-        }
-        let mut render_ms = Vec::with_capacity(reps);
-        let mut wall_ms = Vec::with_capacity(reps);
-        for _ in 0..reps {
-            let cmd = self.encode(true)?;
-            let t0 = Instant::now();
-            self.ctx.queue.submit([cmd]);
-            self.ctx.wait()?;
-            let wall = t0.elapsed().as_secs_f64() * 1e3;
-            wall_ms.push(wall);
-            match self.timer.read_ms(self.ctx, self.passes())? {
-                Some((per, span)) => {
-                    render_ms.push(span);
-                    self.last_pass_ms = per;
-                }
-                None => render_ms.push(wall),
-            }
+        let ft = time_frames(self.ctx, &self.timer, self.passes(), warmup, reps, |t| {
+            self.encode(t)
+        })?;
+        if let Some(last) = ft.per_pass_ms.last() {
+            self.last_pass_ms = last.clone();
         }
         // The counters are cleared per frame and every frame is the same work.
         self.read_counters()?;
-        let clock = if self.timer.available() {
-            Clock::GpuTimestamp
-        } else {
-            Clock::WallSubmitWait
-        };
-        Ok(Timings {
-            clock,
-            render_ms,
-            wall_ms,
-        })
+        Ok(ft.timings)
     }
 
     fn build_info(&self) -> BuildInfo {

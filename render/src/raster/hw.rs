@@ -30,9 +30,13 @@
 use super::setup::Cull;
 use crate::camera::{Camera, RayGen};
 use crate::gpu::shader::{shader_source, COMMON};
-use crate::gpu::{buffers, timing::GpuTimer, GpuContext};
+use crate::gpu::{
+    buffers,
+    timing::{time_frames, GpuTimer},
+    GpuContext,
+};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use anyhow::{bail, Result};
 use std::time::Instant;
@@ -446,38 +450,11 @@ impl Renderer for HwRasterRenderer {
 
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.prepare_frame(cam)?;
-        for _ in 0..warmup {
-            self.ctx.queue.submit([self.encode(false)]);
-            self.ctx.wait()?;
-        }
-        let mut render_ms = Vec::with_capacity(reps);
-        let mut wall_ms = Vec::with_capacity(reps);
-        self.last_pass_ms.clear();
-        for _ in 0..reps {
-            let cmd = self.encode(true);
-            let t0 = Instant::now();
-            self.ctx.queue.submit([cmd]);
-            self.ctx.wait()?;
-            let wall = t0.elapsed().as_secs_f64() * 1e3;
-            wall_ms.push(wall);
-            match self.timer.read_ms(self.ctx, 2)? {
-                Some((per, span)) => {
-                    self.last_pass_ms.push((per[0], per[1]));
-                    render_ms.push(span);
-                }
-                None => render_ms.push(wall),
-            }
-        }
-        let clock = if self.timer.available() {
-            Clock::GpuTimestamp
-        } else {
-            Clock::WallSubmitWait
-        };
-        Ok(Timings {
-            clock,
-            render_ms,
-            wall_ms,
-        })
+        let ft = time_frames(self.ctx, &self.timer, 2, warmup, reps, |t| {
+            Ok(self.encode(t))
+        })?;
+        self.last_pass_ms = ft.per_pass_ms.iter().map(|p| (p[0], p[1])).collect();
+        Ok(ft.timings)
     }
 
     fn build_info(&self) -> BuildInfo {

@@ -49,9 +49,13 @@ use super::gpu_triangle::{RasterParams, RASTER_SETUP};
 use super::setup::Cull;
 use crate::camera::Camera;
 use crate::gpu::shader::{set_u32_const, shader_source, COMMON};
-use crate::gpu::{buffers, timing::GpuTimer, GpuContext};
+use crate::gpu::{
+    buffers,
+    timing::{time_frames, GpuTimer},
+    GpuContext,
+};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Clock, Renderer, Timings};
+use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Result};
@@ -1131,43 +1135,20 @@ impl Renderer for TiledRenderer {
     /// and timed frames, which cannot overflow; the status of the last one is checked.
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.run_checked(cam)?;
-        for _ in 0..warmup {
-            self.ctx.queue.submit([self.encode(false)]);
-            self.ctx.wait()?;
-        }
-        let mut render_ms = Vec::with_capacity(reps);
-        let mut wall_ms = Vec::with_capacity(reps);
-        self.last_stage_ms.clear();
-        for _ in 0..reps {
-            let cmd = self.encode(true);
-            let t0 = Instant::now();
-            self.ctx.queue.submit([cmd]);
-            self.ctx.wait()?;
-            let wall = t0.elapsed().as_secs_f64() * 1e3;
-            wall_ms.push(wall);
-            match self.timer.read_ms(self.ctx, 4)? {
-                Some((per, span)) => {
-                    self.last_stage_ms.push([per[0], per[1], per[2], per[3]]);
-                    render_ms.push(span);
-                }
-                None => render_ms.push(wall),
-            }
-        }
+        let ft = time_frames(self.ctx, &self.timer, 4, warmup, reps, |t| {
+            Ok(self.encode(t))
+        })?;
+        self.last_stage_ms = ft
+            .per_pass_ms
+            .iter()
+            .map(|p| [p[0], p[1], p[2], p[3]])
+            .collect();
         let s = self.read_status()?;
         self.check_cut(&s)?;
         if self.grow(&s) {
             bail!("gpu-raster-tiled: a queue overflowed during timing although the view did not change (status {s:?})");
         }
-        let clock = if self.timer.available() {
-            Clock::GpuTimestamp
-        } else {
-            Clock::WallSubmitWait
-        };
-        Ok(Timings {
-            clock,
-            render_ms,
-            wall_ms,
-        })
+        Ok(ft.timings)
     }
 
     fn build_info(&self) -> BuildInfo {
