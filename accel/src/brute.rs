@@ -2,7 +2,7 @@
 //! exact f32 baseline every structure must equal bit for bit.
 
 use crate::geom::Triangles;
-use crate::intersect::{test_triangle, Hit, Ray};
+use crate::intersect::{Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
 
@@ -22,9 +22,14 @@ impl Brute {
 }
 
 pub fn intersect_all(tris: &Triangles, ray: &Ray) -> Hit {
+    intersect_all_with::<MollerTrumbore>(tris, ray)
+}
+
+pub fn intersect_all_with<T: TriangleTest>(tris: &Triangles, ray: &Ray) -> Hit {
+    let test = T::for_ray(ray);
     let mut best = Hit::NONE;
     for i in 0..tris.len() as u32 {
-        test_triangle(tris, i, ray, &mut best);
+        test.test(tris, i, ray, &mut best);
     }
     best
 }
@@ -33,8 +38,11 @@ impl Accel for Brute {
     fn kind(&self) -> StructureKind {
         StructureKind::Brute
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        intersect_all(tris, ray)
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => intersect_all_with::<MollerTrumbore>(tris, ray),
+            Isect::Watertight => intersect_all_with::<Watertight>(tris, ray),
+        }
     }
     fn flat(&self) -> Option<&crate::layout::FlatTree> {
         None

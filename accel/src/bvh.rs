@@ -27,7 +27,10 @@
 //! The traversal stack then never needs more than 64 entries, on the CPU and the GPU.
 
 use crate::geom::{Aabb, Triangles};
-use crate::intersect::{ray_box, test_triangle, Hit, Ray, SLAB_GAMMA3};
+use crate::intersect::{
+    pop_limit, prune_t, ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest,
+    Watertight, SLAB_GAMMA3,
+};
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
@@ -494,14 +497,20 @@ impl Bvh {
     }
 
     /// Stack traversal, nearer child first. A node is skipped only when `ray_box`
-    /// with `t_max = best.t` rejects it, so the result equals brute force.
+    /// with `t_max = prune_t(best.t)` rejects it, so the result equals brute force.
     pub fn intersect_flat(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.intersect_flat_with::<MollerTrumbore>(tris, ray)
+    }
+
+    /// [`Bvh::intersect_flat`] with the chosen triangle test.
+    pub fn intersect_flat_with<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        let test = T::for_ray(ray);
         let nodes = &self.tree.nodes;
         let mut best = Hit::NONE;
         let Some(root) = nodes.first() else {
             return best;
         };
-        if ray_box(ray, root.bmin(), root.bmax(), best.t).is_none() {
+        if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
             return best;
         }
         let mut stack = [(0u32, 0.0f32); STACK_SIZE];
@@ -512,8 +521,8 @@ impl Bvh {
             let first = n.first as usize;
             if n.kind() == NodeKind::Internal {
                 let (a, b) = (&nodes[first], &nodes[first + 1]);
-                let ta = ray_box(ray, a.bmin(), a.bmax(), best.t);
-                let tb = ray_box(ray, b.bmin(), b.bmax(), best.t);
+                let ta = ray_box(ray, a.bmin(), a.bmax(), prune_t(best.t));
+                let tb = ray_box(ray, b.bmin(), b.bmax(), prune_t(best.t));
                 match (ta, tb) {
                     (Some(x), Some(y)) => {
                         let (near, far, t_far) = if x <= y {
@@ -538,14 +547,13 @@ impl Bvh {
                 }
             } else {
                 for &id in &self.tree.prims[first..first + n.count() as usize] {
-                    test_triangle(tris, id, ray, &mut best);
+                    test.test(tris, id, ray, &mut best);
                 }
             }
-            // Pop the next node that `ray_box(.., best.t)` would still accept. Its box
-            // passed with a larger t_max when pushed, so that test reduces exactly to
-            // `entry <= best.t * (1 + 2*gamma3)` (the same padding ray_box applies);
-            // a bare `entry <= best.t` could drop a tie sitting on the box face.
-            let limit = best.t * (1.0 + 2.0 * SLAB_GAMMA3);
+            // Pop the next node that `ray_box(.., prune_t(best.t))` would still accept
+            // (`pop_limit`); a bare `entry <= best.t` could drop a tie sitting on the
+            // box face.
+            let limit = pop_limit(best.t);
             loop {
                 if sp == 0 {
                     return best;
@@ -565,8 +573,11 @@ impl Accel for Bvh {
     fn kind(&self) -> StructureKind {
         StructureKind::Bvh
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        self.intersect_flat(tris, ray)
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.intersect_flat_with::<MollerTrumbore>(tris, ray),
+            Isect::Watertight => self.intersect_flat_with::<Watertight>(tris, ray),
+        }
     }
     fn flat(&self) -> Option<&FlatTree> {
         Some(&self.tree)
@@ -654,12 +665,86 @@ impl BvhObvhs {
     }
 }
 
+impl BvhObvhs {
+    /// Our stack traversal over obvhs's own nodes (nearer child first), with the
+    /// conservative `ray_box` (Ize 2013: padded exit distance, zero direction
+    /// components handled) instead of obvhs's slab test, and the chosen triangle test.
+    pub fn intersect_robust<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        let test = T::for_ray(ray);
+        let mut best = Hit::NONE;
+        let nodes = &self.tree.bvh.nodes;
+        let boxed = |n: &Bvh2Node, t_max: f32| {
+            let b = n.aabb();
+            ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
+        };
+        let Some(root) = nodes.first() else {
+            return best;
+        };
+        if boxed(root, prune_t(best.t)).is_none() {
+            return best;
+        }
+        let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
+        let mut cur = 0usize;
+        loop {
+            let n = &nodes[cur];
+            if !n.is_leaf() {
+                let first = n.first_index as usize;
+                let ta = boxed(&nodes[first], prune_t(best.t));
+                let tb = boxed(&nodes[first + 1], prune_t(best.t));
+                match (ta, tb) {
+                    (Some(x), Some(y)) => {
+                        let (near, far, t_far) = if x <= y {
+                            (first, first + 1, y)
+                        } else {
+                            (first + 1, first, x)
+                        };
+                        stack.push((far as u32, t_far));
+                        cur = near;
+                        continue;
+                    }
+                    (Some(_), None) => {
+                        cur = first;
+                        continue;
+                    }
+                    (None, Some(_)) => {
+                        cur = first + 1;
+                        continue;
+                    }
+                    (None, None) => {}
+                }
+            } else {
+                for p in n.first_index..n.first_index + n.prim_count {
+                    let prim = self.tree.bvh.primitive_indices[p as usize];
+                    self.tree
+                        .for_each_triangle(prim, |id| test.test(tris, id, ray, &mut best));
+                }
+            }
+            let limit = pop_limit(best.t);
+            loop {
+                let Some((node, entry)) = stack.pop() else {
+                    return best;
+                };
+                if entry <= limit {
+                    cur = node as usize;
+                    break;
+                }
+            }
+        }
+    }
+}
+
 impl Accel for BvhObvhs {
     fn kind(&self) -> StructureKind {
         StructureKind::BvhObvhs
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        self.intersect_obvhs(tris, ray)
+    /// Möller–Trumbore: obvhs's own traversal ([`BvhObvhs::intersect_obvhs`]).
+    /// Watertight: the robust traversal ([`BvhObvhs::intersect_robust`]) over the same
+    /// obvhs tree, since obvhs's slab test is not conservative.
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.intersect_obvhs(tris, ray),
+            Isect::Watertight => self.intersect_robust::<Watertight>(tris, ray),
+        }
     }
     fn flat(&self) -> Option<&FlatTree> {
         None

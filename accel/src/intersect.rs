@@ -142,6 +142,198 @@ fn dot(a: Vec3, b: Vec3) -> f32 {
     a.x * b.x + a.y * b.y + a.z * b.z
 }
 
+/// Factor on the best `t` that a traversal passes to [`ray_box`] as its `t_max`
+/// ([`prune_t`]). `ray_box` already allows `2 * gamma(3)` of rounding in the slab
+/// distances, but a triangle test's `t` can be off by more: on a mesh 10^6 from the
+/// origin, a ray through a vertex got a Möller–Trumbore `t` 5.4e-7 (relative) before
+/// the slab distance of the cell face through that vertex. A larger `t_max` only
+/// visits a few more nodes, never changes a result.
+pub const T_MAX_SLACK: f32 = 1.0 + 1.0 / 131072.0;
+
+/// The `t_max` every traversal passes to [`ray_box`] when the best hit so far is at
+/// `best_t` (mirrored as `prune_t` in `cast.wgsl`).
+#[inline(always)]
+pub fn prune_t(best_t: f32) -> f32 {
+    best_t * T_MAX_SLACK
+}
+
+/// For a node whose box `ray_box` accepted earlier with a larger `t_max` at entry
+/// distance `entry`: `ray_box(.., prune_t(best_t))` would still accept it exactly when
+/// `entry <= pop_limit(best_t)` (the exit side was already checked), so traversals that
+/// keep entry distances on their stack test this instead of the box.
+#[inline(always)]
+pub fn pop_limit(best_t: f32) -> f32 {
+    prune_t(best_t) * (1.0 + 2.0 * SLAB_GAMMA3)
+}
+
+/// Which ray/triangle test a caster uses: the method-name suffix (`+watertight`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Isect {
+    /// [`ray_triangle`]: Möller–Trumbore in f32 (the default, no suffix).
+    #[default]
+    MollerTrumbore,
+    /// [`Watertight`]: Woop, Benthin and Wald (2013).
+    Watertight,
+}
+
+impl Isect {
+    pub const ALL: [Isect; 2] = [Isect::MollerTrumbore, Isect::Watertight];
+    /// What a method name carries after the structure: `""` or `"+watertight"`.
+    pub fn suffix(&self) -> &'static str {
+        match self {
+            Isect::MollerTrumbore => "",
+            Isect::Watertight => "+watertight",
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Isect::MollerTrumbore => "moller-trumbore",
+            Isect::Watertight => "watertight",
+        }
+    }
+}
+
+/// A ray/triangle test with its per-ray set-up, so that every traversal is written
+/// once and instantiated per test (no dynamic dispatch in the inner loop).
+pub trait TriangleTest {
+    /// Per-ray set-up (none for Möller–Trumbore; the shear for the watertight test).
+    fn for_ray(ray: &Ray) -> Self;
+    /// Tests triangle `id` and keeps it in `best` when it is better by the hit order.
+    fn test(&self, tris: &Triangles, id: u32, ray: &Ray, best: &mut Hit);
+}
+
+/// [`ray_triangle`] as a [`TriangleTest`].
+pub struct MollerTrumbore;
+
+impl TriangleTest for MollerTrumbore {
+    #[inline(always)]
+    fn for_ray(_: &Ray) -> Self {
+        MollerTrumbore
+    }
+    #[inline(always)]
+    fn test(&self, tris: &Triangles, id: u32, ray: &Ray, best: &mut Hit) {
+        test_triangle(tris, id, ray, best)
+    }
+}
+
+/// The watertight ray/triangle test of Woop, Benthin and Wald (JCGT 2013).
+///
+/// Per ray: `kz` is the axis of the largest direction component, `kx`, `ky` the next
+/// two (swapped when `dir[kz] < 0`, which keeps the winding), and the shear
+/// `(sx, sy, sz)` maps the ray to the `+z` axis. Per triangle, the vertices are moved
+/// to the ray origin, sheared into 2D, and the three 2D edge functions `u`, `v`, `w`
+/// are evaluated. An edge shared by two triangles is computed from the same two
+/// sheared vertices in both, and `a*b - c*d` is exactly `-(c*d - a*b)` in IEEE
+/// arithmetic, so a ray through the edge is inside (or on the edge of) at least one of
+/// them: no ray leaks between adjacent triangles. Edge values that come out exactly 0
+/// are recomputed in f64 from the same sheared f32 coordinates (exact products), as
+/// the paper prescribes, so the sign of a nearly-zero edge value is the true one.
+/// A zero edge value counts as inside (the test is two-sided and conservative).
+///
+/// The GPU mirror (`common.wgsl`, `ray_triangle_wt`) has no f64: it evaluates every
+/// edge function as an FMA difference of products in a canonical vertex order, which
+/// keeps the exact antisymmetry that makes it watertight.
+pub struct Watertight {
+    k: [usize; 3],
+    shear: Vec3,
+    /// False for a zero direction (no axis to shear onto): every test misses.
+    valid: bool,
+}
+
+impl Watertight {
+    /// The per-ray set-up.
+    pub fn new(ray: &Ray) -> Watertight {
+        let a = ray.dir.abs();
+        // largest component; ties go to the lower axis (as the WGSL mirror)
+        let kz = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if ray.dir[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let dz = ray.dir[kz];
+        let valid = dz != 0.0 && dz.is_finite();
+        let shear = Vec3::new(ray.dir[kx] / dz, ray.dir[ky] / dz, 1.0 / dz);
+        Watertight {
+            k: [kx, ky, kz],
+            shear,
+            valid,
+        }
+    }
+
+    /// `(t, u, v)` for a hit with `t > 0` (`u`, `v` the weights of vertices 1 and 2).
+    #[inline(always)]
+    pub fn intersect(&self, ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
+        if !self.valid {
+            return None;
+        }
+        let [kx, ky, kz] = self.k;
+        let (sx, sy, sz) = (self.shear.x, self.shear.y, self.shear.z);
+        let a = v0 - ray.origin;
+        let b = v1 - ray.origin;
+        let c = v2 - ray.origin;
+        let ax = a[kx] - sx * a[kz];
+        let ay = a[ky] - sy * a[kz];
+        let bx = b[kx] - sx * b[kz];
+        let by = b[ky] - sy * b[kz];
+        let cx = c[kx] - sx * c[kz];
+        let cy = c[ky] - sy * c[kz];
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let d =
+                |p: f32, q: f32, r: f32, s: f32| (p as f64 * q as f64 - r as f64 * s as f64) as f32;
+            u = d(cx, by, cy, bx);
+            v = d(ax, cy, ay, cx);
+            w = d(bx, ay, by, ax);
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let az = sz * a[kz];
+        let bz = sz * b[kz];
+        let cz = sz * c[kz];
+        let t_scaled = u * az + v * bz + w * cz;
+        let rcp = 1.0 / det;
+        let t = t_scaled * rcp;
+        if !(t > 0.0 && t.is_finite()) {
+            return None;
+        }
+        let (bu, bv) = (v * rcp, w * rcp);
+        if !(bu.is_finite() && bv.is_finite()) {
+            return None;
+        }
+        Some((t, bu, bv))
+    }
+}
+
+impl TriangleTest for Watertight {
+    #[inline(always)]
+    fn for_ray(ray: &Ray) -> Self {
+        Watertight::new(ray)
+    }
+    #[inline(always)]
+    fn test(&self, tris: &Triangles, id: u32, ray: &Ray, best: &mut Hit) {
+        let [a, b, c] = tris.verts(id as usize);
+        if let Some((t, u, v)) = self.intersect(ray, a, b, c) {
+            if best.better_than(t, id) {
+                *best = Hit { t, u, v, prim: id };
+            }
+        }
+    }
+}
+
 /// Tests triangle `id` and keeps it in `best` when it is better by the hit order.
 #[inline(always)]
 pub fn test_triangle(tris: &Triangles, id: u32, ray: &Ray, best: &mut Hit) {

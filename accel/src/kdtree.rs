@@ -58,7 +58,9 @@
 //! An empty scene is one empty leaf with a point box at the origin.
 
 use crate::geom::{Aabb, Triangles};
-use crate::intersect::{ray_box, test_triangle, Hit, Ray};
+use crate::intersect::{
+    prune_t, ray_box, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight,
+};
 use crate::layout::{FlatTree, Node, NodeKind, Promises, MAX_COUNT};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
@@ -83,12 +85,9 @@ pub const MAX_DEPTH_LIMIT: u32 = (STACK_SIZE - 2) as u32;
 /// boundaries; references only grow into cells within the pad).
 pub const PAD_ULPS: f64 = 4.0;
 
-/// Factor on the best `t` passed to `ray_box` as its `t_max`. `ray_box` already allows
-/// `2 * gamma(3)` of rounding, but the Möller–Trumbore `t` can be off by more: on a mesh
-/// 10^6 from the origin, a ray through a vertex got a `t` 5.4e-7 (relative) before the
-/// slab distance of the cell face through that vertex. A larger `t_max` only visits a
-/// few more cells, never changes a result.
-pub const T_MAX_SLACK: f32 = 1.0 + 1.0 / 131072.0;
+/// Factor on the best `t` passed to `ray_box` as its `t_max`; found on the kd-tree, now
+/// shared by every traversal (see [`crate::intersect::T_MAX_SLACK`]).
+pub use crate::intersect::T_MAX_SLACK;
 
 /// How many ulps below its cell minimum a node's stored box starts (module notes).
 pub const BOX_MIN_ULPS: u32 = 4;
@@ -187,8 +186,11 @@ impl Accel for KdTree {
     fn kind(&self) -> StructureKind {
         StructureKind::KdTree
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        intersect_tree(&self.tree, tris, ray)
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => intersect_tree_with::<MollerTrumbore>(&self.tree, tris, ray),
+            Isect::Watertight => intersect_tree_with::<Watertight>(&self.tree, tris, ray),
+        }
     }
     fn flat(&self) -> Option<&FlatTree> {
         Some(&self.tree)
@@ -203,6 +205,12 @@ impl Accel for KdTree {
 /// far child then the near one. The tree's depth must be below [`STACK_SIZE`] (trees
 /// from [`KdTree::build_with`] are). Allocation-free.
 pub fn intersect_tree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    intersect_tree_with::<MollerTrumbore>(tree, tris, ray)
+}
+
+/// [`intersect_tree`] with the chosen triangle test.
+pub fn intersect_tree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    let test = T::for_ray(ray);
     let nodes = &tree.nodes;
     let mut best = Hit::NONE;
     if nodes.is_empty() {
@@ -213,7 +221,7 @@ pub fn intersect_tree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
     while sp > 0 {
         sp -= 1;
         let node = &nodes[stack[sp] as usize];
-        if ray_box(ray, node.bmin(), node.bmax(), best.t * T_MAX_SLACK).is_none() {
+        if ray_box(ray, node.bmin(), node.bmax(), prune_t(best.t)).is_none() {
             continue;
         }
         let first = node.first;
@@ -221,7 +229,7 @@ pub fn intersect_tree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
             NodeKind::Leaf => {
                 let f = first as usize;
                 for &id in &tree.prims[f..f + node.count() as usize] {
-                    test_triangle(tris, id, ray, &mut best);
+                    test.test(tris, id, ray, &mut best);
                 }
             }
             NodeKind::Internal => {

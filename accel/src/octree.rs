@@ -13,7 +13,9 @@
 //! `nodes`, LEAF `first`/`count` = its ids in `prims` (leaves laid out in order).
 
 use crate::geom::Triangles;
-use crate::intersect::{ray_box, test_triangle, Hit, Ray};
+use crate::intersect::{
+    pop_limit, prune_t, ray_box, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight,
+};
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
 use crate::octree_build::{build_pointer_octree, Content, SubdivisionParams, OCTREE_DEPTH_LIMIT};
 use crate::stats::BuildStats;
@@ -138,12 +140,18 @@ impl Octree {
 /// Front-to-back traversal over the flat nodes (see the module comment). `tree` must
 /// come from [`Octree`] (depth at most [`OCTREE_DEPTH_LIMIT`], which sizes the stack).
 pub fn intersect_octree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    intersect_octree_with::<MollerTrumbore>(tree, tris, ray)
+}
+
+/// [`intersect_octree`] with the chosen triangle test.
+pub fn intersect_octree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    let test = T::for_ray(ray);
     let mut best = Hit::NONE;
     let nodes = &tree.nodes;
     let Some(root) = nodes.first() else {
         return best;
     };
-    let Some(t_root) = ray_box(ray, root.bmin(), root.bmax(), best.t) else {
+    let Some(t_root) = ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)) else {
         return best;
     };
     let oct = ray.octant();
@@ -154,22 +162,23 @@ pub fn intersect_octree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
     while top > 0 {
         top -= 1;
         let (index, entry) = stack[top];
-        // Strictly beyond: a hit at equal t with a lower id would still win.
-        if entry > best.t {
+        // What ray_box(.., prune_t(best.t)) would still accept (a hit at equal t with
+        // a lower id can still win, and sit on the box face).
+        if entry > pop_limit(best.t) {
             continue;
         }
         let node = &nodes[index as usize];
         let (first, count) = (node.first as usize, node.count() as usize);
         if node.kind() == NodeKind::Leaf {
             for &id in &tree.prims[first..first + count] {
-                test_triangle(tris, id, ray, &mut best);
+                test.test(tris, id, ray, &mut best);
             }
             continue;
         }
         // Slot k holds the child of octant k ^ oct, so slot 0 is the nearest cell.
         let mut slots = [(u32::MAX, 0f32); 8];
         for (c, child) in (first..).zip(&nodes[first..first + count]) {
-            if let Some(t) = ray_box(ray, child.bmin(), child.bmax(), best.t) {
+            if let Some(t) = ray_box(ray, child.bmin(), child.bmax(), prune_t(best.t)) {
                 slots[(child.tag() ^ oct) as usize] = (c as u32, t);
             }
         }
@@ -188,8 +197,11 @@ impl Accel for Octree {
     fn kind(&self) -> StructureKind {
         StructureKind::Octree
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        intersect_octree(&self.tree, tris, ray)
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => intersect_octree_with::<MollerTrumbore>(&self.tree, tris, ray),
+            Isect::Watertight => intersect_octree_with::<Watertight>(&self.tree, tris, ray),
+        }
     }
     fn flat(&self) -> Option<&FlatTree> {
         Some(&self.tree)

@@ -29,7 +29,9 @@
 //!   hit brute force finds.
 
 use crate::geom::Triangles;
-use crate::intersect::{ray_box, test_triangle, Hit, Ray};
+use crate::intersect::{
+    prune_t, ray_box, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight,
+};
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
 use crate::octree_build::{build_pointer_octree, Content, SubdivisionParams, OCTREE_DEPTH_LIMIT};
 use crate::stats::BuildStats;
@@ -162,6 +164,12 @@ impl OctreeSeed {
 /// Algorithm 2 of the seed over the flat cells (see the module comment). `nodes` must
 /// come from [`OctreeSeed`] (depth at most [`OCTREE_DEPTH_LIMIT`], which sizes the stack).
 pub fn intersect_seed(nodes: &[Node], tris: &Triangles, ray: &Ray) -> Hit {
+    intersect_seed_with::<MollerTrumbore>(nodes, tris, ray)
+}
+
+/// [`intersect_seed`] with the chosen triangle test.
+pub fn intersect_seed_with<T: TriangleTest>(nodes: &[Node], tris: &Triangles, ray: &Ray) -> Hit {
+    let test = T::for_ray(ray);
     let mut best = Hit::NONE;
     if nodes.is_empty() {
         return best;
@@ -177,14 +185,14 @@ pub fn intersect_seed(nodes: &[Node], tris: &Triangles, ray: &Ray) -> Hit {
             top -= 1;
         } else if node.kind() == NodeKind::Leaf {
             for cell in &nodes[first as usize..(first + count) as usize] {
-                test_triangle(tris, cell.first, ray, &mut best);
+                test.test(tris, cell.first, ray, &mut best);
             }
             top -= 1;
         } else {
             let c = first + next;
             stack[top - 1].1 = next + 1;
             let child = &nodes[c as usize];
-            if ray_box(ray, child.bmin(), child.bmax(), best.t).is_some() {
+            if ray_box(ray, child.bmin(), child.bmax(), prune_t(best.t)).is_some() {
                 stack[top] = (c, 0);
                 top += 1;
             }
@@ -197,8 +205,13 @@ impl Accel for OctreeSeed {
     fn kind(&self) -> StructureKind {
         StructureKind::OctreeSeed
     }
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        intersect_seed(&self.tree.nodes, tris, ray)
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => {
+                intersect_seed_with::<MollerTrumbore>(&self.tree.nodes, tris, ray)
+            }
+            Isect::Watertight => intersect_seed_with::<Watertight>(&self.tree.nodes, tris, ray),
+        }
     }
     fn flat(&self) -> Option<&FlatTree> {
         Some(&self.tree)

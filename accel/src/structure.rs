@@ -1,7 +1,7 @@
 //! The list of structures and the one interface the renderers use.
 
 use crate::geom::Triangles;
-use crate::intersect::{Hit, Ray};
+use crate::intersect::{Hit, Isect, Ray};
 use crate::layout::FlatTree;
 use crate::stats::BuildStats;
 
@@ -48,7 +48,12 @@ impl StructureKind {
 pub trait Accel: Send + Sync {
     fn kind(&self) -> StructureKind;
     /// Closest hit along `ray` in `(0, inf)` by the hit order of [`Hit::better_than`].
-    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit;
+    fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.intersect_with(tris, ray, Isect::MollerTrumbore)
+    }
+    /// The same with the chosen ray/triangle test; the traversal (with its
+    /// conservative `ray_box`) is the same for both.
+    fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit;
     /// The shared flat layout, where the structure has one.
     fn flat(&self) -> Option<&FlatTree>;
     fn stats(&self) -> &BuildStats;

@@ -209,3 +209,89 @@ pub fn run(args: &StressArgs) -> Result<()> {
     );
     Ok(())
 }
+
+/// One ray caster's two intersection variants summed over the stress cases where both
+/// ran (`ok`): the price of robustness.
+#[derive(Clone, Debug)]
+pub struct VariantPair {
+    /// The Möller–Trumbore method name (`cpu-cast:bvh`); the other is `<base>+watertight`.
+    pub base: String,
+    pub cases: usize,
+    /// [Möller–Trumbore, watertight]: errors against the f64 oracle.
+    pub errors: [usize; 2],
+    /// [Möller–Trumbore, watertight]: leaks (misses where every ray must hit).
+    pub leaks: [usize; 2],
+    /// [Möller–Trumbore, watertight]: summed run time, ms.
+    pub ms: [f64; 2],
+}
+
+/// The [`VariantPair`] of every ray caster that has stress rows for both variants.
+pub fn variant_pairs(rows: &[StressRow]) -> Vec<VariantPair> {
+    let is_caster = |m: &str| m.starts_with("cpu-cast:") || m.starts_with("gpu-cast:");
+    let mut bases: Vec<&str> = Vec::new();
+    let mut cases: Vec<&str> = Vec::new();
+    for r in rows {
+        if is_caster(&r.method)
+            && !r.method.ends_with("+watertight")
+            && r.method != "cpu-cast:brute-f64"
+            && !bases.contains(&r.method.as_str())
+        {
+            bases.push(&r.method);
+        }
+        if !cases.contains(&r.case.as_str()) {
+            cases.push(&r.case);
+        }
+    }
+    let find = |m: &str, case: &str| {
+        rows.iter()
+            .find(|r| r.method == m && r.case == case && r.ok())
+    };
+    bases
+        .into_iter()
+        .filter_map(|b| {
+            let wt = format!("{b}+watertight");
+            let mut p = VariantPair {
+                base: b.to_string(),
+                cases: 0,
+                errors: [0; 2],
+                leaks: [0; 2],
+                ms: [0.0; 2],
+            };
+            for case in &cases {
+                let (Some(a), Some(w)) = (find(b, case), find(&wt, case)) else {
+                    continue;
+                };
+                p.cases += 1;
+                for (k, r) in [a, w].into_iter().enumerate() {
+                    p.errors[k] += r.errors_vs_f64.unwrap_or(0);
+                    p.leaks[k] += r.leaks.unwrap_or(0);
+                    p.ms[k] += r.ms;
+                }
+            }
+            (p.cases > 0).then_some(p)
+        })
+        .collect()
+}
+
+/// The variant pairs as a Markdown table.
+pub fn variant_table(rows: &[StressRow]) -> String {
+    let mut s = String::from(
+        "| caster | cases | errors MT | leaks MT | ms MT | errors +watertight | leaks +watertight | ms +watertight | time ratio |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for p in variant_pairs(rows) {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} | {} | {} | {:.1} | {:.2} |",
+            p.base,
+            p.cases,
+            p.errors[0],
+            p.leaks[0],
+            p.ms[0],
+            p.errors[1],
+            p.leaks[1],
+            p.ms[1],
+            p.ms[1] / p.ms[0].max(1e-9)
+        );
+    }
+    s
+}

@@ -4,6 +4,7 @@
 
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
+use accel::intersect::Isect;
 use accel::{Accel, Hit, Triangles};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -27,6 +28,11 @@ pub fn cast_rows(cam: &Camera, f: impl Fn(&accel::Ray) -> Hit + Sync) -> HitBuff
 
 pub fn cast(cam: &Camera, accel: &dyn Accel, tris: &Triangles) -> HitBuffer {
     cast_rows(cam, |r| accel.intersect(tris, r))
+}
+
+/// [`cast`] with the chosen ray/triangle test.
+pub fn cast_with(cam: &Camera, accel: &dyn Accel, tris: &Triangles, isect: Isect) -> HitBuffer {
+    cast_rows(cam, |r| accel.intersect_with(tris, r, isect))
 }
 
 /// Möller–Trumbore in f64 throughout (the ray's f32 origin and direction are widened

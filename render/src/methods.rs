@@ -5,6 +5,7 @@
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
 use crate::scene::Scene;
+use accel::intersect::Isect;
 use accel::{BuildStats, StructureKind};
 use anyhow::Result;
 use std::time::Instant;
@@ -13,16 +14,18 @@ use std::time::Instant;
 pub enum Method {
     /// Intel Embree 4, robust flag: the reference.
     Embree,
-    /// CPU ray casting over an `accel` structure, f32.
-    CpuCast(StructureKind),
+    /// CPU ray casting over an `accel` structure, f32, with the chosen triangle test
+    /// (`cpu-cast:<structure>` or `cpu-cast:<structure>+watertight`).
+    CpuCast(StructureKind, Isect),
     /// CPU brute force in f64 throughout: the independent oracle.
     CpuCastBruteF64,
     /// CPU software rasterizer (tiles over rayon), `raster::cpu`.
     CpuRaster,
     /// GPU rasterizer, one invocation per triangle, exact via atomics, `raster::gpu_triangle`.
     GpuRasterTriangle,
-    /// GPU ray casting (WGSL compute, one thread per pixel) over a flat structure.
-    GpuCast(StructureKind),
+    /// GPU ray casting (WGSL compute, one thread per pixel) over a flat structure, with
+    /// the chosen triangle test (`gpu-cast:<structure>[+watertight]`).
+    GpuCast(StructureKind, Isect),
     /// The GPU's own rasterizer (wgpu render pipeline) plus a resolve pass, `raster::hw`.
     HwRaster,
     /// Laine–Karras style tiled rasterizer in WGSL compute (setup, bin, coarse, fine),
@@ -36,14 +39,22 @@ impl Method {
     /// Every registered method, in report order.
     pub fn all() -> Vec<Method> {
         let mut v = vec![Method::Embree, Method::CpuCastBruteF64];
-        v.extend(StructureKind::ALL.iter().map(|&k| Method::CpuCast(k)));
+        for isect in Isect::ALL {
+            v.extend(
+                StructureKind::ALL
+                    .iter()
+                    .map(|&k| Method::CpuCast(k, isect)),
+            );
+        }
         v.push(Method::CpuRaster);
         v.push(Method::GpuRasterTriangle);
-        v.extend(
-            crate::gpu::cast::STRUCTURES
-                .iter()
-                .map(|&k| Method::GpuCast(k)),
-        );
+        for isect in Isect::ALL {
+            v.extend(
+                crate::gpu::cast::STRUCTURES
+                    .iter()
+                    .map(|&k| Method::GpuCast(k, isect)),
+            );
+        }
         v.push(Method::HwRaster);
         v.push(Method::GpuRasterTiled);
         v.push(Method::Auto);
@@ -53,11 +64,11 @@ impl Method {
     pub fn name(&self) -> String {
         match self {
             Method::Embree => "embree".into(),
-            Method::CpuCast(k) => format!("cpu-cast:{}", k.name()),
+            Method::CpuCast(k, i) => format!("cpu-cast:{}{}", k.name(), i.suffix()),
             Method::CpuCastBruteF64 => "cpu-cast:brute-f64".into(),
             Method::CpuRaster => "cpu-raster".into(),
             Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
-            Method::GpuCast(k) => format!("gpu-cast:{}", k.name()),
+            Method::GpuCast(k, i) => format!("gpu-cast:{}{}", k.name(), i.suffix()),
             Method::HwRaster => "hw-raster".into(),
             Method::GpuRasterTiled => "gpu-raster-tiled".into(),
             Method::Auto => "auto".into(),
@@ -88,7 +99,7 @@ impl Method {
             Method::Auto => crate::auto::uses_gpu(),
             _ => matches!(
                 self,
-                Method::GpuCast(_)
+                Method::GpuCast(..)
                     | Method::HwRaster
                     | Method::GpuRasterTriangle
                     | Method::GpuRasterTiled
@@ -100,7 +111,7 @@ impl Method {
     pub fn prepare(&self, scene: &Scene) -> Result<Box<dyn Renderer>> {
         Ok(match *self {
             Method::Embree => Box::new(EmbreeRenderer::new(scene)?),
-            Method::CpuCast(kind) => {
+            Method::CpuCast(kind, isect) => {
                 let tris = scene.triangles();
                 let t0 = Instant::now();
                 let accel = accel::structure::build(kind, &tris);
@@ -108,6 +119,7 @@ impl Method {
                 Box::new(CpuCastRenderer {
                     tris,
                     accel,
+                    isect,
                     wall_build_ms,
                 })
             }
@@ -118,7 +130,9 @@ impl Method {
             Method::GpuRasterTriangle => Box::new(
                 crate::raster::gpu_triangle::GpuTriangleRenderer::new(scene)?,
             ),
-            Method::GpuCast(kind) => Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind)?),
+            Method::GpuCast(kind, isect) => {
+                Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind, isect)?)
+            }
             Method::HwRaster => Box::new(crate::raster::hw::HwRasterRenderer::new(scene)?),
             Method::GpuRasterTiled => Box::new(crate::raster::tiled::TiledRenderer::new(scene)?),
             Method::Auto => Box::new(crate::auto::AutoRenderer::new(scene)?),
@@ -240,12 +254,18 @@ impl Renderer for EmbreeRenderer {
 struct CpuCastRenderer {
     tris: accel::Triangles,
     accel: Box<dyn accel::Accel>,
+    isect: Isect,
     wall_build_ms: f64,
 }
 
 impl Renderer for CpuCastRenderer {
     fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
-        Ok(crate::cpu_cast::cast(cam, self.accel.as_ref(), &self.tris))
+        Ok(crate::cpu_cast::cast_with(
+            cam,
+            self.accel.as_ref(),
+            &self.tris,
+            self.isect,
+        ))
     }
     fn build_info(&self) -> BuildInfo {
         let s = self.accel.stats();
@@ -261,7 +281,11 @@ impl Renderer for CpuCastRenderer {
             upload_ms: 0.0,
             structure_bytes: s.bytes,
             stats: has_tree.then(|| s.into()),
-            notes: format!("{} with default parameters", self.accel.kind().name()),
+            notes: match (self.isect, self.accel.kind()) {
+                (Isect::MollerTrumbore, k) => format!("{} with default parameters, Möller–Trumbore", k.name()),
+                (Isect::Watertight, StructureKind::BvhObvhs) => "obvhs tree, our conservative traversal (Ize 2013 box test), watertight triangle test (Woop et al. 2013)".into(),
+                (Isect::Watertight, k) => format!("{} with default parameters, watertight triangle test (Woop et al. 2013)", k.name()),
+            },
         }
     }
 }

@@ -562,7 +562,7 @@ fn render_all(m: Method, scene: &Scene, cams: &[Camera]) -> Result<(Vec<HitBuffe
 }
 
 fn is_brute(m: Method) -> bool {
-    matches!(m, Method::CpuCast(accel::StructureKind::Brute))
+    matches!(m, Method::CpuCast(accel::StructureKind::Brute, _))
 }
 
 fn sum_cmp(hbs: &[HitBuffer], refs: &[HitBuffer]) -> Comparison {

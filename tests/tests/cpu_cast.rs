@@ -8,9 +8,12 @@ use render::{compare, Method};
 use tests::*;
 
 fn check(scene: &render::Scene, w: u32, h: u32) {
-    let mut brute = Method::CpuCast(StructureKind::Brute)
-        .prepare(scene)
-        .unwrap();
+    let mut brute = Method::CpuCast(
+        StructureKind::Brute,
+        accel::intersect::Isect::MollerTrumbore,
+    )
+    .prepare(scene)
+    .unwrap();
     let mut embree = Method::Embree.prepare(scene).unwrap();
     for (view, cam) in cameras(scene, w, h) {
         let reference = brute.render(&cam).unwrap();
@@ -28,7 +31,7 @@ fn check(scene: &render::Scene, w: u32, h: u32) {
             .into_iter()
             .filter(|k| *k != StructureKind::Brute)
         {
-            let hb = Method::CpuCast(kind)
+            let hb = Method::CpuCast(kind, accel::intersect::Isect::MollerTrumbore)
                 .prepare(scene)
                 .unwrap()
                 .render(&cam)

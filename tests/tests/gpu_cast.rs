@@ -61,8 +61,10 @@ fn check_scene(scene: &Scene, structures: &[StructureKind]) -> usize {
         .collect();
     let mut total = 0;
     for &k in structures {
-        let mut cpu = Method::CpuCast(k).prepare(scene).unwrap();
-        let mut gpu = Method::GpuCast(k)
+        let mut cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
+            .prepare(scene)
+            .unwrap();
+        let mut gpu = Method::GpuCast(k, accel::intersect::Isect::MollerTrumbore)
             .prepare(scene)
             .unwrap_or_else(|e| panic!("gpu-cast:{} on {}: {e:#}", k.name(), scene.name));
         for ((view, cam), r) in cams.iter().zip(&refs) {
@@ -139,8 +141,12 @@ fn zero_direction_components_on_split_planes() {
         let (c, r) = scene.bounding_sphere();
         let tris = scene.triangles();
         for &k in STRUCTURES.iter() {
-            let mut cpu = Method::CpuCast(k).prepare(&scene).unwrap();
-            let mut gpu = Method::GpuCast(k).prepare(&scene).unwrap();
+            let mut cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
+                .prepare(&scene)
+                .unwrap();
+            let mut gpu = Method::GpuCast(k, accel::intersect::Isect::MollerTrumbore)
+                .prepare(&scene)
+                .unwrap();
             let built = render::accel::structure::build(k, &tris);
             let nodes = built.flat().map(|f| f.nodes.clone()).unwrap_or_default();
             let mut on_plane = 0;
@@ -216,7 +222,7 @@ fn method_list_has_every_gpu_cast() {
         assert_eq!(m.name(), n);
     }
     assert!(Method::parse("gpu-cast:bvh-obvhs").is_err());
-    assert!(!Method::CpuCast(StructureKind::Bvh).is_gpu());
+    assert!(!Method::CpuCast(StructureKind::Bvh, accel::intersect::Isect::MollerTrumbore).is_gpu());
 }
 
 #[test]
@@ -230,7 +236,7 @@ fn stack_overflow_is_counted_marked_and_reported() {
         StructureKind::KdTree,
         StructureKind::Bvh,
     ] {
-        let cpu = Method::CpuCast(k)
+        let cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
             .prepare(&scene)
             .unwrap()
             .render(&cam)
@@ -301,7 +307,9 @@ fn stack_overflow_is_counted_marked_and_reported() {
 fn timing_uses_timestamps_and_reports_build_and_upload() {
     let scene = load_scene("sphere:2000", None).unwrap();
     let cam = camera_for(&scene, View::Zoom50, W, H);
-    let mut g = Method::GpuCast(StructureKind::Bvh).prepare(&scene).unwrap();
+    let mut g = Method::GpuCast(StructureKind::Bvh, accel::intersect::Isect::MollerTrumbore)
+        .prepare(&scene)
+        .unwrap();
     let t = g.time(&cam, 1, 3).unwrap();
     assert_eq!(t.render_ms.len(), 3);
     assert_eq!(t.wall_ms.len(), 3);
@@ -335,7 +343,7 @@ fn timing_uses_timestamps_and_reports_build_and_upload() {
     );
     // a render after timing still gives the right image
     let hb = g.render(&cam).unwrap();
-    let cpu = Method::CpuCast(StructureKind::Bvh)
+    let cpu = Method::CpuCast(StructureKind::Bvh, accel::intersect::Isect::MollerTrumbore)
         .prepare(&scene)
         .unwrap()
         .render(&cam)
@@ -346,12 +354,18 @@ fn timing_uses_timestamps_and_reports_build_and_upload() {
 #[test]
 fn resolution_changes_and_oversized_buffers() {
     let scene = load_scene("cornell", None).unwrap();
-    let mut g = Method::GpuCast(StructureKind::KdTree)
-        .prepare(&scene)
-        .unwrap();
-    let mut cpu = Method::CpuCast(StructureKind::KdTree)
-        .prepare(&scene)
-        .unwrap();
+    let mut g = Method::GpuCast(
+        StructureKind::KdTree,
+        accel::intersect::Isect::MollerTrumbore,
+    )
+    .prepare(&scene)
+    .unwrap();
+    let mut cpu = Method::CpuCast(
+        StructureKind::KdTree,
+        accel::intersect::Isect::MollerTrumbore,
+    )
+    .prepare(&scene)
+    .unwrap();
     // odd sizes leave partial workgroups at the borders
     for (w, h) in [(37, 23), (W, H), (1, 1)] {
         let cam = camera_for(&scene, View::Base, w, h);
@@ -388,8 +402,12 @@ fn full_size_on_models_checked_and_timed() {
             .map(|(_, c)| embree.render(c).unwrap())
             .collect();
         for &k in STRUCTURES.iter() {
-            let mut cpu = Method::CpuCast(k).prepare(&scene).unwrap();
-            let mut gpu = Method::GpuCast(k).prepare(&scene).unwrap();
+            let mut cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
+                .prepare(&scene)
+                .unwrap();
+            let mut gpu = Method::GpuCast(k, accel::intersect::Isect::MollerTrumbore)
+                .prepare(&scene)
+                .unwrap();
             let b = gpu.build_info();
             for ((view, cam), r) in cams.iter().zip(&refs) {
                 let g = gpu.render(cam).unwrap();

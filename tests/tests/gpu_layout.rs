@@ -2,6 +2,7 @@
 //! of their Rust twins (read from the WGSL source with naga), and every kernel, with
 //! its stack size written in, is valid WGSL.
 
+use render::accel::intersect::Isect;
 use render::accel::{Node, StructureKind};
 use render::camera::RayGen;
 use render::gpu::cast::{kernel_wgsl, CastParams, STRUCTURES};
@@ -92,8 +93,16 @@ fn wgsl_cast_params_match_the_uniform() {
 #[test]
 fn every_kernel_is_valid_wgsl_with_its_stack_size() {
     for &k in STRUCTURES.iter() {
-        for stack in [1, 7, 65] {
-            let src = kernel_wgsl(k, stack).unwrap();
+        for (stack, isect) in [
+            (1, Isect::MollerTrumbore),
+            (7, Isect::Watertight),
+            (65, Isect::MollerTrumbore),
+        ] {
+            let src = kernel_wgsl(k, stack, isect).unwrap();
+            assert!(src.contains(&format!(
+                "const WATERTIGHT: u32 = {}u;",
+                (isect == Isect::Watertight) as u32
+            )));
             if k != StructureKind::Brute {
                 assert!(
                     src.contains(&format!("const STACK_SIZE: u32 = {stack}u;")),
@@ -111,24 +120,26 @@ fn every_kernel_is_valid_wgsl_with_its_stack_size() {
             .unwrap_or_else(|e| panic!("gpu-cast:{}: {e:?}", k.name()));
         }
     }
-    assert!(kernel_wgsl(StructureKind::BvhObvhs, 8).is_err());
+    assert!(kernel_wgsl(StructureKind::BvhObvhs, 8, Isect::MollerTrumbore).is_err());
 }
 
-/// The kd-tree's t_max slack reaches the kernel with the CPU's exact bits.
+/// The traversals' t_max slack reaches every kernel with the CPU's exact bits.
 #[test]
-fn kdtree_slack_constant_has_the_cpu_bits() {
-    let src = kernel_wgsl(StructureKind::KdTree, 9).unwrap();
-    let module = naga::front::wgsl::parse_str(&src).unwrap();
-    let (_, c) = module
-        .constants
-        .iter()
-        .find(|(_, c)| c.name.as_deref() == Some("KD_T_MAX_SLACK"))
-        .expect("KD_T_MAX_SLACK");
-    match module.global_expressions[c.init] {
-        naga::Expression::Literal(naga::Literal::F32(v)) => {
-            assert_eq!(v.to_bits(), render::accel::kdtree::T_MAX_SLACK.to_bits())
+fn t_max_slack_constant_has_the_cpu_bits() {
+    for &k in STRUCTURES.iter() {
+        let src = kernel_wgsl(k, 9, Isect::MollerTrumbore).unwrap();
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        let (_, c) = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some("T_MAX_SLACK"))
+            .expect("T_MAX_SLACK");
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::F32(v)) => {
+                assert_eq!(v.to_bits(), render::accel::intersect::T_MAX_SLACK.to_bits())
+            }
+            ref e => panic!("T_MAX_SLACK is {e:?}"),
         }
-        ref e => panic!("KD_T_MAX_SLACK is {e:?}"),
     }
-    assert_ne!(render::accel::kdtree::T_MAX_SLACK, 1.0);
+    assert_ne!(render::accel::intersect::T_MAX_SLACK, 1.0);
 }

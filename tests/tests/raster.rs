@@ -369,9 +369,12 @@ fn report(label: &str, c: &render::Comparison, fallbacks: usize) {
 fn cpu_raster_matches_embree_on_builtin_scenes() {
     for scene in builtin_scenes() {
         let mut e = Method::Embree.prepare(&scene).unwrap();
-        let mut b = Method::CpuCast(accel::StructureKind::Brute)
-            .prepare(&scene)
-            .unwrap();
+        let mut b = Method::CpuCast(
+            accel::StructureKind::Brute,
+            accel::intersect::Isect::MollerTrumbore,
+        )
+        .prepare(&scene)
+        .unwrap();
         let tris = scene.triangles();
         for (view, cam) in cameras(&scene, W, H) {
             let r = e.render(&cam).unwrap();

@@ -230,6 +230,21 @@ counted against the f64 brute-force oracle and against Embree; *leaks* are misse
             "### What breaks\n\n{}",
             crate::stress::breaks(&res.stress)
         );
+        if !crate::stress::variant_pairs(&res.stress).is_empty() {
+            let _ = writeln!(
+                o,
+                "### Intersection variants: the price of robustness\n\n\
+Every ray caster runs with Möller–Trumbore in f32 (MT, the default) and with the watertight test of Woop, Benthin \
+and Wald 2013 (`+watertight`). Both use the same conservative traversal (Ize 2013: the slab exit distance padded \
+by 2 gamma(3), zero direction components handled explicitly, the best t enlarged by `T_MAX_SLACK` before pruning); \
+`cpu-cast:bvh-obvhs` keeps obvhs's own, unpadded box test in MT mode and switches to ours in `+watertight` mode. \
+On the CPU the watertight test recomputes exactly-zero edge values in f64; WGSL has no f64, so the GPU kernels \
+evaluate every edge function as an FMA difference of products in a canonical vertex order (exactly antisymmetric \
+across a shared edge, hence watertight). Sums over the stress cases where both variants ran; errors are against \
+the f64 oracle.\n\n{}",
+                crate::stress::variant_table(&res.stress)
+            );
+        }
         let _ = writeln!(
             o,
             "### All stress rows\n\n{}",

@@ -1,5 +1,6 @@
 //! SVG plots (plotters): time per method, error against run time, time against triangle
-//! count, build time against render time. Returns (file, caption) pairs.
+//! count, build time against render time, and the price of robustness (stress-case
+//! errors against run time per intersection variant). Returns (file, caption) pairs.
 
 use super::results::Results;
 use anyhow::{anyhow, Result};
@@ -74,6 +75,9 @@ pub fn draw_all(res: &Results, dir: &Path) -> Result<Vec<(String, String)>> {
         out.push(scaling(res, &dir.join("scaling.svg"))?);
     }
     out.push(build_vs_render(res, &dir.join("build_vs_render.svg"))?);
+    if let Some(p) = robustness_price(res, &dir.join("robustness_price.svg"))? {
+        out.push(p);
+    }
     Ok(out)
 }
 
@@ -346,4 +350,78 @@ fn build_vs_render(res: &Results, path: &Path) -> Result<(String, String)> {
         .map_err(err)?;
     root.present().map_err(err)?;
     Ok(("build_vs_render.svg".into(), "Build time of each structure against its render time, per scene (CPU and GPU ray casters, Embree).".into()))
+}
+
+/// One point per ray caster and intersection variant over the stress cases: x the summed
+/// stress run time, y the wrong pixels (errors against the f64 oracle plus leaks) + 1.
+/// A line joins the Möller–Trumbore and `+watertight` variants of one caster, summed
+/// over the same cases (those where both ran). `None` without stress rows.
+fn robustness_price(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
+    // (base, [(ms, wrong + 1); 2])
+    let pairs: Vec<(String, [(f64, f64); 2])> = crate::stress::variant_pairs(&res.stress)
+        .into_iter()
+        .map(|p| {
+            let y = |k: usize| (p.errors[k] + p.leaks[k] + 1) as f64;
+            (p.base, [(p.ms[0], y(0)), (p.ms[1], y(1))])
+        })
+        .collect();
+    if pairs.is_empty() {
+        return Ok(None);
+    }
+    let (lo, hi) = range_log(pairs.iter().flat_map(|p| [p.1[0].0, p.1[1].0]));
+    let ymax = pairs
+        .iter()
+        .flat_map(|p| [p.1[0].1, p.1[1].1])
+        .fold(10.0, f64::max)
+        * 3.0;
+    let root = SVGBackend::new(path, (1100, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "The price of robustness: stress cases ({} per camera), Möller–Trumbore (circle) vs +watertight (triangle)",
+                res.stress_size
+            ),
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d((lo..hi).log_scale(), (1f64..ymax).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("stress run time, ms summed over the cases both variants ran (log)")
+        .y_desc("wrong pixels vs the f64 oracle (errors + leaks) + 1, log")
+        .draw()
+        .map_err(err)?;
+    for (i, (name, [mt, wt])) in pairs.iter().enumerate() {
+        let c = palette(i);
+        chart
+            .draw_series(LineSeries::new([*mt, *wt], c.stroke_width(1)))
+            .map_err(err)?;
+        chart
+            .draw_series([Circle::new(*mt, 5, c.filled())])
+            .map_err(err)?
+            .label(name.clone())
+            .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
+        chart
+            .draw_series([TriangleMarker::new(*wt, 6, c.filled())])
+            .map_err(err)?;
+        chart
+            .draw_series([Text::new(
+                name.clone(),
+                *mt,
+                ("sans-serif", 10).into_font().color(&c),
+            )])
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(Some(("robustness_price.svg".into(), "Each ray caster over the stress cases: wrong pixels (errors against the f64 oracle plus leaks, +1 so exact results sit on the bottom line) against summed run time, for Möller–Trumbore (circle) and the watertight test (triangle), joined by a line.".into())))
 }

@@ -25,6 +25,7 @@ use crate::camera::{Camera, RayGen};
 use crate::hitbuffer::HitBuffer;
 use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
+use accel::intersect::Isect;
 use accel::intersect::SLAB_GAMMA3;
 use accel::{StructureKind, Triangles};
 use anyhow::{bail, Context, Result};
@@ -88,18 +89,16 @@ pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
     }
 }
 
-/// The full WGSL of a kernel with its stack size written in.
-pub fn kernel_wgsl(kind: StructureKind, stack_size: u32) -> Result<String> {
+/// The full WGSL of a kernel with its stack size, triangle test and the traversal's
+/// `t_max` slack (`accel::intersect::T_MAX_SLACK`, with the CPU's bits) written in.
+pub fn kernel_wgsl(kind: StructureKind, stack_size: u32, isect: Isect) -> Result<String> {
     let k = kernel_source(kind)
         .with_context(|| format!("{} has no GPU kernel (no flat layout)", kind.name()))?;
     let src = shader_source(&[COMMON, CAST, k]);
+    let src = set_f32_const(&src, "T_MAX_SLACK", accel::intersect::T_MAX_SLACK)?;
+    let src = set_u32_const(&src, "WATERTIGHT", (isect == Isect::Watertight) as u32)?;
     match kind {
         StructureKind::Brute => Ok(src),
-        StructureKind::KdTree => set_f32_const(
-            &set_u32_const(&src, "STACK_SIZE", stack_size.max(1))?,
-            "KD_T_MAX_SLACK",
-            accel::kdtree::T_MAX_SLACK,
-        ),
         _ => set_u32_const(&src, "STACK_SIZE", stack_size.max(1)),
     }
 }
@@ -112,6 +111,8 @@ pub struct CastOptions {
     pub stack_size: Option<u32>,
     /// Workgroup size (x, y) in pixels.
     pub workgroup: (u32, u32),
+    /// The ray/triangle test (the method-name suffix `+watertight`).
+    pub isect: Isect,
 }
 
 impl Default for CastOptions {
@@ -119,6 +120,7 @@ impl Default for CastOptions {
         CastOptions {
             stack_size: None,
             workgroup: (8, 8),
+            isect: Isect::MollerTrumbore,
         }
     }
 }
@@ -169,8 +171,12 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
 
 impl GpuCastRenderer {
     /// Builds `kind` over the scene's triangles and uploads it (shared GPU context).
-    pub fn new(scene: &Scene, kind: StructureKind) -> Result<GpuCastRenderer> {
-        Self::with_options(&scene.triangles(), kind, CastOptions::default())
+    pub fn new(scene: &Scene, kind: StructureKind, isect: Isect) -> Result<GpuCastRenderer> {
+        let opts = CastOptions {
+            isect,
+            ..Default::default()
+        };
+        Self::with_options(&scene.triangles(), kind, opts)
     }
 
     pub fn with_options(
@@ -219,7 +225,7 @@ impl GpuCastRenderer {
         }
 
         let device = &ctx.device;
-        let src = kernel_wgsl(kind, stack_size)?;
+        let src = kernel_wgsl(kind, stack_size, opts.isect)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&format!("gpu-cast:{}", kind.name())),
@@ -540,8 +546,12 @@ impl Renderer for GpuCastRenderer {
             structure_bytes: self.stats.bytes,
             stats: has_tree.then(|| (&self.stats).into()),
             notes: format!(
-                "{} with default parameters, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; {}",
+                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; {}",
                 self.kind.name(),
+                match self.opts.isect {
+                    Isect::MollerTrumbore => "Möller–Trumbore",
+                    Isect::Watertight => "watertight triangle test (Woop et al. 2013, FMA difference of products)",
+                },
                 self.last_overflows,
                 self.ctx.describe()
             ),

@@ -22,10 +22,35 @@ override WG_Y: u32 = 8u;
 
 var<private> overflowed: bool = false;
 
-// accel::intersect::test_triangle
+// Replaced at pipeline creation: 1 for the watertight triangle test (`+watertight`),
+// 0 for Möller–Trumbore.
+const WATERTIGHT: u32 = 0u;
+// The watertight test's per-ray set-up, made once per ray in `main`.
+var<private> WT_RAY: WtRay;
+
+// Replaced at pipeline creation with accel::intersect::T_MAX_SLACK (CPU bits).
+const T_MAX_SLACK: f32 = 1.0;
+
+// accel::intersect::prune_t: the t_max every traversal passes to ray_box.
+fn prune_t(best_t: f32) -> f32 {
+    return best_t * T_MAX_SLACK;
+}
+
+// accel::intersect::pop_limit: the entry distance up to which ray_box(.., prune_t(t))
+// still accepts a box it accepted before with a larger t_max.
+fn pop_limit(best_t: f32) -> f32 {
+    return prune_t(best_t) * SLAB_PAD;
+}
+
+// accel::intersect::TriangleTest::test
 fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
     let b = 3u * id;
-    let h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
+    var h: vec3f;
+    if WATERTIGHT == 1u {
+        h = ray_triangle_wt(WT_RAY, ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
+    } else {
+        h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
+    }
     if h.x > 0.0 && better_than(*best, h.x, id) {
         *best = Hit(h.x, h.y, h.z, id);
     }
@@ -44,7 +69,11 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
         return;
     }
     let i = gid.y * rg.width + gid.x;
-    let h = trace(primary_ray(rg, gid.x, gid.y));
+    let ray = primary_ray(rg, gid.x, gid.y);
+    if WATERTIGHT == 1u {
+        WT_RAY = wt_setup(ray);
+    }
+    let h = trace(ray);
     if overflowed {
         atomicAdd(&counters[0], 1u);
         hits[i] = vec4u(OVERFLOW_ID, 0u, 0u, 0u);

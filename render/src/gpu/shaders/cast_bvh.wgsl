@@ -12,7 +12,7 @@ fn trace(ray: Ray) -> Hit {
         return best;
     }
     let root = nodes[0];
-    if ray_box(ray, root.min, root.max, best.t) < 0.0 {
+    if ray_box(ray, root.min, root.max, prune_t(best.t)) < 0.0 {
         return best;
     }
     var stack_node: array<u32, STACK_SIZE>;
@@ -25,8 +25,8 @@ fn trace(ray: Ray) -> Hit {
         if node_kind(n.packed) == KIND_INTERNAL {
             let a = nodes[first];
             let b = nodes[first + 1u];
-            let ta = ray_box(ray, a.min, a.max, best.t);
-            let tb = ray_box(ray, b.min, b.max, best.t);
+            let ta = ray_box(ray, a.min, a.max, prune_t(best.t));
+            let tb = ray_box(ray, b.min, b.max, prune_t(best.t));
             if ta >= 0.0 && tb >= 0.0 {
                 let a_near = ta <= tb;
                 if sp == STACK_SIZE {
@@ -53,9 +53,9 @@ fn trace(ray: Ray) -> Hit {
                 test_triangle(prims[k], ray, &best);
             }
         }
-        // Pop the next node that ray_box(.., best.t) would still accept: its box
-        // passed with a larger t_max when pushed, so that test is `entry <= best.t * SLAB_PAD`.
-        let limit = best.t * SLAB_PAD;
+        // Pop the next node that ray_box(.., prune_t(best.t)) would still accept: its
+        // box passed with a larger t_max when pushed, so that test is `entry <= pop_limit`.
+        let limit = pop_limit(best.t);
         loop {
             if sp == 0u {
                 return best;

@@ -4,9 +4,6 @@
 
 // Replaced at pipeline creation with the tree's need (KdTree::stack_size).
 const STACK_SIZE: u32 = 64u;
-// Replaced at pipeline creation with accel::kdtree::T_MAX_SLACK: cells are tested
-// against a slightly enlarged closest distance, as on the CPU.
-const KD_T_MAX_SLACK: f32 = 1.0;
 
 fn trace(ray: Ray) -> Hit {
     var best = no_hit();
@@ -19,7 +16,7 @@ fn trace(ray: Ray) -> Hit {
     while sp > 0u {
         sp -= 1u;
         let node = nodes[stack[sp]];
-        if ray_box(ray, node.min, node.max, best.t * KD_T_MAX_SLACK) < 0.0 {
+        if ray_box(ray, node.min, node.max, prune_t(best.t)) < 0.0 {
             continue;
         }
         let first = node.first;

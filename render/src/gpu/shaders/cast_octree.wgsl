@@ -11,7 +11,7 @@ fn trace(ray: Ray) -> Hit {
         return best;
     }
     let root = nodes[0];
-    let t_root = ray_box(ray, root.min, root.max, best.t);
+    let t_root = ray_box(ray, root.min, root.max, prune_t(best.t));
     if t_root < 0.0 {
         return best;
     }
@@ -25,8 +25,9 @@ fn trace(ray: Ray) -> Hit {
     while top > 0u {
         top -= 1u;
         let index = stack_node[top];
-        // Strictly beyond: a hit at equal t with a lower id would still win.
-        if stack_t[top] > best.t {
+        // What ray_box(.., prune_t(best.t)) would still accept (a hit at equal t with
+        // a lower id can still win, and sit on the box face).
+        if stack_t[top] > pop_limit(best.t) {
             continue;
         }
         let node = nodes[index];
@@ -43,7 +44,7 @@ fn trace(ray: Ray) -> Hit {
         var slot_t: array<f32, 8>;
         for (var c = first; c < first + count; c++) {
             let child = nodes[c];
-            let t = ray_box(ray, child.min, child.max, best.t);
+            let t = ray_box(ray, child.min, child.max, prune_t(best.t));
             if t >= 0.0 {
                 let s = node_tag(child.packed) ^ oct;
                 slot_node[s] = c;

@@ -31,7 +31,7 @@ fn trace(ray: Ray) -> Hit {
             let c = node.first + entry.y;
             stack[top - 1u].y = entry.y + 1u;
             let child = nodes[c];
-            if ray_box(ray, child.min, child.max, best.t) >= 0.0 {
+            if ray_box(ray, child.min, child.max, prune_t(best.t)) >= 0.0 {
                 if top == STACK_SIZE {
                     overflowed = true;
                     return best;

@@ -156,3 +156,87 @@ fn cross3(a: vec3f, b: vec3f) -> vec3f {
 fn dot3(a: vec3f, b: vec3f) -> f32 {
     return a.x * b.x + a.y * b.y + a.z * b.z;
 }
+
+// accel::intersect::Watertight (Woop, Benthin and Wald 2013): the per-ray shear onto
+// the axis of the largest direction component. `k` = (kx, ky, kz).
+struct WtRay {
+    k: vec3u,
+    shear: vec3f,
+    valid: u32,
+}
+
+fn wt_setup(ray: Ray) -> WtRay {
+    let a = abs(ray.dir);
+    var kz = 2u;
+    if a.x >= a.y && a.x >= a.z {
+        kz = 0u;
+    } else if a.y >= a.z {
+        kz = 1u;
+    }
+    var kx = (kz + 1u) % 3u;
+    var ky = (kx + 1u) % 3u;
+    let dz = ray.dir[kz];
+    if dz < 0.0 {
+        let s = kx;
+        kx = ky;
+        ky = s;
+    }
+    let valid = select(0u, 1u, dz != 0.0 && is_finite(dz));
+    return WtRay(vec3u(kx, ky, kz), vec3f(ray.dir[kx] / dz, ray.dir[ky] / dz, 1.0 / dz), valid);
+}
+
+// a * b - c * d with one rounding error at most 1.5 ulp (Kahan, with explicit fma so
+// no compiler contraction can change it from one call site to another).
+fn diff_of_products(a: f32, b: f32, c: f32, d: f32) -> f32 {
+    let w = c * d;
+    let e = fma(-c, d, w);
+    let f = fma(a, b, -w);
+    return f + e;
+}
+
+// The 2D edge function p.x * q.y - p.y * q.x, evaluated with (p, q) in a canonical
+// order and negated when swapped: the two triangles of a shared edge get exactly
+// opposite values, which is what makes the test watertight without f64.
+fn edge2(p: vec2f, q: vec2f) -> f32 {
+    if p.x < q.x || (p.x == q.x && p.y < q.y) {
+        return diff_of_products(p.x, q.y, p.y, q.x);
+    }
+    return -diff_of_products(q.x, p.y, q.y, p.x);
+}
+
+// The watertight test, two-sided, a zero edge value inside. Returns (t, u, v) with
+// t > 0 for a hit, t = -1 for a miss (as ray_triangle).
+fn ray_triangle_wt(wr: WtRay, ray: Ray, v0: vec3f, v1: vec3f, v2: vec3f) -> vec3f {
+    let miss = vec3f(-1.0, 0.0, 0.0);
+    if wr.valid == 0u {
+        return miss;
+    }
+    let kx = wr.k.x;
+    let ky = wr.k.y;
+    let kz = wr.k.z;
+    let a = v0 - ray.origin;
+    let b = v1 - ray.origin;
+    let c = v2 - ray.origin;
+    let pa = vec2f(fma(-wr.shear.x, a[kz], a[kx]), fma(-wr.shear.y, a[kz], a[ky]));
+    let pb = vec2f(fma(-wr.shear.x, b[kz], b[kx]), fma(-wr.shear.y, b[kz], b[ky]));
+    let pc = vec2f(fma(-wr.shear.x, c[kz], c[kx]), fma(-wr.shear.y, c[kz], c[ky]));
+    let u = edge2(pc, pb);
+    let v = edge2(pa, pc);
+    let w = edge2(pb, pa);
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return miss;
+    }
+    let det = u + v + w;
+    if det == 0.0 || !is_finite(det) {
+        return miss;
+    }
+    let t_scaled = u * (wr.shear.z * a[kz]) + v * (wr.shear.z * b[kz]) + w * (wr.shear.z * c[kz]);
+    let rcp = 1.0 / det;
+    let t = t_scaled * rcp;
+    let bu = v * rcp;
+    let bv = w * rcp;
+    if !(t > 0.0 && is_finite(t) && is_finite(bu) && is_finite(bv)) {
+        return miss;
+    }
+    return vec3f(t, bu, bv);
+}
