@@ -10,9 +10,11 @@ cd "$(dirname "$0")/.."
 case "${1:-}" in
 pack)
   cargo build --release -p bench
+  cargo build --release -p bench --example tiled_sizes
   mkdir -p .dev .assets
   cp ../shared/assets/*.obj .assets/
   strip -o .dev/bench target/release/bench
+  strip -o .dev/tiled_sizes target/release/examples/tiled_sizes
   tar -cJf .dev/embree.tar.xz .embree
   tar -cJf .dev/assets.tar.xz .assets
   cp /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf .dev/
@@ -24,10 +26,12 @@ run)
   [ -f .gl/use.sh ] && . .gl/use.sh
   tar -xJf .dev/embree.tar.xz
   tar -xJf .dev/assets.tar.xz
-  export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf
+  export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf ACCEL_ASSETS=$PWD/.assets
   nvidia-smi --query-gpu=name,driver_version --format=csv,noheader || true
-  ./.dev/bench --assets .assets report --out "$out" "$@" 2>&1 | grep -v XDG_RUNTIME
-  ./.dev/bench --assets .assets stress --size 640x360 --out "$out/stress" 2>&1 | grep -v XDG_RUNTIME | tail -5
+  date -u
+  # SIGINT: the report writes what it gathered if it runs out of time
+  timeout -s INT -k 20 "${REPORT_LIMIT_S:-470}" ./.dev/bench --assets .assets report --stress-size 640x360 --out "$out" "$@" 2>&1 | grep -v XDG_RUNTIME
+  timeout -k 10 "${TILED_LIMIT_S:-90}" ./.dev/tiled_sizes --scenes cornell,dragon,elephant > "$out/tiled_sizes.md" 2> >(grep -v XDG_RUNTIME >&2)
   ;;
 *)
   echo "usage: $0 pack | run OUTDIR [report args...]" >&2
