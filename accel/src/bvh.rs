@@ -670,6 +670,25 @@ impl BvhObvhs {
     /// conservative `ray_box` (Ize 2013: padded exit distance, zero direction
     /// components handled) instead of obvhs's slab test, and the chosen triangle test.
     pub fn intersect_robust<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        // A fixed stack where the tree fits it (one entry per level), else the heap.
+        if (self.depth as usize) < STACK_SIZE {
+            let mut stack = ArrayStack {
+                a: [(0, 0.0); STACK_SIZE],
+                n: 0,
+            };
+            self.robust_with_stack::<T, _>(tris, ray, &mut stack)
+        } else {
+            let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
+            self.robust_with_stack::<T, _>(tris, ray, &mut stack)
+        }
+    }
+
+    fn robust_with_stack<T: TriangleTest, S: EntryStack>(
+        &self,
+        tris: &Triangles,
+        ray: &Ray,
+        stack: &mut S,
+    ) -> Hit {
         let test = T::for_ray(ray);
         let mut best = Hit::NONE;
         let nodes = &self.tree.bvh.nodes;
@@ -683,7 +702,6 @@ impl BvhObvhs {
         if boxed(root, prune_t(best.t)).is_none() {
             return best;
         }
-        let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
         let mut cur = 0usize;
         loop {
             let n = &nodes[cur];
@@ -730,6 +748,41 @@ impl BvhObvhs {
                 }
             }
         }
+    }
+}
+
+/// The (node, entry distance) stack of [`BvhObvhs::intersect_robust`].
+trait EntryStack {
+    fn push(&mut self, e: (u32, f32));
+    fn pop(&mut self) -> Option<(u32, f32)>;
+}
+
+impl EntryStack for Vec<(u32, f32)> {
+    #[inline(always)]
+    fn push(&mut self, e: (u32, f32)) {
+        Vec::push(self, e)
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, f32)> {
+        Vec::pop(self)
+    }
+}
+
+struct ArrayStack {
+    a: [(u32, f32); STACK_SIZE],
+    n: usize,
+}
+
+impl EntryStack for ArrayStack {
+    #[inline(always)]
+    fn push(&mut self, e: (u32, f32)) {
+        self.a[self.n] = e;
+        self.n += 1;
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, f32)> {
+        self.n = self.n.checked_sub(1)?;
+        Some(self.a[self.n])
     }
 }
 

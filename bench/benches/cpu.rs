@@ -6,6 +6,7 @@
 //!   cargo bench -p bench --bench cpu -- --warm-up-time 1 --measurement-time 3
 
 use accel::structure::{build, StructureKind};
+use accel::intersect::Isect;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use render::{camera_for, View};
 use std::hint::black_box;
@@ -56,19 +57,21 @@ fn traversal(c: &mut Criterion) {
         .filter(|k| *k != StructureKind::Brute)
     {
         let a = build(kind, &tris);
-        g.bench_with_input(
-            BenchmarkId::from_parameter(kind.name()),
-            &rays,
-            |b, rays| {
-                b.iter(|| {
-                    let mut hits = 0u32;
-                    for r in rays {
-                        hits += a.intersect(&tris, r).is_hit() as u32;
-                    }
-                    black_box(hits)
-                })
-            },
-        );
+        for isect in Isect::ALL {
+            g.bench_with_input(
+                BenchmarkId::from_parameter(format!("{}{}", kind.name(), isect.suffix())),
+                &rays,
+                |b, rays| {
+                    b.iter(|| {
+                        let mut hits = 0u32;
+                        for r in rays {
+                            hits += a.intersect_with(&tris, r, isect).is_hit() as u32;
+                        }
+                        black_box(hits)
+                    })
+                },
+            );
+        }
     }
     for robust in [true, false] {
         let e = render::embree::EmbreeScene::new(&s, robust).unwrap();
