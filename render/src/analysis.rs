@@ -6,7 +6,17 @@
 //! percentiles) plus the work of a coarse coverage grid (at most 128 x 128 cells, see
 //! [`COVERAGE_GRID`]): each triangle tests the cell centres inside its screen bounding
 //! box. [`StagePlan::from`] turns the analysis into per-stage decisions, each with its
-//! reason. The renderers do not read the plan yet; it is reported.
+//! reason; the renderers read it through `Method::prepare_with` and
+//! `Renderer::set_plan` (see [`crate::plan`], which also says what each renderer leaves
+//! out and why every decision keeps the result bit for bit).
+//!
+//! The decisions that change what a renderer computes are conservative where f32
+//! rounding could matter: a triangle counts as inside (or outside) a frustum plane only
+//! when each vertex is beyond it by more than [`CLIP_MARGIN`] times the magnitude of the
+//! terms of its clip coordinates (so a GPU that rounds the transform differently, with
+//! or without fused multiply-adds, classifies it the same way), and culling needs the
+//! whole scene beyond the near plane as well as a closed, consistently wound mesh whose
+//! every connected component has positive volume.
 
 use crate::camera::Camera;
 use crate::scene::Scene;
@@ -27,6 +37,13 @@ pub const COVERAGE_GRID: u32 = 128;
 /// Below this many triangles no acceleration structure is suggested: testing every
 /// triangle per ray is then cheap (the 32-triangle Cornell box is the case in point).
 pub const STRUCTURE_THRESHOLD: usize = 64;
+
+/// Relative rounding bound of the frustum classification: a vertex is inside (outside)
+/// plane `k` only when its signed distance exceeds (is below minus) `CLIP_MARGIN` times
+/// the sum of the magnitudes of the products that make up that distance
+/// (`|M| * |(p, 1)|`, the bound of any f32 evaluation order is about 5e-7 of it; this is
+/// twenty times that).
+pub const CLIP_MARGIN: f32 = 1e-5;
 
 /// Distribution of the screen-space bounding-box areas (pixels, clamped to the image)
 /// of the triangles wholly in front of the near plane and not wholly outside the
@@ -66,7 +83,9 @@ pub struct SceneAnalysis {
     /// Signed volume (f64, about the bounds' centre), positive when the right-handed
     /// normals `(b - a) x (c - a)` point outwards. Meaningful for closed meshes only.
     pub signed_volume: f64,
-    /// closed && consistent_winding && signed_volume > 0.
+    /// closed && consistent_winding && every component's signed volume > 0 (a single
+    /// inward-wound component, e.g. an inverted box beside a larger outward one, would
+    /// show its back faces to an outside eye).
     pub outward: bool,
     /// Per plane of [`PLANES`]: triangles with vertices on both sides of it (in clip
     /// space of `camera.view_proj()`), not counting triangles wholly outside some plane
@@ -76,6 +95,28 @@ pub struct SceneAnalysis {
     pub outside: usize,
     /// Triangles inside every plane (no clipping, no rejection needed).
     pub inside: usize,
+    /// Triangles a renderer might have to clip: not beyond one frustum plane with every
+    /// vertex by more than the rounding bound ([`CLIP_MARGIN`]), and not inside all six
+    /// by more than it (they cross a plane, or a vertex lies within rounding of one).
+    /// Zero exactly when the clipper can be left out on any device.
+    #[serde(default)]
+    pub clip_risk: usize,
+    /// Triangles inside all six planes by more than the rounding bound: they need no
+    /// frustum test at all.
+    #[serde(default)]
+    pub robust_inside: usize,
+    /// Triangles with a vertex in front of the near plane, behind the eye or within
+    /// rounding of the near plane. Zero means every point of the scene lies beyond the
+    /// near plane: nothing is clipped there and the eye is outside every closed
+    /// component (a closed surface around the eye would reach behind it).
+    #[serde(default)]
+    pub near_touching: usize,
+    /// Connected components (triangles joined by shared edges, vertices welded).
+    #[serde(default)]
+    pub components: usize,
+    /// Components whose signed volume is not positive (wound inward, or open).
+    #[serde(default)]
+    pub inward_components: usize,
     pub sizes: SizeStats,
     /// Fraction of the image covered by at least one triangle, estimated on the coarse
     /// grid from the triangles wholly in front of the near plane (those crossing it are
@@ -94,9 +135,16 @@ impl SceneAnalysis {
         let topo = topology(scene);
         let closed = topo.boundary == 0 && topo.non_manifold == 0 && topo.edges > 0;
         let consistent = topo.inconsistent == 0;
-        let outward = closed && consistent && topo.volume > 0.0;
+        let outward = closed && consistent && topo.volume > 0.0 && topo.inward_components == 0;
 
         let vp = camera.view_proj();
+        let vp_abs = glam::Mat4::from_cols(
+            vp.x_axis.abs(),
+            vp.y_axis.abs(),
+            vp.z_axis.abs(),
+            vp.w_axis.abs(),
+        );
+        let (mut clip_risk, mut robust_inside, mut near_touching) = (0usize, 0usize, 0usize);
         let (w, h) = (camera.width, camera.height);
         let (gw, gh) = grid_dims(w, h);
         let mut cell_count = vec![0u32; (gw * gh) as usize];
@@ -108,6 +156,20 @@ impl SceneAnalysis {
             let p = f.map(|i| Vec3::from_array(scene.positions[i as usize]));
             let clip = p.map(|v| vp * v.extend(1.0));
             let d = clip.map(plane_distances);
+            // The rounding-aware classification (see CLIP_MARGIN).
+            let m = p.map(|v| plane_margins(vp_abs * v.abs().extend(1.0)));
+            let vin = |i: usize, k: usize| d[i][k] > m[i][k];
+            let vout = |i: usize, k: usize| d[i][k] < -m[i][k];
+            if !(0..3).all(|i| vin(i, 0)) {
+                near_touching += 1;
+            }
+            if !(0..6).any(|k| (0..3).all(|i| vout(i, k))) {
+                if (0..6).all(|k| (0..3).all(|i| vin(i, k))) {
+                    robust_inside += 1;
+                } else {
+                    clip_risk += 1;
+                }
+            }
             let mut out = false;
             let mut crossed = [false; 6];
             let mut all_in = true;
@@ -212,6 +274,11 @@ impl SceneAnalysis {
             planes_crossed,
             outside,
             inside,
+            clip_risk,
+            robust_inside,
+            near_touching,
+            components: topo.components,
+            inward_components: topo.inward_components,
             sizes: size_stats,
             coverage,
             covered_pixels: coverage * w as f64 * h as f64,
@@ -251,7 +318,7 @@ impl SceneAnalysis {
     /// One line for logs and the report.
     pub fn summary(&self) -> String {
         format!(
-            "{} {}x{}: {} tris, {}{}{}, crosses {} ({} outside, {} inside), bbox px min/med/p90/max {:.1}/{:.1}/{:.1}/{:.0}, {} > {}px bin, coverage {:.1}%, depth complexity {:.2}",
+            "{} {}x{}: {} tris, {}{}{}, crosses {} ({} outside, {} inside, {} to clip with rounding, {} at the near plane), bbox px min/med/p90/max {:.1}/{:.1}/{:.1}/{:.0}, {} > {}px bin, coverage {:.1}%, depth complexity {:.2}",
             self.scene,
             self.width,
             self.height,
@@ -262,6 +329,8 @@ impl SceneAnalysis {
             self.crossed_plane_names(),
             self.outside,
             self.inside,
+            self.clip_risk,
+            self.near_touching,
             self.sizes.min,
             self.sizes.median,
             self.sizes.p90,
@@ -277,6 +346,20 @@ impl SceneAnalysis {
 /// Signed distances to the six planes (inside when >= 0), depth in [0, w] (wgpu).
 fn plane_distances(c: Vec4) -> [f32; 6] {
     [c.z, c.w - c.z, c.x + c.w, c.w - c.x, c.y + c.w, c.w - c.y]
+}
+
+/// Per plane of [`plane_distances`], the rounding margin of a vertex whose products
+/// `|M| * |(p, 1)|` are `s` (x, y, z, w rows).
+fn plane_margins(s: Vec4) -> [f32; 6] {
+    let e = CLIP_MARGIN;
+    [
+        e * s.z,
+        e * (s.w + s.z),
+        e * (s.x + s.w),
+        e * (s.x + s.w),
+        e * (s.y + s.w),
+        e * (s.y + s.w),
+    ]
 }
 
 fn grid_dims(w: u32, h: u32) -> (u32, u32) {
@@ -340,6 +423,17 @@ struct Topology {
     inconsistent: usize,
     degenerate: usize,
     volume: f64,
+    components: usize,
+    inward_components: usize,
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let g = parent[parent[i as usize] as usize];
+        parent[i as usize] = g;
+        i = g;
+    }
+    i
 }
 
 /// Edge sharing and winding, with vertices welded by exact position (OBJ files split
@@ -362,6 +456,9 @@ fn topology(scene: &Scene) -> Topology {
     let mut degenerate = 0;
     let c = scene.bounds.center().as_dvec3();
     let mut volume = 0.0f64;
+    // Components: union-find over the welded vertices of the non-degenerate triangles.
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let mut tri_volume: Vec<(u32, f64)> = Vec::with_capacity(scene.indices.len());
     for f in &scene.indices {
         let v = f.map(|i| weld[i as usize]);
         if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
@@ -372,9 +469,23 @@ fn topology(scene: &Scene) -> Topology {
             let (a, b) = (v[k], v[(k + 1) % 3]);
             edges.push((a.min(b), a.max(b), a < b));
         }
+        for k in 1..3 {
+            let (ra, rb) = (find(&mut parent, v[0]), find(&mut parent, v[k]));
+            if ra != rb {
+                parent[ra.max(rb) as usize] = ra.min(rb);
+            }
+        }
         let p = f.map(|i| DVec3::from_array(scene.positions[i as usize].map(|x| x as f64)) - c);
-        volume += p[0].dot(p[1].cross(p[2])) / 6.0;
+        let tv = p[0].dot(p[1].cross(p[2])) / 6.0;
+        volume += tv;
+        tri_volume.push((v[0], tv));
     }
+    let mut comp_volume: std::collections::HashMap<u32, f64> = std::collections::HashMap::new();
+    for (v, tv) in tri_volume {
+        *comp_volume.entry(find(&mut parent, v)).or_insert(0.0) += tv;
+    }
+    let components = comp_volume.len();
+    let inward_components = comp_volume.values().filter(|&&v| !(v > 0.0)).count();
     edges.sort_unstable();
     let (mut boundary, mut non_manifold, mut inconsistent, mut unique) = (0, 0, 0, 0);
     let mut i = 0;
@@ -402,6 +513,8 @@ fn topology(scene: &Scene) -> Topology {
         inconsistent,
         degenerate,
         volume,
+        components,
+        inward_components,
     }
 }
 
@@ -419,13 +532,22 @@ fn choice<T>(value: T, reason: impl Into<String>) -> Choice<T> {
     }
 }
 
-/// Which stages a renderer needs for one scene and view. Renderers do not read it yet
-/// (a later change wires it in); it is reported.
+/// Which stages a renderer needs for one scene and view, each decision with its reason.
+/// Computed once per scene and view (outside any timed loop) and handed to the renderers
+/// by `Method::prepare_with` / `Renderer::set_plan`; [`StagePlan::every_stage`] is the
+/// plan-off baseline. What each renderer does with it: [`crate::plan`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct StagePlan {
-    /// False only when no triangle crosses any frustum plane.
+    /// False only when no triangle crosses a frustum plane or lies within rounding of
+    /// one ([`SceneAnalysis::clip_risk`] is 0): the clipper can be left out.
     pub clip_needed: Choice<bool>,
-    /// True only for closed, consistently wound, outward meshes.
+    /// False only when every triangle lies inside all six planes by more than rounding:
+    /// the per-triangle frustum test (outcodes, trivial rejection) can be left out too.
+    #[serde(default = "default_frustum_test")]
+    pub frustum_test_needed: Choice<bool>,
+    /// True only for closed, consistently wound meshes whose every component has
+    /// positive volume, with the whole scene beyond the near plane (so the eye is
+    /// outside and no clipped front face uncovers a back face).
     pub cull_allowed: Choice<bool>,
     /// False below [`STRUCTURE_THRESHOLD`] triangles.
     pub structure_needed: Choice<bool>,
@@ -434,6 +556,10 @@ pub struct StagePlan {
     pub bin_size: Choice<u32>,
     /// Suggested fine-raster tile side in pixels.
     pub tile_size: Choice<u32>,
+}
+
+fn default_frustum_test() -> Choice<bool> {
+    choice(true, "not in this plan (older results)")
 }
 
 impl From<&SceneAnalysis> for StagePlan {
@@ -453,6 +579,14 @@ impl From<&SceneAnalysis> for StagePlan {
                     }
                 ),
             )
+        } else if a.clip_risk > 0 {
+            choice(
+                true,
+                format!(
+                    "no triangle crosses a frustum plane, but {} lie within rounding of one (a device's f32 transform could put a vertex across)",
+                    a.clip_risk
+                ),
+            )
         } else {
             choice(
                 false,
@@ -462,10 +596,37 @@ impl From<&SceneAnalysis> for StagePlan {
                 ),
             )
         };
-        let cull_allowed = if a.outward {
+        let frustum_test_needed = if clip_needed.value {
+            choice(true, "clipping is needed")
+        } else if a.robust_inside < a.triangles {
             choice(
                 true,
-                "closed, consistently wound, outward mesh: back faces are hidden",
+                format!(
+                    "{} triangles lie wholly outside a frustum plane and must be rejected",
+                    a.triangles - a.robust_inside
+                ),
+            )
+        } else {
+            choice(
+                false,
+                format!(
+                    "all {} triangles lie inside every frustum plane by more than rounding",
+                    a.triangles
+                ),
+            )
+        };
+        let cull_allowed = if a.outward && a.near_touching == 0 {
+            choice(
+                true,
+                "closed, consistently wound, outward mesh wholly beyond the near plane: back faces are hidden",
+            )
+        } else if a.outward {
+            choice(
+                false,
+                format!(
+                    "closed outward mesh, but {} triangles reach the near plane or behind the eye: a clipped front face or an eye inside would show back faces",
+                    a.near_touching
+                ),
             )
         } else if !a.closed {
             choice(
@@ -479,6 +640,14 @@ impl From<&SceneAnalysis> for StagePlan {
             choice(
                 false,
                 format!("{} edges wound inconsistently", a.inconsistent_edges),
+            )
+        } else if a.inward_components > 0 {
+            choice(
+                false,
+                format!(
+                    "{} of {} components wound inward (signed volume <= 0)",
+                    a.inward_components, a.components
+                ),
             )
         } else {
             choice(false, "closed but wound inward (signed volume <= 0)")
@@ -532,6 +701,7 @@ impl From<&SceneAnalysis> for StagePlan {
         };
         StagePlan {
             clip_needed,
+            frustum_test_needed,
             cull_allowed,
             structure_needed,
             bin_size,
@@ -541,13 +711,35 @@ impl From<&SceneAnalysis> for StagePlan {
 }
 
 impl StagePlan {
+    /// The plan-off baseline: every stage that is safe without any analysis (clip and
+    /// test every triangle against the frustum, cull nothing, build the structure,
+    /// default bin and tile sizes).
+    pub fn every_stage() -> StagePlan {
+        let off = "plan off: every stage";
+        StagePlan {
+            clip_needed: choice(true, off),
+            frustum_test_needed: choice(true, off),
+            cull_allowed: choice(false, off),
+            structure_needed: choice(true, off),
+            bin_size: choice(BIN_SIZE, off),
+            tile_size: choice(8, off),
+        }
+    }
+
+    /// The plan of `scene` seen by `camera` (one analysis pass).
+    pub fn of(scene: &Scene, camera: &Camera) -> StagePlan {
+        StagePlan::from(&SceneAnalysis::of(scene, camera))
+    }
+
     /// Several lines: each decision and its reason.
     pub fn explain(&self) -> String {
         let yn = |b: bool| if b { "yes" } else { "no" };
         format!(
-            "clip: {} ({})\ncull: {} ({})\nstructure: {} ({})\nbin size: {} ({})\ntile size: {} ({})",
+            "clip: {} ({})\nfrustum test: {} ({})\ncull: {} ({})\nstructure: {} ({})\nbin size: {} ({})\ntile size: {} ({})",
             yn(self.clip_needed.value),
             self.clip_needed.reason,
+            yn(self.frustum_test_needed.value),
+            self.frustum_test_needed.reason,
             yn(self.cull_allowed.value),
             self.cull_allowed.reason,
             yn(self.structure_needed.value),
