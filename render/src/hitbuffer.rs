@@ -51,6 +51,21 @@ impl HitBuffer {
     pub fn coverage(&self) -> f64 {
         self.prim.iter().filter(|&&p| p != Self::NONE).count() as f64 / self.len().max(1) as f64
     }
+    /// Pixels whose id, `t`, `u` or `v` differ from `other`'s in any bit (every pixel
+    /// when the sizes differ). Zero means the same bits.
+    pub fn bit_differences(&self, other: &HitBuffer) -> usize {
+        if (self.width, self.height) != (other.width, other.height) {
+            return self.len().max(other.len());
+        }
+        (0..self.len())
+            .filter(|&i| {
+                self.prim[i] != other.prim[i]
+                    || self.t[i].to_bits() != other.t[i].to_bits()
+                    || self.u[i].to_bits() != other.u[i].to_bits()
+                    || self.v[i].to_bits() != other.v[i].to_bits()
+            })
+            .count()
+    }
     /// Count of NaN or infinite values (must be 0 for every renderer).
     pub fn non_finite(&self) -> usize {
         self.t

@@ -12,6 +12,7 @@ pub mod embree;
 pub mod gpu;
 pub mod hitbuffer;
 pub mod methods;
+pub mod plan;
 pub mod raster;
 pub mod scene;
 pub mod stress;

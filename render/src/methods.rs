@@ -124,6 +124,35 @@ impl Method {
             Method::Auto => Box::new(crate::auto::AutoRenderer::new(scene)?),
         })
     }
+
+    /// [`Method::prepare`] with the stage plan of the scene and the view to render first
+    /// (`None`: plan off, every stage). Applies the scene-level decision (a ray caster
+    /// below the structure threshold builds no structure, [`crate::plan::PlannedCast`])
+    /// and then [`Renderer::set_plan`]. See [`crate::plan`] for the flow.
+    pub fn prepare_with(
+        &self,
+        scene: &Scene,
+        plan: Option<&crate::analysis::StagePlan>,
+    ) -> Result<Box<dyn Renderer>> {
+        let name = self.name();
+        let mut r: Box<dyn Renderer> = if let Some(fallback) = crate::plan::brute_fallback(*self) {
+            Box::new(crate::plan::PlannedCast::new(scene, *self, fallback, plan)?)
+        } else if matches!(self, Method::Embree | Method::CpuCastBruteF64) {
+            Box::new(crate::plan::NoPlan::new(
+                self.prepare(scene)?,
+                "a reference runs every stage",
+            ))
+        } else if name.contains("-cast:") {
+            Box::new(crate::plan::NoPlan::new(
+                self.prepare(scene)?,
+                "brute force builds no structure, and a ray caster clips and culls nothing",
+            ))
+        } else {
+            self.prepare(scene)?
+        };
+        r.set_plan(plan)?;
+        Ok(r)
+    }
 }
 
 /// How the render time was taken.
@@ -210,6 +239,17 @@ pub trait Renderer {
         })
     }
     fn build_info(&self) -> BuildInfo;
+    /// Takes the stage plan for the frames that follow (`None`: plan off, every stage).
+    /// Called outside timing, once per view; it may build pipelines or a structure. The
+    /// default ignores the plan: the renderer has no stage a plan can leave out.
+    fn set_plan(&mut self, plan: Option<&crate::analysis::StagePlan>) -> Result<()> {
+        let _ = plan;
+        Ok(())
+    }
+    /// What the plan changed in the last frame (see [`crate::plan::PlanUse`]).
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        crate::plan::PlanUse::not_applicable(false, "this renderer runs every stage")
+    }
 }
 
 struct EmbreeRenderer {

@@ -9,9 +9,16 @@
 //! pixel is written by two threads, and the z-buffer order is total, so the result is the
 //! same bits for any thread count or schedule. Each tile then resolves `t`, `u`, `v` of
 //! its pixels from their rays (`resolve`).
+//!
+//! With a stage plan ([`crate::plan`]) setup leaves out the clipper, or the whole
+//! frustum test, where the plan found no triangle that needs it, and culls back faces
+//! where the plan allows it ([`RasterStages`]); plan off it clips and culls nothing.
 
 use super::resolve::resolve_hit;
-use super::setup::{fragment_wins, setup_triangle, Cull, ScreenTri, SetupOutcome, Viewport};
+use super::setup::{
+    fragment_wins, setup_triangle_with, Cull, FrustumTest, RasterStages, ScreenTri, SetupOutcome,
+    Viewport,
+};
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
 use accel::Triangles;
@@ -40,6 +47,8 @@ pub struct RasterStats {
     pub triangles: usize,
     /// Back-facing (culling on) or edge-on.
     pub culled: usize,
+    /// Of those, back-facing ones (0 with culling off).
+    pub back_faces_culled: usize,
     /// Outside the view volume or clipped away entirely.
     pub clipped_away: usize,
     /// Triangles that needed clipping against at least one plane and survived.
@@ -60,15 +69,30 @@ pub struct RasterStats {
 struct Chunk {
     tris: Vec<ScreenTri>,
     culled: usize,
+    back: usize,
     clipped_away: usize,
     clipped_partly: usize,
 }
 
-/// Rasterizes `tris` seen by `cam`.
+/// Rasterizes `tris` seen by `cam`, with every frustum stage.
 pub fn rasterize(
     tris: &Triangles,
     cam: &Camera,
     cull: Cull,
+    opts: &CpuRasterOptions,
+) -> (HitBuffer, RasterStats) {
+    let stages = RasterStages {
+        cull,
+        frustum: FrustumTest::Clip,
+    };
+    rasterize_with(tris, cam, &stages, opts)
+}
+
+/// Rasterizes `tris` seen by `cam` with the setup stages of a plan.
+pub fn rasterize_with(
+    tris: &Triangles,
+    cam: &Camera,
+    stages: &RasterStages,
     opts: &CpuRasterOptions,
 ) -> (HitBuffer, RasterStats) {
     let vp = Viewport::for_camera(cam);
@@ -83,10 +107,14 @@ pub fn rasterize(
         .map(|c| {
             let mut out = Chunk::default();
             for id in c * chunk..((c + 1) * chunk).min(n) {
-                match setup_triangle(id as u32, tris.verts(id), &view_proj, cull, &vp, |t| {
+                match setup_triangle_with(id as u32, tris.verts(id), &view_proj, stages, &vp, |t| {
                     out.tris.push(t)
                 }) {
                     SetupOutcome::Culled => out.culled += 1,
+                    SetupOutcome::BackFace => {
+                        out.culled += 1;
+                        out.back += 1;
+                    }
                     SetupOutcome::Clipped => out.clipped_away += 1,
                     SetupOutcome::Emitted { clipped, .. } => out.clipped_partly += clipped as usize,
                 }
@@ -100,6 +128,7 @@ pub fn rasterize(
     };
     for c in &chunks {
         stats.culled += c.culled;
+        stats.back_faces_culled += c.back;
         stats.clipped_away += c.clipped_away;
         stats.clipped_partly += c.clipped_partly;
     }
@@ -226,17 +255,21 @@ pub fn rasterize(
 /// The `cpu-raster` method prepared for a scene.
 pub struct CpuRasterRenderer {
     tris: Triangles,
-    cull: Cull,
+    /// The setup stages of the current plan ([`RasterStages::EVERY`] plan off).
+    pub stages: RasterStages,
+    plan: Option<crate::analysis::StagePlan>,
     pub opts: CpuRasterOptions,
     /// Counters of the last `render`.
     pub last_stats: RasterStats,
 }
 
 impl CpuRasterRenderer {
+    /// Plan off: every stage, no culling.
     pub fn new(scene: &crate::Scene) -> Self {
         CpuRasterRenderer {
             tris: scene.triangles(),
-            cull: Cull::for_scene(scene),
+            stages: RasterStages::EVERY,
+            plan: None,
             opts: CpuRasterOptions::default(),
             last_stats: RasterStats::default(),
         }
@@ -245,17 +278,35 @@ impl CpuRasterRenderer {
 
 impl crate::methods::Renderer for CpuRasterRenderer {
     fn render(&mut self, cam: &Camera) -> anyhow::Result<HitBuffer> {
-        let (hb, stats) = rasterize(&self.tris, cam, self.cull, &self.opts);
+        let (hb, stats) = rasterize_with(&self.tris, cam, &self.stages, &self.opts);
         self.last_stats = stats;
         Ok(hb)
+    }
+    fn set_plan(&mut self, plan: Option<&crate::analysis::StagePlan>) -> anyhow::Result<()> {
+        self.stages = RasterStages::from_plan(plan);
+        self.plan = plan.cloned();
+        Ok(())
+    }
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        crate::plan::PlanUse {
+            plan_on: self.plan.is_some(),
+            applies: true,
+            skipped: self.stages.skipped(self.plan.as_ref()),
+            culling: self.stages.cull == Cull::Back,
+            back_faces_culled: Some(self.last_stats.back_faces_culled as u64),
+            triangles_clipped: Some(self.last_stats.clipped_partly as u64),
+            ..Default::default()
+        }
     }
     fn build_info(&self) -> crate::methods::BuildInfo {
         crate::methods::BuildInfo {
             notes: format!(
-                "software rasterizer, {}x{} px tiles over rayon, back-face culling {}, z-buffer on 1/w (ties: lower id), t/u/v from the pixel ray",
+                "software rasterizer, {}x{} px tiles over rayon, frustum {:?}, back-face culling {}, z-buffer on 1/w (ties: lower id), t/u/v from the pixel ray; {}",
                 self.opts.tile,
                 self.opts.tile,
-                if self.cull == Cull::Back { "on" } else { "off (two-sided scene)" }
+                self.stages.frustum,
+                if self.stages.cull == Cull::Back { "on" } else { "off" },
+                crate::methods::Renderer::plan_use(self).summary(),
             ),
             ..Default::default()
         }

@@ -26,8 +26,10 @@ use super::clip::{self, ClipVertex};
 use crate::camera::{Camera, RayGen};
 use glam::{Mat4, Vec2, Vec3, Vec4};
 
-/// Whether back faces are culled. `Scene::two_sided == true` means `None`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Whether back faces are culled. The methods take it from the stage plan
+/// ([`RasterStages::from_plan`]); [`Cull::for_scene`] (the scene's own `two_sided`
+/// flag) is for direct callers of the rasterizers (tests, tools).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Cull {
     None,
     Back,
@@ -40,6 +42,97 @@ impl Cull {
         } else {
             Cull::Back
         }
+    }
+}
+
+/// The per-triangle frustum work of setup.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FrustumTest {
+    /// Outcodes, trivial rejection, clipping of the triangles that cross a plane: safe
+    /// for every scene (plan off).
+    Clip,
+    /// Outcodes and trivial rejection, no clipper: the plan found no triangle that
+    /// crosses (or lies within rounding of) a plane.
+    RejectOnly,
+    /// Nothing: the plan found every triangle inside all six planes.
+    None,
+}
+
+impl FrustumTest {
+    /// The value of `FRUSTUM` in raster_setup.wgsl.
+    pub fn wgsl_value(&self) -> u32 {
+        match self {
+            FrustumTest::Clip => 2,
+            FrustumTest::RejectOnly => 1,
+            FrustumTest::None => 0,
+        }
+    }
+}
+
+/// What setup runs per triangle: the stages a stage plan may leave out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct RasterStages {
+    pub cull: Cull,
+    pub frustum: FrustumTest,
+}
+
+impl RasterStages {
+    /// Every stage, no culling: what is safe without analysis (plan off).
+    pub const EVERY: RasterStages = RasterStages {
+        cull: Cull::None,
+        frustum: FrustumTest::Clip,
+    };
+
+    /// The stages a plan asks for (`None`: plan off, [`RasterStages::EVERY`]).
+    pub fn from_plan(plan: Option<&crate::analysis::StagePlan>) -> RasterStages {
+        let Some(p) = plan else {
+            return RasterStages::EVERY;
+        };
+        RasterStages {
+            cull: if p.cull_allowed.value {
+                Cull::Back
+            } else {
+                Cull::None
+            },
+            frustum: if p.clip_needed.value {
+                FrustumTest::Clip
+            } else if p.frustum_test_needed.value {
+                FrustumTest::RejectOnly
+            } else {
+                FrustumTest::None
+            },
+        }
+    }
+
+    /// The plan's reasons for what these stages leave out (empty for `EVERY`).
+    pub fn skipped(
+        &self,
+        plan: Option<&crate::analysis::StagePlan>,
+    ) -> Vec<String> {
+        let mut v = Vec::new();
+        let Some(p) = plan else {
+            return v;
+        };
+        match self.frustum {
+            FrustumTest::Clip => {}
+            FrustumTest::RejectOnly => {
+                v.push(format!("clipping ({})", p.clip_needed.reason));
+            }
+            FrustumTest::None => {
+                v.push(format!("clipping ({})", p.clip_needed.reason));
+                v.push(format!(
+                    "frustum test and rejection ({})",
+                    p.frustum_test_needed.reason
+                ));
+            }
+        }
+        if self.cull == Cull::Back {
+            v.push(format!(
+                "back-facing triangles, culled ({})",
+                p.cull_allowed.reason
+            ));
+        }
+        v
     }
 }
 
@@ -273,8 +366,10 @@ pub fn fragment_wins(inv_w: f32, id: u32, best_inv_w: f32, best_id: u32) -> bool
 /// What happened to one triangle in setup.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SetupOutcome {
-    /// Back-facing (with `Cull::Back`) or seen edge-on (determinant 0, never visible).
+    /// Seen edge-on (determinant 0 or not finite, never visible).
     Culled,
+    /// Back-facing, culled (with `Cull::Back` only).
+    BackFace,
     /// Entirely outside the view volume, or clipped away.
     Clipped,
     /// Emitted `pieces` screen triangles (1..=7; 0 when every piece was off screen
@@ -283,22 +378,58 @@ pub enum SetupOutcome {
 }
 
 /// Transforms triangle `id` (world-space vertices) with `view_proj` and sets it up:
-/// `emit` is called with each screen triangle of its clipped fan, in fan order.
+/// `emit` is called with each screen triangle of its clipped fan, in fan order. Every
+/// frustum stage runs ([`FrustumTest::Clip`]).
 pub fn setup_triangle(
     id: u32,
     verts: [Vec3; 3],
     view_proj: &Mat4,
     cull: Cull,
     vp: &Viewport,
+    emit: impl FnMut(ScreenTri),
+) -> SetupOutcome {
+    let stages = RasterStages {
+        cull,
+        frustum: FrustumTest::Clip,
+    };
+    setup_triangle_with(id, verts, view_proj, &stages, vp, emit)
+}
+
+/// [`setup_triangle`] with the stages of a plan: with [`FrustumTest::RejectOnly`] a
+/// triangle wholly outside a plane is rejected and any other goes unclipped, with
+/// [`FrustumTest::None`] every triangle goes unclipped. Both are exact only where the
+/// plan said so (no triangle crosses or nearly touches a plane, resp. every triangle is
+/// inside all of them): then the clipper would have returned the triangle itself.
+pub fn setup_triangle_with(
+    id: u32,
+    verts: [Vec3; 3],
+    view_proj: &Mat4,
+    stages: &RasterStages,
+    vp: &Viewport,
     mut emit: impl FnMut(ScreenTri),
 ) -> SetupOutcome {
     let c = verts.map(|p| *view_proj * p.extend(1.0));
     let det = clip::facing_det(c[0], c[1], c[2]);
-    if det == 0.0 || !det.is_finite() || (cull == Cull::Back && det < 0.0) {
+    if det == 0.0 || !det.is_finite() {
         return SetupOutcome::Culled;
     }
+    if stages.cull == Cull::Back && det < 0.0 {
+        return SetupOutcome::BackFace;
+    }
     let orient = if det > 0.0 { 1.0 } else { -1.0 };
-    let clipped = (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0;
+    let clipped = match stages.frustum {
+        FrustumTest::None => false,
+        FrustumTest::RejectOnly => {
+            let (a, b, cc) = (clip::outcode(c[0]), clip::outcode(c[1]), clip::outcode(c[2]));
+            if a & b & cc != 0 {
+                return SetupOutcome::Clipped;
+            }
+            false
+        }
+        FrustumTest::Clip => {
+            (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0
+        }
+    };
     if !clipped {
         // The common case, without the clipper's 9-vertex buffers.
         let v = [
