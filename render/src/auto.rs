@@ -13,8 +13,12 @@
 //! any render); `render` and `time` analyse the camera they are given (once per
 //! distinct camera) and, when that changes the pick, prepare the new delegate then and
 //! keep it cached by method.
+//!
+//! With the plan on (`prepare_with(.., Some(plan))` or `set_plan(Some(..))`) the delegate
+//! gets the stage plan of the analysis `auto` made for the camera
+//! ([`crate::plan`]); plan off, it runs every stage.
 
-use crate::analysis::{CostModel, SceneAnalysis};
+use crate::analysis::{CostModel, SceneAnalysis, StagePlan};
 use crate::camera::{Camera, View};
 use crate::hitbuffer::HitBuffer;
 use crate::methods::{BuildInfo, Method, Renderer, Timings};
@@ -107,6 +111,8 @@ pub struct AutoRenderer {
     current: Method,
     current_key: CamKey,
     notes: String,
+    /// Whether delegates get the plan of the camera's analysis.
+    plan_on: bool,
 }
 
 impl AutoRenderer {
@@ -123,6 +129,7 @@ impl AutoRenderer {
             current: Method::Embree,
             current_key: [u32::MAX; 18],
             notes: String::new(),
+            plan_on: false,
         };
         r.select(&cam)?;
         Ok(r)
@@ -146,9 +153,15 @@ impl AutoRenderer {
                 if self.gpu { "GPU" } else { "CPU" }
             )
         })?;
+        let plan = self.plan_on.then(|| StagePlan::from(&a));
         if !self.delegates.contains_key(&pick) {
-            let r = pick.prepare(&self.scene)?;
+            let r = pick.prepare_with(&self.scene, plan.as_ref())?;
             self.delegates.insert(pick, r);
+        } else {
+            self.delegates
+                .get_mut(&pick)
+                .expect("checked")
+                .set_plan(plan.as_ref())?;
         }
         self.current = pick;
         self.current_key = key;
@@ -188,6 +201,21 @@ impl Renderer for AutoRenderer {
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.select(cam)?;
         self.delegate().time(cam, warmup, reps)
+    }
+    /// Plan on or off for the delegates; the plan itself comes from `auto`'s own
+    /// analysis of each camera (the same analysis, so the same plan, as the caller's).
+    fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
+        self.plan_on = plan.is_some();
+        let d = self
+            .delegates
+            .get_mut(&self.current)
+            .expect("the current pick is always prepared");
+        d.set_plan(plan)
+    }
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        let mut u = self.delegates[&self.current].plan_use();
+        u.note = format!("via auto's pick {}; {}", self.current.name(), u.note);
+        u
     }
     fn build_info(&self) -> BuildInfo {
         let mut info = self.delegates[&self.current].build_info();

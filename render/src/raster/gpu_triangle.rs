@@ -26,8 +26,17 @@
 //! triangles of a shared edge (watertightness). On llvmpipe, which silently ends a
 //! shader invocation's loops after 65535 iterations in all, a triangle that needs more
 //! is counted and `render`/`time` return an error (tests render small images there).
+//!
+//! With a stage plan ([`crate::plan`]) the kernel is compiled with the frustum work the
+//! plan needs (`FRUSTUM` in raster_setup.wgsl: no clipper, or no frustum test at all;
+//! one pipeline set per variant, built in `set_plan` and cached) and culls back faces
+//! where the plan allows it; the kernel counts culled back faces (per workgroup) and
+//! clipped triangles.
 
-use super::setup::Cull;
+use super::setup::{Cull, FrustumTest, RasterStages};
+use crate::analysis::StagePlan;
+use crate::gpu::shader::set_u32_const;
+use std::collections::HashMap;
 use crate::camera::{Camera, RayGen};
 use crate::gpu::shader::{shader_source, COMMON};
 use crate::gpu::{
@@ -201,6 +210,44 @@ fn pipeline(
     Ok(p)
 }
 
+/// The raster pass pipeline(s) of `mode` with the frustum variant `frustum`.
+fn raster_pipelines(
+    ctx: &GpuContext,
+    mode: KeyMode,
+    wg: u32,
+    layout: &wgpu::BindGroupLayout,
+    frustum: FrustumTest,
+) -> Result<Vec<wgpu::ComputePipeline>> {
+    let key = match mode {
+        KeyMode::Atomic64 => KEY64,
+        KeyMode::TwoPass32 => KEY32,
+    };
+    let src = shader_source(&[COMMON, RASTER_SETUP, key, RASTER_TRIANGLE]);
+    let src = set_u32_const(&src, "FRUSTUM", frustum.wgsl_value())?;
+    match mode {
+        KeyMode::Atomic64 => Ok(vec![pipeline(
+            ctx,
+            &format!("gpu-raster-triangle (64-bit, frustum {frustum:?})"),
+            src,
+            layout,
+            "main",
+            &[("WG", wg as f64)],
+        )?]),
+        KeyMode::TwoPass32 => (0..2)
+            .map(|pass| {
+                pipeline(
+                    ctx,
+                    &format!("gpu-raster-triangle (32-bit pass {pass}, frustum {frustum:?})"),
+                    src.clone(),
+                    layout,
+                    "main",
+                    &[("WG", wg as f64), ("PASS", pass as f64)],
+                )
+            })
+            .collect(),
+    }
+}
+
 /// The resolve pass, usable by any GPU rasterizer that writes pixel keys in the
 /// `raster_resolve_pass.wgsl` layout (`vec2u(!id, bits(1/w))`, zero = empty).
 pub struct ResolvePass {
@@ -270,9 +317,11 @@ pub struct GpuTriangleRenderer {
     /// Triangles per workgroup in use.
     workgroup: u32,
     n_tris: u32,
-    cull: Cull,
-    /// One pipeline per raster pass (1 or 2).
-    raster: Vec<wgpu::ComputePipeline>,
+    /// The setup stages of the current plan ([`RasterStages::EVERY`] plan off).
+    stages: RasterStages,
+    plan: Option<StagePlan>,
+    /// Per frustum variant, one pipeline per raster pass (1 or 2).
+    raster: HashMap<FrustumTest, Vec<wgpu::ComputePipeline>>,
     raster_layout: wgpu::BindGroupLayout,
     resolve: ResolvePass,
     params: wgpu::Buffer,
@@ -285,17 +334,18 @@ pub struct GpuTriangleRenderer {
     pub last_fallbacks: u32,
     /// Triangles of the last frame whose loops the adapter cut short (0 on real GPUs).
     pub last_cut_short: u32,
+    /// Back faces culled in the last frame.
+    pub last_back_culled: u32,
+    /// Triangles clipped (crossing a plane, some piece kept) in the last frame.
+    pub last_clipped: u32,
     /// Per pass GPU milliseconds of the last timed frame (raster pass(es), resolve).
     pub last_pass_ms: Vec<f64>,
 }
 
 impl GpuTriangleRenderer {
+    /// Plan off: every stage, no culling.
     pub fn new(scene: &Scene) -> Result<GpuTriangleRenderer> {
-        Self::with_options(
-            &scene.triangles(),
-            Cull::for_scene(scene),
-            GpuTriangleOptions::default(),
-        )
+        Self::with_options(&scene.triangles(), Cull::None, GpuTriangleOptions::default())
     }
 
     pub fn with_options(
@@ -332,34 +382,7 @@ impl GpuTriangleRenderer {
                     storage_entry(3, false),
                 ],
             });
-        let raster = match mode {
-            KeyMode::Atomic64 => {
-                let src = shader_source(&[COMMON, RASTER_SETUP, KEY64, RASTER_TRIANGLE]);
-                vec![pipeline(
-                    ctx,
-                    "gpu-raster-triangle (64-bit)",
-                    src,
-                    &raster_layout,
-                    "main",
-                    &[("WG", wg as f64)],
-                )?]
-            }
-            KeyMode::TwoPass32 => {
-                let src = shader_source(&[COMMON, RASTER_SETUP, KEY32, RASTER_TRIANGLE]);
-                (0..2)
-                    .map(|pass| {
-                        pipeline(
-                            ctx,
-                            &format!("gpu-raster-triangle (32-bit pass {pass})"),
-                            src.clone(),
-                            &raster_layout,
-                            "main",
-                            &[("WG", wg as f64), ("PASS", pass as f64)],
-                        )
-                    })
-                    .collect::<Result<Vec<_>>>()?
-            }
-        };
+        let raster = raster_pipelines(ctx, mode, wg, &raster_layout, FrustumTest::Clip)?;
         let resolve = ResolvePass::new(ctx)?;
 
         let t0 = Instant::now();
@@ -389,8 +412,12 @@ impl GpuTriangleRenderer {
             mode,
             workgroup: wg,
             n_tris: tris.len() as u32,
-            cull,
-            raster,
+            stages: RasterStages {
+                cull,
+                frustum: FrustumTest::Clip,
+            },
+            plan: None,
+            raster: HashMap::from([(FrustumTest::Clip, raster)]),
             raster_layout,
             resolve,
             params,
@@ -401,8 +428,20 @@ impl GpuTriangleRenderer {
             upload_ms,
             last_fallbacks: 0,
             last_cut_short: 0,
+            last_back_culled: 0,
+            last_clipped: 0,
             last_pass_ms: Vec::new(),
         })
+    }
+
+    /// The raster pipelines of the current frustum variant.
+    fn raster(&self) -> &[wgpu::ComputePipeline] {
+        &self.raster[&self.stages.frustum]
+    }
+
+    /// The setup stages in use.
+    pub fn stages(&self) -> RasterStages {
+        self.stages
     }
 
     pub fn key_mode(&self) -> KeyMode {
@@ -430,7 +469,7 @@ impl GpuTriangleRenderer {
     }
 
     fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
-        let p = RasterParams::new(cam, self.n_tris, self.cull);
+        let p = RasterParams::new(cam, self.n_tris, self.stages.cull);
         self.ctx
             .queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
@@ -525,7 +564,7 @@ impl GpuTriangleRenderer {
 
     /// Passes timed by timestamps: the raster pass(es) and the resolve pass.
     fn passes(&self) -> u32 {
-        self.raster.len() as u32 + 1
+        self.raster().len() as u32 + 1
     }
 
     /// One frame: clear keys and counters, raster pass(es), resolve.
@@ -540,7 +579,7 @@ impl GpuTriangleRenderer {
             });
         enc.clear_buffer(&f.keys, 0, None);
         enc.clear_buffer(&self.counters, 0, None);
-        for (i, p) in self.raster.iter().enumerate() {
+        for (i, p) in self.raster().iter().enumerate() {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("gpu-raster-triangle raster"),
                 timestamp_writes: if timed {
@@ -557,7 +596,7 @@ impl GpuTriangleRenderer {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("raster resolve"),
                 timestamp_writes: if timed {
-                    self.timer.compute_writes(self.raster.len() as u32)
+                    self.timer.compute_writes(self.raster().len() as u32)
                 } else {
                     None
                 },
@@ -576,10 +615,12 @@ impl GpuTriangleRenderer {
     /// Reads the counters of the last frame; an error when the adapter cut triangles
     /// short (see `raster_triangle.wgsl`): their pixels would be missing.
     fn read_counters(&mut self) -> Result<()> {
-        let c = buffers::read_back(self.ctx, &self.counters, 8)?;
+        let c = buffers::read_back(self.ctx, &self.counters, 16)?;
         let c: &[u32] = bytemuck::cast_slice(&c);
         self.last_fallbacks = c[0];
         self.last_cut_short = c[1];
+        self.last_back_culled = c[2];
+        self.last_clipped = c[3];
         if c[1] > 0 {
             bail!(
                 "gpu-raster-triangle: {} triangles were cut short on {}: the adapter stops a shader invocation's loops after a fixed \
@@ -627,14 +668,45 @@ impl Renderer for GpuTriangleRenderer {
         Ok(ft.timings)
     }
 
+    fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
+        let stages = RasterStages::from_plan(plan);
+        if !self.raster.contains_key(&stages.frustum) {
+            let p = raster_pipelines(
+                self.ctx,
+                self.mode,
+                self.workgroup,
+                &self.raster_layout,
+                stages.frustum,
+            )?;
+            self.raster.insert(stages.frustum, p);
+        }
+        self.stages = stages;
+        self.plan = plan.cloned();
+        Ok(())
+    }
+
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        crate::plan::PlanUse {
+            plan_on: self.plan.is_some(),
+            applies: true,
+            skipped: self.stages.skipped(self.plan.as_ref()),
+            culling: self.stages.cull == Cull::Back,
+            back_faces_culled: Some(self.last_back_culled as u64),
+            triangles_clipped: Some(self.last_clipped as u64),
+            ..Default::default()
+        }
+    }
+
     fn build_info(&self) -> BuildInfo {
         BuildInfo {
             upload_ms: self.upload_ms,
             notes: format!(
-                "one invocation per triangle ({} per workgroup), {}, back-face culling {}, resolve pass from the pixel ray",
+                "one invocation per triangle ({} per workgroup), {}, frustum {:?}, back-face culling {}, resolve pass from the pixel ray; {}",
                 self.workgroup,
                 self.mode.name(),
-                if self.cull == Cull::Back { "on" } else { "off" }
+                self.stages.frustum,
+                if self.stages.cull == Cull::Back { "on" } else { "off" },
+                self.plan_use().summary(),
             ),
             ..Default::default()
         }

@@ -11,8 +11,14 @@
 //!   PRIMITIVE_INDEX feature and saves nothing here. Depth is `Depth32Float`, compare
 //!   `Less`, cleared to 1. Primitives are processed in submission order, so at exactly
 //!   equal depth the first drawn, the lower id, keeps the pixel: the software
-//!   rasterizers' tie rule. Culling: none for two-sided scenes, else back faces with
-//!   counter-clockwise (NDC, y up) as front, the convention of `raster::setup`.
+//!   rasterizers' tie rule. Culling: none, with the plan on or off. The stage plan may
+//!   allow it, but here it would not keep the bits: the hardware's snapped vertices
+//!   cover silhouette samples that the exact test puts outside both triangles of a
+//!   fold, and its interpolated depth can then let the back face win (measured: 1 pixel
+//!   of sphere:2000 zoom50 at 160x120 on lavapipe), so `set_plan` leaves culling off
+//!   and says why ([`crate::plan`]). [`HwRasterRenderer::with_cull`] still builds a
+//!   culling pipeline (counter-clockwise, NDC y up, as front: `raster::setup`'s rule)
+//!   for tools and tests.
 //!   Clipping, fill rule and sub-pixel snapping (8 bits on most GPUs and on lavapipe)
 //!   are the hardware's own, so silhouette pixels may differ from a ray caster's:
 //!   those compare as edge or depth ties, and the tests count them.
@@ -27,7 +33,8 @@
 //! the two parts are kept per run ([`HwRasterRenderer::last_pass_ms`]) and their medians
 //! are in the build notes.
 
-use super::setup::Cull;
+use super::setup::{Cull, RasterStages};
+use crate::analysis::StagePlan;
 use crate::camera::{Camera, RayGen};
 use crate::gpu::shader::{shader_source, COMMON};
 use crate::gpu::{
@@ -67,6 +74,69 @@ pub struct HwStats {
     pub parallel: u32,
 }
 
+fn cull_slot(c: Cull) -> usize {
+    match c {
+        Cull::None => 0,
+        Cull::Back => 1,
+    }
+}
+
+/// The raster pipeline (vertex stream, depth, id target) with cull mode `cull`.
+fn raster_pipeline(
+    device: &wgpu::Device,
+    module: &wgpu::ShaderModule,
+    cull: Cull,
+) -> wgpu::RenderPipeline {
+    let attrs = [wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x4,
+        offset: 0,
+        shader_location: 0,
+    }];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("hw-raster"),
+        layout: None,
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: 16,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &attrs,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: match cull {
+                Cull::None => None,
+                Cull::Back => Some(wgpu::Face::Back),
+            },
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: wgpu::TextureFormat::Depth32Float,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: wgpu::TextureFormat::R32Uint,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 /// The full WGSL of both passes.
 pub fn wgsl() -> String {
     shader_source(&[COMMON, super::gpu_shared::RESOLVE_WGSL, HW_RASTER])
@@ -86,8 +156,11 @@ pub struct HwRasterRenderer {
     ctx: &'static GpuContext,
     n_tris: u32,
     cull: Cull,
+    plan: Option<StagePlan>,
+    module: wgpu::ShaderModule,
     vertices: wgpu::Buffer,
-    raster: wgpu::RenderPipeline,
+    /// The raster pipeline of `cull` (index 0: none, 1: back).
+    raster: [Option<wgpu::RenderPipeline>; 2],
     resolve: wgpu::ComputePipeline,
     params: wgpu::Buffer,
     counters: wgpu::Buffer,
@@ -102,8 +175,9 @@ pub struct HwRasterRenderer {
 }
 
 impl HwRasterRenderer {
+    /// Plan off: no culling.
     pub fn new(scene: &Scene) -> Result<HwRasterRenderer> {
-        Self::with_cull(scene, Cull::for_scene(scene))
+        Self::with_cull(scene, Cull::None)
     }
 
     pub fn with_cull(scene: &Scene, cull: Cull) -> Result<HwRasterRenderer> {
@@ -123,54 +197,7 @@ impl HwRasterRenderer {
             label: Some("hw-raster"),
             source: wgpu::ShaderSource::Wgsl(wgsl().into()),
         });
-        let attrs = [wgpu::VertexAttribute {
-            format: wgpu::VertexFormat::Float32x4,
-            offset: 0,
-            shader_location: 0,
-        }];
-        let raster = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("hw-raster"),
-            layout: None,
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: 16,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &attrs,
-                })],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                front_face: wgpu::FrontFace::Ccw,
-                cull_mode: match cull {
-                    Cull::None => None,
-                    Cull::Back => Some(wgpu::Face::Back),
-                },
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: wgpu::TextureFormat::Depth32Float,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: wgpu::TextureFormat::R32Uint,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let raster = raster_pipeline(device, &module, cull);
         let resolve = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("hw-raster resolve"),
             layout: None,
@@ -212,8 +239,14 @@ impl HwRasterRenderer {
             ctx,
             n_tris,
             cull,
+            plan: None,
+            raster: {
+                let mut r = [None, None];
+                r[cull_slot(cull)] = Some(raster);
+                r
+            },
+            module,
             vertices,
-            raster,
             resolve,
             params,
             counters,
@@ -292,7 +325,7 @@ impl HwRasterRenderer {
         )?;
         let raster_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("hw-raster"),
-            layout: &self.raster.get_bind_group_layout(0),
+            layout: &self.raster_pipeline().get_bind_group_layout(0),
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: self.params.as_entire_binding(),
@@ -384,7 +417,7 @@ impl HwRasterRenderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.raster);
+            pass.set_pipeline(self.raster_pipeline());
             pass.set_bind_group(0, &f.raster_bg, &[]);
             pass.set_vertex_buffer(0, self.vertices.slice(..));
             pass.draw(0..3 * self.n_tris, 0..1);
@@ -406,6 +439,17 @@ impl HwRasterRenderer {
             self.timer.resolve(&mut enc);
         }
         enc.finish()
+    }
+
+    fn raster_pipeline(&self) -> &wgpu::RenderPipeline {
+        self.raster[cull_slot(self.cull)]
+            .as_ref()
+            .expect("the pipeline of the cull mode in use is built")
+    }
+
+    /// The cull mode of the pipeline in use.
+    pub fn cull(&self) -> Cull {
+        self.cull
     }
 
     fn read_stats(&mut self) -> Result<HwStats> {
@@ -457,6 +501,54 @@ impl Renderer for HwRasterRenderer {
         Ok(ft.timings)
     }
 
+    fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
+        // Never culls for a plan (see the module notes): the result would not be the
+        // same bits at silhouettes. The machinery below serves `with_cull` pipelines.
+        let cull = Cull::None;
+        if self.raster[cull_slot(cull)].is_none() {
+            let device = &self.ctx.device;
+            let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let p = raster_pipeline(device, &self.module, cull);
+            if let Some(e) = pollster::block_on(scope.pop()) {
+                bail!(
+                    "hw-raster: pipeline creation failed on {}: {e}",
+                    self.ctx.info.name
+                );
+            }
+            self.raster[cull_slot(cull)] = Some(p);
+        }
+        if cull != self.cull {
+            // The raster bind group was made from the other pipeline's layout.
+            self.frame = None;
+        }
+        self.cull = cull;
+        self.plan = plan.cloned();
+        Ok(())
+    }
+
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        let stages = RasterStages {
+            cull: self.cull,
+            frustum: super::setup::FrustumTest::Clip,
+        };
+        let allowed = self.plan.as_ref().is_some_and(|p| p.cull_allowed.value);
+        crate::plan::PlanUse {
+            plan_on: self.plan.is_some(),
+            applies: false,
+            skipped: stages.skipped(self.plan.as_ref()),
+            culling: self.cull == Cull::Back,
+            note: format!(
+                "clipping is the hardware's own{}",
+                if allowed {
+                    "; culling allowed by the plan but not applied: the hardware's snapped silhouettes and interpolated depth can let a back face win a pixel"
+                } else {
+                    ""
+                }
+            ),
+            ..Default::default()
+        }
+    }
+
     fn build_info(&self) -> BuildInfo {
         let passes = match self.median_pass_ms() {
             Some((r, s)) => {
@@ -468,11 +560,11 @@ impl Renderer for HwRasterRenderer {
             upload_ms: self.upload_ms,
             notes: format!(
                 "wgpu render pipeline: non-indexed vertex stream, id = vertex_index/3 (flat), Depth32Float Less (equal depth: first drawn = lower id), R32Uint id target, back-face culling {}; compute resolve of t/u/v from the pixel ray (8x8); render_ms = raster + resolve; {passes}; last render: {} covered, {} ray fallbacks; {}",
-                if self.cull == Cull::Back { "on" } else { "off (two-sided scene)" },
+                if self.cull == Cull::Back { "on" } else { "off" },
                 self.last_stats.covered,
                 self.last_stats.ray_fallbacks,
                 self.ctx.describe()
-            ),
+            ) + "; " + &self.plan_use().summary(),
             ..Default::default()
         }
     }

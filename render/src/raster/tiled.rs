@@ -43,10 +43,19 @@
 //! **Determinism.** The final per-pixel choice is a minimum under a total order, and
 //! every list is in triangle order anyway: the same bits on every run, for every bin
 //! and tile size.
+//!
+//! **Stage plan** ([`crate::plan`]). With a plan, setup is compiled with the frustum work
+//! the plan needs (`FRUSTUM` of raster_setup.wgsl: no clipper, or no frustum test), back
+//! faces are culled where the plan allows it (counted apart, `ST_BACK_CULLED`), and the
+//! bin and tile sizes are the plan's ([`TiledParams::from_plan`]). Each (sizes, frustum)
+//! variant's pipelines are built in `set_plan` and cached. Plan off: every stage, no
+//! culling, the sizes the renderer was made with (128 and 8 by default).
 
 use super::gpu_shared::{hits_to_buffer, RESOLVE_WGSL};
 use super::gpu_triangle::{RasterParams, RASTER_SETUP};
-use super::setup::Cull;
+use super::setup::{Cull, FrustumTest, RasterStages};
+use crate::analysis::StagePlan;
+use std::collections::HashMap;
 use crate::camera::Camera;
 use crate::gpu::shader::{set_u32_const, shader_source, COMMON};
 use crate::gpu::{
@@ -69,7 +78,7 @@ const TILED_COARSE: &str = include_str!("../gpu/shaders/tiled_coarse.wgsl");
 const TILED_FINE: &str = include_str!("../gpu/shaders/tiled_fine.wgsl");
 
 /// Bin and tile sizes of the pipeline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct TiledParams {
     /// Bin edge in pixels (bin raster). Default 128, as Laine and Karras.
     pub bin_size: u32,
@@ -89,6 +98,20 @@ impl Default for TiledParams {
 }
 
 impl TiledParams {
+    /// The plan's bin and tile sizes (a bin size of 0, "one bin holds the image", is the
+    /// default 128 px bin, which then is one bin). `None` when the plan has none.
+    pub fn from_plan(plan: &StagePlan) -> TiledParams {
+        let d = TiledParams::default();
+        TiledParams {
+            bin_size: if plan.bin_size.value == 0 {
+                d.bin_size
+            } else {
+                plan.bin_size.value
+            },
+            tile_size: plan.tile_size.value,
+        }
+    }
+
     pub fn check(&self, ctx: &GpuContext) -> Result<()> {
         let (b, t) = (self.bin_size, self.tile_size);
         if t == 0 || b == 0 || b % t != 0 {
@@ -180,6 +203,7 @@ const ST_FALLBACKS: usize = 7;
 const ST_COVERED: usize = 8;
 const ST_CUT: usize = 9;
 const ST_BATCHES: usize = 10;
+const ST_BACK_CULLED: usize = 11;
 const STATUS_SLOTS: usize = 16;
 
 const SCAN_BLOCK: u32 = 1024;
@@ -198,6 +222,8 @@ pub struct TiledStats {
     pub triangles: u32,
     /// Back-facing (culling on) or edge-on.
     pub culled: u32,
+    /// Of those, back-facing ones (0 with culling off).
+    pub back_faces_culled: u32,
     /// Outside the view volume or clipped away.
     pub clipped_away: u32,
     /// Needed clipping against some plane and survived.
@@ -485,6 +511,8 @@ struct Frame {
     width: u32,
     height: u32,
     caps: Capacities,
+    /// The pipeline set the bind groups were made for.
+    key: PipeKey,
     uniform: TiledUniform,
     hits: wgpu::Buffer,
     matrix: wgpu::Buffer,
@@ -504,20 +532,81 @@ struct Frame {
     bytes: u64,
 }
 
-pub struct TiledRenderer {
-    ctx: &'static GpuContext,
-    pub params: TiledParams,
-    cull: Cull,
-    n_tris: u32,
-    tris: wgpu::Buffer,
-    piece_offset: wgpu::Buffer,
-    uniform: wgpu::Buffer,
-    status: wgpu::Buffer,
+/// A pipeline set: bin and tile sizes, frustum variant of setup.
+type PipeKey = (TiledParams, FrustumTest);
+
+/// The five stages' pipelines of one [`PipeKey`].
+struct Pipelines {
     setup: Stage,
     scan: Stage,
     bin: Stage,
     coarse: Stage,
     fine: Stage,
+}
+
+impl Pipelines {
+    fn new(ctx: &GpuContext, params: &TiledParams, frustum: FrustumTest) -> Result<Pipelines> {
+        let setup_src = crate::gpu::shader::set_u32_const(
+            &stage_wgsl(params, "setup")?,
+            "FRUSTUM",
+            frustum.wgsl_value(),
+        )?;
+        Ok(Pipelines {
+            setup: Stage::new(ctx, "setup", setup_src, "urwww", &["setup_count", "setup_write"])?,
+            scan: Stage::new(
+                ctx,
+                "scan",
+                stage_wgsl(params, "scan")?,
+                "uwww",
+                &["scan_blocks", "scan_add"],
+            )?,
+            bin: Stage::new(
+                ctx,
+                "bin",
+                stage_wgsl(params, "bin")?,
+                "urwwww",
+                &["bin_count", "bin_starts", "bin_fill"],
+            )?,
+            coarse: Stage::new(
+                ctx,
+                "coarse",
+                stage_wgsl(params, "coarse")?,
+                "urrrwwww",
+                &[
+                    "coarse_batches",
+                    "+coarse_dispatch",
+                    "coarse_count",
+                    "coarse_fill",
+                ],
+            )?,
+            fine: Stage::new(
+                ctx,
+                "fine",
+                stage_wgsl(params, "fine")?,
+                "urrrrwwr",
+                &["fine"],
+            )?,
+        })
+    }
+}
+
+pub struct TiledRenderer {
+    ctx: &'static GpuContext,
+    /// Bin and tile sizes in use.
+    pub params: TiledParams,
+    /// The sizes of plan off (the constructor's).
+    base_params: TiledParams,
+    /// The setup stages of the current plan ([`RasterStages::EVERY`] plan off).
+    stages: RasterStages,
+    plan: Option<StagePlan>,
+    /// Why the plan's sizes were not taken (the adapter's limits), if so.
+    params_note: Option<String>,
+    n_tris: u32,
+    tris: wgpu::Buffer,
+    piece_offset: wgpu::Buffer,
+    uniform: wgpu::Buffer,
+    status: wgpu::Buffer,
+    pipes: HashMap<PipeKey, Pipelines>,
     caps: Capacities,
     /// Whether the capacities are still the first guess (then they get floors from the
     /// image size: a few large triangles make long tile lists).
@@ -532,58 +621,19 @@ pub struct TiledRenderer {
 }
 
 impl TiledRenderer {
+    /// Plan off: every stage, no culling, default sizes.
     pub fn new(scene: &Scene) -> Result<TiledRenderer> {
-        Self::with_params(
-            &scene.triangles(),
-            Cull::for_scene(scene),
-            TiledParams::default(),
-        )
+        Self::with_params(&scene.triangles(), Cull::None, TiledParams::default())
     }
 
     pub fn with_params(tris: &Triangles, cull: Cull, params: TiledParams) -> Result<TiledRenderer> {
         let ctx = GpuContext::shared()?;
         params.check(ctx)?;
         let n = tris.len() as u32;
-        let setup = Stage::new(
-            ctx,
-            "setup",
-            stage_wgsl(&params, "setup")?,
-            "urwww",
-            &["setup_count", "setup_write"],
-        )?;
-        let scan = Stage::new(
-            ctx,
-            "scan",
-            stage_wgsl(&params, "scan")?,
-            "uwww",
-            &["scan_blocks", "scan_add"],
-        )?;
-        let bin = Stage::new(
-            ctx,
-            "bin",
-            stage_wgsl(&params, "bin")?,
-            "urwwww",
-            &["bin_count", "bin_starts", "bin_fill"],
-        )?;
-        let coarse = Stage::new(
-            ctx,
-            "coarse",
-            stage_wgsl(&params, "coarse")?,
-            "urrrwwww",
-            &[
-                "coarse_batches",
-                "+coarse_dispatch",
-                "coarse_count",
-                "coarse_fill",
-            ],
-        )?;
-        let fine = Stage::new(
-            ctx,
-            "fine",
-            stage_wgsl(&params, "fine")?,
-            "urrrrwwr",
-            &["fine"],
-        )?;
+        let pipes = HashMap::from([(
+            (params, FrustumTest::Clip),
+            Pipelines::new(ctx, &params, FrustumTest::Clip)?,
+        )]);
 
         let t0 = Instant::now();
         let tris_buf = buffers::storage_init(
@@ -623,17 +673,19 @@ impl TiledRenderer {
         Ok(TiledRenderer {
             ctx,
             params,
-            cull,
+            base_params: params,
+            stages: RasterStages {
+                cull,
+                frustum: FrustumTest::Clip,
+            },
+            plan: None,
+            params_note: None,
             n_tris: n,
             tris: tris_buf,
             piece_offset,
             uniform,
             status,
-            setup,
-            scan,
-            bin,
-            coarse,
-            fine,
+            pipes,
             caps,
             guessed_caps: true,
             frame: None,
@@ -642,6 +694,20 @@ impl TiledRenderer {
             last_stats: TiledStats::default(),
             last_stage_ms: Vec::new(),
         })
+    }
+
+    fn key(&self) -> PipeKey {
+        (self.params, self.stages.frustum)
+    }
+
+    /// The pipelines in use.
+    fn p(&self) -> &Pipelines {
+        &self.pipes[&self.key()]
+    }
+
+    /// The setup stages in use.
+    pub fn stages(&self) -> RasterStages {
+        self.stages
     }
 
     /// The current queue capacities (entries).
@@ -670,9 +736,11 @@ impl TiledRenderer {
     /// Makes the frame's buffers fit the camera and the capacities, and writes the
     /// uniform.
     fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
-        let raster = RasterParams::new(cam, self.n_tris, self.cull);
+        let raster = RasterParams::new(cam, self.n_tris, self.stages.cull);
+        let key = self.key();
         if let Some(f) = &mut self.frame {
-            if (f.width, f.height) == (cam.width, cam.height) && f.caps == self.caps {
+            if (f.width, f.height) == (cam.width, cam.height) && f.caps == self.caps && f.key == key
+            {
                 f.uniform.raster = raster;
                 self.ctx
                     .queue
@@ -797,22 +865,23 @@ impl TiledRenderer {
         .sum();
         let u = &self.uniform;
         let st = &self.status;
+        let pp = &self.pipes[&key];
         let setup_bg = bind(
             ctx,
             "tiled setup",
-            &self.setup.layout,
+            &pp.setup.layout,
             &[u, &self.tris, &self.piece_offset, &screen, st],
         );
         let bin_bg = bind(
             ctx,
             "tiled bin",
-            &self.bin.layout,
+            &pp.bin.layout,
             &[u, &screen, &matrix, &bin_start, &bin_list, st],
         );
         let coarse_bg = bind(
             ctx,
             "tiled coarse",
-            &self.coarse.layout,
+            &pp.coarse.layout,
             &[
                 u,
                 &screen,
@@ -827,13 +896,13 @@ impl TiledRenderer {
         let args_bg = bind(
             ctx,
             "tiled coarse dispatch",
-            self.coarse.extra.as_ref().unwrap(),
+            pp.coarse.extra.as_ref().unwrap(),
             &[&coarse_args],
         );
         let fine_bg = bind(
             ctx,
             "tiled fine",
-            &self.fine.layout,
+            &pp.fine.layout,
             &[
                 u,
                 &self.tris,
@@ -847,7 +916,7 @@ impl TiledRenderer {
         );
         let piece_scan = Scan::new(
             ctx,
-            &self.scan,
+            &pp.scan,
             &self.piece_offset,
             self.n_tris + 1,
             ST_SCREEN as u32,
@@ -855,7 +924,7 @@ impl TiledRenderer {
         )?;
         let matrix_scan = Scan::new(
             ctx,
-            &self.scan,
+            &pp.scan,
             &matrix,
             matrix_len as u32,
             ST_BIN as u32,
@@ -863,7 +932,7 @@ impl TiledRenderer {
         )?;
         let batch_scan = Scan::new(
             ctx,
-            &self.scan,
+            &pp.scan,
             &batch_base,
             n_bins + 1,
             ST_BATCHES as u32,
@@ -871,7 +940,7 @@ impl TiledRenderer {
         )?;
         let tile_scan = Scan::new(
             ctx,
-            &self.scan,
+            &pp.scan,
             &cmatrix,
             cmatrix_len as u32,
             ST_TILE as u32,
@@ -883,6 +952,7 @@ impl TiledRenderer {
             width: w,
             height: h,
             caps,
+            key,
             uniform,
             hits,
             matrix,
@@ -925,6 +995,7 @@ impl TiledRenderer {
     fn encode_stage(&self, enc: &mut wgpu::CommandEncoder, stage: u32, timed: bool) {
         let f = self.frame.as_ref().expect("prepare_frame first");
         let u = &f.uniform;
+        let pp = self.p();
         let max = self.ctx.limits.max_compute_workgroups_per_dimension;
         let label = ["tiled setup", "tiled bin", "tiled coarse", "tiled fine"][stage as usize];
         if stage == 0 {
@@ -947,45 +1018,45 @@ impl TiledRenderer {
         match stage {
             0 => {
                 let (x, y) = grid(self.n_tris.div_ceil(SETUP_WG), max);
-                pass.set_pipeline(&self.setup.pipelines[0]);
+                pass.set_pipeline(&pp.setup.pipelines[0]);
                 pass.set_bind_group(0, &f.setup_bg, &[]);
                 pass.dispatch_workgroups(x, y, 1);
-                f.piece_scan.encode(&mut pass, &self.scan, max);
-                pass.set_pipeline(&self.setup.pipelines[1]);
+                f.piece_scan.encode(&mut pass, &pp.scan, max);
+                pass.set_pipeline(&pp.setup.pipelines[1]);
                 pass.set_bind_group(0, &f.setup_bg, &[]);
                 pass.dispatch_workgroups(x, y, 1);
             }
             1 => {
                 let (x, y) = grid(u.n_batches.div_ceil(BIN_WG), max);
-                pass.set_pipeline(&self.bin.pipelines[0]);
+                pass.set_pipeline(&pp.bin.pipelines[0]);
                 pass.set_bind_group(0, &f.bin_bg, &[]);
                 pass.dispatch_workgroups(x, y, 1);
-                f.matrix_scan.encode(&mut pass, &self.scan, max);
+                f.matrix_scan.encode(&mut pass, &pp.scan, max);
                 let (sx, sy) = grid((u.n_bins + 1).div_ceil(BIN_WG), max);
-                pass.set_pipeline(&self.bin.pipelines[1]);
+                pass.set_pipeline(&pp.bin.pipelines[1]);
                 pass.set_bind_group(0, &f.bin_bg, &[]);
                 pass.dispatch_workgroups(sx, sy, 1);
-                pass.set_pipeline(&self.bin.pipelines[2]);
+                pass.set_pipeline(&pp.bin.pipelines[2]);
                 pass.dispatch_workgroups(x, y, 1);
             }
             2 => {
-                pass.set_pipeline(&self.coarse.pipelines[0]);
+                pass.set_pipeline(&pp.coarse.pipelines[0]);
                 pass.set_bind_group(0, &f.coarse_bg, &[]);
                 pass.dispatch_workgroups((u.n_bins + 1).div_ceil(64), 1, 1);
-                f.batch_scan.encode(&mut pass, &self.scan, max);
-                pass.set_pipeline(&self.coarse.pipelines[1]);
+                f.batch_scan.encode(&mut pass, &pp.scan, max);
+                pass.set_pipeline(&pp.coarse.pipelines[1]);
                 pass.set_bind_group(0, &f.coarse_bg, &[]);
                 pass.set_bind_group(1, &f.args_bg, &[]);
                 pass.dispatch_workgroups(1, 1, 1);
-                pass.set_pipeline(&self.coarse.pipelines[2]);
+                pass.set_pipeline(&pp.coarse.pipelines[2]);
                 pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
-                f.tile_scan.encode(&mut pass, &self.scan, max);
-                pass.set_pipeline(&self.coarse.pipelines[3]);
+                f.tile_scan.encode(&mut pass, &pp.scan, max);
+                pass.set_pipeline(&pp.coarse.pipelines[3]);
                 pass.set_bind_group(0, &f.coarse_bg, &[]);
                 pass.dispatch_workgroups_indirect(&f.coarse_args, 0);
             }
             _ => {
-                pass.set_pipeline(&self.fine.pipelines[0]);
+                pass.set_pipeline(&pp.fine.pipelines[0]);
                 pass.set_bind_group(0, &f.fine_bg, &[]);
                 pass.dispatch_workgroups(u.tiles_x, u.tiles_y, 1);
             }
@@ -1093,6 +1164,7 @@ impl TiledRenderer {
         TiledStats {
             triangles: self.n_tris,
             culled: s[ST_CULLED],
+            back_faces_culled: s[ST_BACK_CULLED],
             clipped_away: s[ST_CLIPPED_AWAY],
             clipped_partly: s[ST_CLIPPED_PARTLY],
             screen_triangles: s[ST_SCREEN],
@@ -1151,6 +1223,54 @@ impl Renderer for TiledRenderer {
         Ok(ft.timings)
     }
 
+    fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
+        let stages = RasterStages::from_plan(plan);
+        let mut params = self.base_params;
+        self.params_note = None;
+        if let Some(p) = plan {
+            let want = TiledParams::from_plan(p);
+            match want.check(self.ctx) {
+                Ok(()) => params = want,
+                Err(e) => self.params_note = Some(format!("the plan's sizes were not taken: {e:#}")),
+            }
+        }
+        let key = (params, stages.frustum);
+        if !self.pipes.contains_key(&key) {
+            let p = Pipelines::new(self.ctx, &params, stages.frustum)?;
+            self.pipes.insert(key, p);
+        }
+        self.params = params;
+        self.stages = stages;
+        self.plan = plan.cloned();
+        Ok(())
+    }
+
+    fn plan_use(&self) -> crate::plan::PlanUse {
+        let mut settings = Vec::new();
+        if let Some(p) = &self.plan {
+            if self.params_note.is_none() {
+                settings.push(format!(
+                    "bins {} px ({})",
+                    self.params.bin_size, p.bin_size.reason
+                ));
+                settings.push(format!(
+                    "tiles {} px ({})",
+                    self.params.tile_size, p.tile_size.reason
+                ));
+            }
+        }
+        crate::plan::PlanUse {
+            plan_on: self.plan.is_some(),
+            applies: true,
+            skipped: self.stages.skipped(self.plan.as_ref()),
+            settings,
+            culling: self.stages.cull == Cull::Back,
+            back_faces_culled: Some(self.last_stats.back_faces_culled as u64),
+            triangles_clipped: Some(self.last_stats.clipped_partly as u64),
+            note: self.params_note.clone().unwrap_or_default(),
+        }
+    }
+
     fn build_info(&self) -> BuildInfo {
         let stages = match self.median_stage_ms() {
             Some(m) => format!("last timing, medians: setup {:.4} ms, bin {:.4} ms, coarse {:.4} ms, fine+resolve {:.4} ms", m[0], m[1], m[2], m[3]),
@@ -1160,7 +1280,7 @@ impl Renderer for TiledRenderer {
         BuildInfo {
             upload_ms: self.upload_ms,
             notes: format!(
-                "Laine-Karras style WGSL compute pipeline (setup, bin, coarse, fine), bins {b}x{b} px, tiles {t}x{t} px (TiledParams defaults 128 and 8), back-face culling {cull}; queues by counting sort, capacities screen {cs} / bin {cb} / tile {ct} entries ({mib:.1} MiB of frame buffers); {stages}; last render: {} screen triangles, {} bin and {} tile entries, {} fragments, {} ray fallbacks, {} re-runs; {}",
+                "Laine-Karras style WGSL compute pipeline (setup, bin, coarse, fine), bins {b}x{b} px, tiles {t}x{t} px (TiledParams defaults 128 and 8), frustum {fr:?}, back-face culling {cull}; {plan}; queues by counting sort, capacities screen {cs} / bin {cb} / tile {ct} entries ({mib:.1} MiB of frame buffers); {stages}; last render: {} screen triangles, {} bin and {} tile entries, {} fragments, {} ray fallbacks, {} re-runs; {}",
                 s.screen_triangles,
                 s.bin_entries,
                 s.tile_entries,
@@ -1170,7 +1290,9 @@ impl Renderer for TiledRenderer {
                 self.ctx.describe(),
                 b = self.params.bin_size,
                 t = self.params.tile_size,
-                cull = if self.cull == Cull::Back { "on" } else { "off (two-sided scene)" },
+                cull = if self.stages.cull == Cull::Back { "on" } else { "off" },
+                fr = self.stages.frustum,
+                plan = self.plan_use().summary(),
                 cs = self.caps.screen,
                 cb = self.caps.bin,
                 ct = self.caps.tile,

@@ -11,11 +11,17 @@ struct RasterParams {
     // camera.view_proj(), column-major (glam's to_cols_array)
     view_proj: mat4x4f,
     n_tris: u32,
-    // 1: cull back faces (Scene::two_sided == false)
+    // 1: cull back faces (the stage plan allows it)
     cull_back: u32,
     pad0: u32,
     pad1: u32,
 }
+
+// The per-triangle frustum work, written in by the Rust side from the stage plan
+// (setup::FrustumTest): 2 outcodes, rejection and clipping (plan off); 1 outcodes and
+// rejection only (no triangle crosses a plane); 0 nothing (every triangle inside). A
+// constant, so the stages left out are compiled out.
+const FRUSTUM: u32 = 2u;
 
 const MAX_CLIP_VERTICES: u32 = 9u;
 

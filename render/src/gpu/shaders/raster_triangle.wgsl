@@ -7,10 +7,14 @@
 
 @group(0) @binding(0) var<uniform> params: RasterParams;
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
-// [1]: triangles whose loops the adapter cut short (see below); [0] is the resolve's.
+// [1]: triangles whose loops the adapter cut short (see below); [0] is the resolve's;
+// [2]: back faces culled; [3]: triangles clipped (crossing a plane, some piece kept).
 @group(0) @binding(3) var<storage, read_write> raster_counters: array<atomic<u32>>;
 
 override WG: u32 = 64u;
+
+// Back faces culled by this workgroup (one global atomic per workgroup, not per triangle).
+var<workgroup> wg_back: atomic<u32>;
 
 // One sample: coverage, depth, the atomic.
 fn raster_sample(t: ScreenTri, x: u32, y: u32, sy: f32, id: u32) {
@@ -59,34 +63,62 @@ fn raster_piece(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient:
 }
 
 @compute @workgroup_size(WG)
-fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg: vec3u) {
+fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) lid: u32) {
     // 2D dispatch for more than 65535 workgroups of triangles.
     let id = gid.y * (nwg.x * WG) + gid.x;
-    if id >= params.n_tris {
-        return;
+    if lid == 0u {
+        atomicStore(&wg_back, 0u);
     }
-    let a = params.view_proj * vec4f(tris[3u * id].xyz, 1.0);
-    let b = params.view_proj * vec4f(tris[3u * id + 1u].xyz, 1.0);
-    let c = params.view_proj * vec4f(tris[3u * id + 2u].xyz, 1.0);
+    workgroupBarrier();
+    let live = id < params.n_tris;
+    var a = vec4f(0.0);
+    var b = vec4f(0.0);
+    var c = vec4f(0.0);
+    if live {
+        a = params.view_proj * vec4f(tris[3u * id].xyz, 1.0);
+        b = params.view_proj * vec4f(tris[3u * id + 1u].xyz, 1.0);
+        c = params.view_proj * vec4f(tris[3u * id + 2u].xyz, 1.0);
+    }
     let det = facing_det(a, b, c);
-    if det == 0.0 || !is_finite(det) || (params.cull_back != 0u && det < 0.0) {
+    let edge_on = det == 0.0 || !is_finite(det);
+    let back = live && !edge_on && params.cull_back != 0u && det < 0.0;
+    if back {
+        atomicAdd(&wg_back, 1u);
+    }
+    workgroupBarrier();
+    if lid == 0u {
+        let n = atomicLoad(&wg_back);
+        if n > 0u {
+            atomicAdd(&raster_counters[2], n);
+        }
+    }
+    if !live || edge_on || back {
         return;
     }
     let orient = select(-1.0, 1.0, det > 0.0);
-    let ca = outcode(a);
-    let cb = outcode(b);
-    let cc = outcode(c);
-    if (ca & cb & cc) != 0u {
-        return;
+    // FRUSTUM (raster_setup.wgsl) compiles out what the stage plan leaves out.
+    var crossing = 0u;
+    if FRUSTUM != 0u {
+        let ca = outcode(a);
+        let cb = outcode(b);
+        let cc = outcode(c);
+        if (ca & cb & cc) != 0u {
+            return;
+        }
+        if FRUSTUM == 2u {
+            crossing = ca | cb | cc;
+        }
     }
-    let crossing = ca | cb | cc;
     // Unclipped (the common case) the piece is the triangle itself and no local array
     // is read; either way raster_piece has one call site (see edge_value on why).
     var poly: ClipPoly;
     var pieces = 1u;
-    if crossing != 0u {
+    if FRUSTUM == 2u && crossing != 0u {
         poly = clip_triangle(a, b, c, crossing);
         pieces = max(poly.len, 2u) - 2u;
+        if pieces > 0u {
+            atomicAdd(&raster_counters[3], 1u);
+        }
     }
     var complete = true;
     var i = 0u;
@@ -94,7 +126,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
         var p0 = ClipVertex(a, vec3f(1.0, 0.0, 0.0));
         var p1 = ClipVertex(b, vec3f(0.0, 1.0, 0.0));
         var p2 = ClipVertex(c, vec3f(0.0, 0.0, 1.0));
-        if crossing != 0u {
+        if FRUSTUM == 2u && crossing != 0u {
             p0 = poly.v[0];
             p1 = poly.v[i + 1u];
             p2 = poly.v[i + 2u];

@@ -45,6 +45,8 @@ const ST_COVERED: u32 = 8u;
 const ST_CUT: u32 = 9u;
 // coarse-raster batches (workgroups) of this frame
 const ST_BATCHES: u32 = 10u;
+// back faces culled (of ST_CULLED, which counts edge-on triangles too)
+const ST_BACK_CULLED: u32 = 11u;
 
 // One screen triangle (setup::ScreenTri without the barycentric planes, which the
 // resolve does not need: it recomputes u, v from the ray), 80 bytes.

@@ -18,11 +18,13 @@ const SETUP_WG: u32 = 64u;
 var<workgroup> wg_culled: atomic<u32>;
 var<workgroup> wg_clipped_away: atomic<u32>;
 var<workgroup> wg_clipped_partly: atomic<u32>;
+var<workgroup> wg_back: atomic<u32>;
 
 const OUTCOME_EMITTED: u32 = 0u;
 const OUTCOME_CULLED: u32 = 1u;
 const OUTCOME_CLIPPED_AWAY: u32 = 2u;
 const OUTCOME_EMITTED_CLIPPED: u32 = 3u;
+const OUTCOME_BACK: u32 = 4u;
 
 // One piece: counted, and written at `slot` when `write` (and the buffer has room).
 fn emit(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32, write: bool, slot: u32) -> u32 {
@@ -43,18 +45,27 @@ fn setup_triangle(id: u32, write: bool, base: u32) -> vec2u {
     let b = m * vec4f(tris[3u * id + 1u].xyz, 1.0);
     let c = m * vec4f(tris[3u * id + 2u].xyz, 1.0);
     let det = facing_det(a, b, c);
-    if det == 0.0 || !is_finite(det) || (u.raster.cull_back != 0u && det < 0.0) {
+    if det == 0.0 || !is_finite(det) {
         return vec2u(0u, OUTCOME_CULLED);
     }
-    let orient = select(-1.0, 1.0, det > 0.0);
-    let ca = outcode(a);
-    let cb = outcode(b);
-    let cc = outcode(c);
-    if (ca & cb & cc) != 0u {
-        return vec2u(0u, OUTCOME_CLIPPED_AWAY);
+    if u.raster.cull_back != 0u && det < 0.0 {
+        return vec2u(0u, OUTCOME_BACK);
     }
-    let crossing = ca | cb | cc;
-    if crossing == 0u {
+    let orient = select(-1.0, 1.0, det > 0.0);
+    // FRUSTUM (raster_setup.wgsl) compiles out what the stage plan leaves out.
+    var crossing = 0u;
+    if FRUSTUM != 0u {
+        let ca = outcode(a);
+        let cb = outcode(b);
+        let cc = outcode(c);
+        if (ca & cb & cc) != 0u {
+            return vec2u(0u, OUTCOME_CLIPPED_AWAY);
+        }
+        if FRUSTUM == 2u {
+            crossing = ca | cb | cc;
+        }
+    }
+    if FRUSTUM != 2u || crossing == 0u {
         // the common case, without the clipper's local arrays
         let n = emit(id, ClipVertex(a, vec3f(1.0, 0.0, 0.0)), ClipVertex(b, vec3f(0.0, 1.0, 0.0)), ClipVertex(c, vec3f(0.0, 0.0, 1.0)), orient, write, base);
         return vec2u(n, OUTCOME_EMITTED);
@@ -76,6 +87,7 @@ fn setup_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: 
         atomicStore(&wg_culled, 0u);
         atomicStore(&wg_clipped_away, 0u);
         atomicStore(&wg_clipped_partly, 0u);
+        atomicStore(&wg_back, 0u);
     }
     workgroupBarrier();
     let id = grid_index(wid, nwg, lid, SETUP_WG);
@@ -84,6 +96,10 @@ fn setup_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: 
         piece_offset[id] = r.x;
         switch r.y {
             case OUTCOME_CULLED: { atomicAdd(&wg_culled, 1u); }
+            case OUTCOME_BACK: {
+                atomicAdd(&wg_culled, 1u);
+                atomicAdd(&wg_back, 1u);
+            }
             case OUTCOME_CLIPPED_AWAY: { atomicAdd(&wg_clipped_away, 1u); }
             case OUTCOME_EMITTED_CLIPPED: { atomicAdd(&wg_clipped_partly, 1u); }
             default: {}
@@ -94,6 +110,7 @@ fn setup_count(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) nwg: 
         atomicAdd(&status[ST_CULLED], atomicLoad(&wg_culled));
         atomicAdd(&status[ST_CLIPPED_AWAY], atomicLoad(&wg_clipped_away));
         atomicAdd(&status[ST_CLIPPED_PARTLY], atomicLoad(&wg_clipped_partly));
+        atomicAdd(&status[ST_BACK_CULLED], atomicLoad(&wg_back));
     }
 }
 
