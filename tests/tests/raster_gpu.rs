@@ -207,13 +207,9 @@ fn tiled_matches_embree_on_builtin_scenes() {
             );
             ties += c.ties();
             fallbacks += s.ray_fallbacks;
-            // Same setup code as cpu-raster: the same screen triangles and counts.
-            let (cpu, cs) = rasterize(
-                &tris,
-                &cam,
-                Cull::for_scene(&scene),
-                &CpuRasterOptions::default(),
-            );
+            // Same setup code as cpu-raster: the same screen triangles and counts
+            // (`TiledRenderer::new` is plan off: no culling).
+            let (cpu, cs) = rasterize(&tris, &cam, Cull::None, &CpuRasterOptions::default());
             let cc = compare(&hb, &cpu);
             eprintln!(
                 "  vs cpu-raster: same {} of {}, ties {}, errors {}, same-prim t bits differ {}",
@@ -468,8 +464,9 @@ fn back_face_culling_agrees_with_cpu_raster() {
         let mut scene = render::load_scene(spec, None).unwrap();
         scene.two_sided = false;
         let tris = scene.triangles();
-        let mut hw = HwRasterRenderer::new(&scene).unwrap();
-        let mut ti = TiledRenderer::new(&scene).unwrap();
+        // Culling on explicitly: the methods' plain `new` is plan off (no culling).
+        let mut hw = HwRasterRenderer::with_cull(&scene, Cull::Back).unwrap();
+        let mut ti = TiledRenderer::with_params(&tris, Cull::Back, Default::default()).unwrap();
         for (view, cam) in cameras(&scene, W, H) {
             let (cpu, cs) = rasterize(&tris, &cam, Cull::Back, &CpuRasterOptions::default());
             let a = hw.render(&cam).unwrap();
@@ -480,6 +477,7 @@ fn back_face_culling_agrees_with_cpu_raster() {
             assert_eq!(ca.errors, silhouette_errors(&a, &cpu, &tris, &cam).0);
             assert_eq!(cb.errors, 0);
             assert_eq!(ti.last_stats.culled as usize, cs.culled);
+            assert_eq!(ti.last_stats.back_faces_culled as usize, cs.back_faces_culled);
             assert!(cs.culled > cs.triangles / 3);
         }
     }
