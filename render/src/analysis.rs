@@ -34,9 +34,17 @@ pub const BIN_SIZE: u32 = 128;
 /// ratio; each cell is sampled at its centre.
 pub const COVERAGE_GRID: u32 = 128;
 
-/// Below this many triangles no acceleration structure is suggested: testing every
-/// triangle per ray is then cheap (the 32-triangle Cornell box is the case in point).
-pub const STRUCTURE_THRESHOLD: usize = 64;
+/// Below this many triangles no acceleration structure is needed: brute force (every
+/// triangle per ray) renders as fast as the best structure. Measured with
+/// `cargo run --release -p bench --example structure_threshold` (render time, both
+/// views, spheres of 8..120 triangles and the Cornell box): on lavapipe / 2 cores at
+/// 320x180, brute force took 0.80-1.22x (CPU) and 0.96-1.39x (GPU kernels) the best
+/// structure's time at 8 triangles, but 1.2-2.4x at 24, 2.1x at the Cornell box's 32
+/// (base view; parity in zoom50) and 2-10x from 48 on; the H100 report has the same
+/// picture (Cornell base, 1920x1080: gpu-cast:brute 0.188 ms, gpu-cast:kdtree 0.084 ms).
+/// Rays that miss the scene's bounds cost one box test with a structure and every
+/// triangle without one, so the crossover is low.
+pub const STRUCTURE_THRESHOLD: usize = 16;
 
 /// Relative rounding bound of the frustum classification: a vertex is inside (outside)
 /// plane `k` only when its signed distance exceeds (is below minus) `CLIP_MARGIN` times

@@ -54,7 +54,8 @@ fn cornell_box_is_open_and_never_culled() {
         assert!(!plan.cull_allowed.value, "{}", plan.explain());
         assert!(plan.cull_allowed.reason.contains("open"));
         assert_eq!(a.triangles, 32);
-        assert!(32 < STRUCTURE_THRESHOLD && !plan.structure_needed.value);
+        // Measured: a structure already pays at 32 triangles (analysis::STRUCTURE_THRESHOLD).
+        assert!(32 >= STRUCTURE_THRESHOLD && plan.structure_needed.value);
     }
     assert!(s.two_sided);
 }

@@ -36,15 +36,14 @@ fn counting_rasterizers() -> [Method; 3] {
     ]
 }
 
-/// The built-in scenes: the three of the other tests and closed meshes below the
-/// structure threshold.
+/// The built-in scenes: the three of the other tests, a closed mesh below the structure
+/// threshold (sphere:8, 8 triangles) and the coarsest knot (48 triangles).
 fn plan_scenes() -> Vec<Scene> {
     let mut v = builtin_scenes();
-    for spec in ["sphere:48", "knot:48"] {
-        let s = load_scene(spec, None).unwrap();
-        assert!(s.triangle_count() < STRUCTURE_THRESHOLD, "{spec}");
-        v.push(s);
-    }
+    let tiny = load_scene("sphere:8", None).unwrap();
+    assert!(tiny.triangle_count() < STRUCTURE_THRESHOLD);
+    v.push(tiny);
+    v.push(load_scene("knot:48", None).unwrap());
     v
 }
 
@@ -283,7 +282,7 @@ fn culling_is_never_applied_to_open_meshes_and_is_applied_to_closed_ones() {
 
 #[test]
 fn ray_casters_skip_the_structure_below_the_threshold() {
-    let small = load_scene("sphere:48", None).unwrap();
+    let small = load_scene("sphere:8", None).unwrap();
     let big = load_scene("sphere:2000", None).unwrap();
     for m in planned_methods() {
         let (Method::CpuCast(k) | Method::GpuCast(k)) = m else {
