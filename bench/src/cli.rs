@@ -35,6 +35,10 @@ struct SceneArgs {
     /// Image size WxH.
     #[arg(long, default_value = "1920x1080")]
     size: String,
+    /// Stage plan: on (the renderer leaves out what this scene and view do not need,
+    /// see render::plan) or off (every stage).
+    #[arg(long, default_value = "on")]
+    plan: String,
 }
 
 #[derive(Subcommand)]
@@ -121,6 +125,19 @@ fn scene_of(s: &SceneArgs, assets: Option<&std::path::Path>) -> Result<render::S
     Ok(load_scene(&spec, assets)?)
 }
 
+/// The stage plan of the scene and camera when `--plan on` (computed before any
+/// render), else `None`.
+fn plan_of(
+    s: &SceneArgs,
+    scene: &render::Scene,
+    cam: &render::Camera,
+) -> Result<Option<render::analysis::StagePlan>> {
+    Ok(match render::plan::PlanMode::parse(&s.plan)? {
+        render::plan::PlanMode::On => Some(render::analysis::StagePlan::of(scene, cam)),
+        render::plan::PlanMode::Off => None,
+    })
+}
+
 fn view_of(s: &SceneArgs) -> Result<View> {
     View::parse(&s.view).with_context(|| format!("--view '{}': expected base or zoom50", s.view))
 }
@@ -200,14 +217,16 @@ pub fn run() -> Result<()> {
             let cam = camera_for(&scene, view_of(&s)?, w, h);
             let m = Method::parse(&method)?;
             eprintln!("{}", scene.summary());
-            let mut r = m.prepare(&scene)?;
+            let plan = plan_of(&s, &scene, &cam)?;
+            let mut r = m.prepare_with(&scene, plan.as_ref())?;
             let t0 = std::time::Instant::now();
             let hb = r.render(&cam)?;
             eprintln!(
-                "{}: {:.2} ms, coverage {:.1}%",
+                "{}: {:.2} ms, coverage {:.1}%; {}",
                 m.name(),
                 t0.elapsed().as_secs_f64() * 1e3,
-                hb.coverage() * 100.0
+                hb.coverage() * 100.0,
+                r.plan_use().summary()
             );
             let img = render::hitbuffer::shade(&hb, &scene.triangles(), cam.forward);
             render::hitbuffer::save_png(&img, &out)?;
@@ -226,7 +245,10 @@ pub fn run() -> Result<()> {
             let cam = camera_for(&scene, view, w, h);
             let m = Method::parse(&method)?;
             let r = Method::parse(&against)?;
-            let hb = m.prepare(&scene)?.render(&cam)?;
+            let plan = plan_of(&s, &scene, &cam)?;
+            let mut prepared = m.prepare_with(&scene, plan.as_ref())?;
+            let hb = prepared.render(&cam)?;
+            eprintln!("{}: {}", m.name(), prepared.plan_use().summary());
             let reference = r.prepare(&scene)?.render(&cam)?;
             let c = compare(&hb, &reference);
             if let Some(p) = diff {
@@ -236,6 +258,7 @@ pub fn run() -> Result<()> {
                 let v = serde_json::json!({
                     "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name(),
                     "width": w, "height": h, "method": m.name(), "against": r.name(),
+                    "plan": s.plan, "plan_use": prepared.plan_use(),
                     "non_finite": hb.non_finite(), "coverage": hb.coverage(),
                     "tie_rel_t": render::hitbuffer::TIE_REL_T, "tie_edge_bary": render::hitbuffer::TIE_EDGE_BARY,
                     "comparison": c,

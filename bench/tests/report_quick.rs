@@ -1,5 +1,7 @@
 //! The report's smoke test (issue 6): `bench report --quick` writes every file, the
-//! files parse, and REPORT.md's figures are the ones in results.json.
+//! files parse, and REPORT.md's figures are the ones in results.json; the stage-plan
+//! section (issue 8) has each row's plan-on and plan-off times, the same bits both ways,
+//! and auto's picks with their regret.
 
 use std::process::Command;
 
@@ -74,5 +76,58 @@ fn quick_report_writes_files_that_parse() {
         assert!(svg.starts_with("<svg") || svg.contains("<svg"), "{plot}");
     }
     assert!(out.join("images").join("cornell_base_embree.png").exists());
+
+    // The stage plan: one entry per scene and view, with the plan the renderers read
+    // and auto's pick among the GPU and among the CPU methods.
+    assert!(md.contains("## Stage plan"));
+    let plans = v["plans"].as_array().unwrap();
+    assert_eq!(plans.len(), 4, "one plan per scene x view");
+    for p in plans {
+        assert!(p["stage_plan"]["clip_needed"]["value"].is_boolean(), "{p}");
+        let head = format!("### {} / {}", p["scene"].as_str().unwrap(), p["view"].as_str().unwrap());
+        assert!(md.contains(&head), "REPORT.md lacks {head}");
+        let autos = p["auto"].as_array().unwrap();
+        assert_eq!(autos.len(), 2, "{p}");
+        for a in autos {
+            assert!(!a["pick"].as_str().unwrap().is_empty());
+            for key in ["pick_ms", "best_ms"] {
+                if let Some(x) = a[key].as_f64() {
+                    let s = format!("| {x:.3} |");
+                    assert!(md.contains(&s), "REPORT.md lacks {key} {s}");
+                }
+            }
+            if let Some(x) = a["regret_pct"].as_f64() {
+                assert!(x >= 0.0, "regret against the fastest measured is never negative: {a}");
+                let s = format!("| {x:.1}% |");
+                assert!(md.contains(&s), "REPORT.md lacks the regret {s}");
+            }
+        }
+    }
+    // Every ok row ran with the plan on, says what it left out, and ran again with the
+    // plan off: the same HitBuffer bits, and its time printed in REPORT.md.
+    let mut left_out = 0;
+    for r in rows.iter().filter(|r| r["status"] == "ok") {
+        let m = r["method"].as_str().unwrap();
+        assert_eq!(r["plan"], "on", "{m}");
+        let used = &r["plan_use"];
+        assert_eq!(used["plan_on"], true, "{m}: {used}");
+        left_out += used["skipped"].as_array().unwrap().len();
+        let off = &r["plan_off"];
+        if m == "embree" || m == "cpu-cast:brute-f64" {
+            assert!(off.is_null(), "{m}: the references are not run again plan off");
+            continue;
+        }
+        assert_eq!(off["status"], "ok", "{m}: {off}");
+        assert_eq!(
+            off["differing_pixels"].as_u64(),
+            Some(0),
+            "{m} {} {}: plan on and off differ",
+            r["scene"],
+            r["view"]
+        );
+        let ms = format!("| {:.3} |", off["render_median_ms"].as_f64().unwrap());
+        assert!(md.contains(&ms), "REPORT.md lacks the plan-off {ms} of {m}");
+    }
+    assert!(left_out > 0, "the plan left nothing out anywhere");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -93,6 +93,122 @@ fn seed_table(out: &mut String, res: &Results, view: &str, idx: usize, title: &s
     let _ = writeln!(out);
 }
 
+/// The stage's short name: the text of a `PlanUse::skipped` / `settings` entry before its
+/// reason.
+fn short(entry: &str) -> &str {
+    entry.split(" (").next().unwrap_or(entry)
+}
+
+fn opt_ms(x: Option<f64>) -> String {
+    x.map_or("-".into(), |v| format!("{v:.3}"))
+}
+
+/// Per scene and view: the analysis, the plan, each renderer's time with the plan on and
+/// off and what it left out, and `auto`'s picks with their regret.
+fn plan_section(o: &mut String, res: &Results) {
+    let _ = writeln!(o, "## Stage plan: what each renderer leaves out, plan on and off\n");
+    let both = res.rows.iter().any(|r| r.plan_off.is_some());
+    let _ = writeln!(
+        o,
+        "Per scene and view, `render::analysis` measures what the scene needs and the stage plan says which stages \
+each renderer may leave out; the renderers read it (`render::plan`; the analysis runs once per view, before and \
+outside every timed run, its time is given). *Plan on* is the figure of the tables above; *plan off* runs every stage \
+(clip and test every triangle against the frustum, no culling, build the structure, default bin and tile sizes) on \
+the same renderer{}. *Same bits* compares the two HitBuffers (id, t, u, v) pixel by pixel. `hw-raster` never culls \
+(its snapped silhouettes would change pixels) and clips in hardware, so its plan changes nothing; ray casters below \
+the structure threshold use brute force. The references (`embree`, `cpu-cast:brute-f64`) run every stage and are \
+left out here. The stress rows further down run with the plan off.\n",
+        if both { "" } else { " (not run here: `--plan on` or `--plan off`)" }
+    );
+    for p in &res.plans {
+        let _ = writeln!(o, "### {} / {}\n", p.scene, p.view);
+        let _ = writeln!(o, "{} (analysis and plan: {:.2} ms)\n", p.analysis, p.analysis_ms);
+        for line in p.plan.lines() {
+            let _ = writeln!(o, "- {line}");
+        }
+        let _ = writeln!(o);
+        let rows: Vec<&Row> = res
+            .rows
+            .iter()
+            .filter(|r| {
+                r.scene == p.scene
+                    && r.view == p.view
+                    && r.method != "embree"
+                    && r.method != "cpu-cast:brute-f64"
+            })
+            .collect();
+        if rows.iter().any(|r| r.ok()) {
+            let _ = writeln!(
+                o,
+                "| method | plan | left out / taken from the plan | plan on ms | plan off ms | off / on | same bits |\n|---|---|---|---:|---:|---:|---|"
+            );
+            for r in rows.iter().filter(|r| r.ok()) {
+                let left: Vec<String> = r
+                    .plan_use
+                    .iter()
+                    .flat_map(|u| u.skipped.iter().chain(&u.settings))
+                    .map(|e| short(e).to_string())
+                    .collect();
+                let left = if left.is_empty() {
+                    "-".to_string()
+                } else {
+                    left.join("; ")
+                };
+                let (off_ms, ratio, same) = match &r.plan_off {
+                    Some(off) if off.status == "ok" => (
+                        format!("{:.3}", off.render_median_ms),
+                        if r.render_median_ms > 0.0 {
+                            format!("{:.2}", off.render_median_ms / r.render_median_ms)
+                        } else {
+                            "-".into()
+                        },
+                        if off.differing_pixels == 0 {
+                            "yes".to_string()
+                        } else {
+                            format!("**no: {} px**", off.differing_pixels)
+                        },
+                    ),
+                    Some(off) => (off.status.replace('|', "/"), "-".into(), "-".into()),
+                    None => ("-".into(), "-".into(), "-".into()),
+                };
+                let _ = writeln!(
+                    o,
+                    "| `{}` | {} | {} | {:.3} | {} | {} | {} |",
+                    r.method, r.plan, left, r.render_median_ms, off_ms, ratio, same
+                );
+            }
+            let _ = writeln!(o);
+        }
+        if !p.auto.is_empty() {
+            let _ = writeln!(
+                o,
+                "| auto's pool | auto's pick (predicted ms) | its ms | `auto` row ms | fastest measured | its ms | regret | candidates measured |\n|---|---|---:|---:|---|---:|---:|---:|"
+            );
+            for a in &p.auto {
+                let _ = writeln!(
+                    o,
+                    "| {}{} | `{}` ({:.3}) | {} | {} | `{}` | {} | {} | {} of {} |",
+                    a.pool,
+                    if a.used_here { " (this machine)" } else { "" },
+                    a.pick,
+                    a.predicted_ms,
+                    opt_ms(a.pick_ms),
+                    opt_ms(a.auto_row_ms),
+                    a.best,
+                    opt_ms(a.best_ms),
+                    a.regret_pct.map_or("-".into(), |x| format!("{x:.1}%")),
+                    a.measured,
+                    a.candidates,
+                );
+            }
+            let _ = writeln!(
+                o,
+                "\nRegret = (pick - fastest) / fastest, the pick's and every candidate's own row (plan on), over the measured candidates of the pool; the `auto` row (where `auto` picks from that pool on this machine) is the same work timed in its own run.\n"
+            );
+        }
+    }
+}
+
 pub fn report(res: &Results, plots: &[(String, String)]) -> String {
     let mut o = String::new();
     let m = &res.machine;
@@ -203,19 +319,7 @@ where the real models are absent, the columns are the built-in stand-ins named i
         let _ = writeln!(o);
     }
     if !res.plans.is_empty() {
-        let _ = writeln!(o, "## Scene analysis and stage plan\n");
-        let _ = writeln!(
-            o,
-            "What each scene and view needs (`render::analysis`): the plan is reported here; the renderers do not read it \
-yet, so every figure above ran every stage.\n"
-        );
-        for p in &res.plans {
-            let _ = writeln!(o, "- **{} / {}**: {}", p.scene, p.view, p.analysis);
-            for line in p.plan.lines() {
-                let _ = writeln!(o, "  - {line}");
-            }
-        }
-        let _ = writeln!(o);
+        plan_section(&mut o, res);
     }
     if !res.stress.is_empty() {
         let _ = writeln!(o, "## Stress cases ({} per camera)\n", res.stress_size);

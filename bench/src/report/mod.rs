@@ -1,5 +1,15 @@
 //! `bench report`: every scene x view x method rendered, validated against Embree and
 //! timed; written as REPORT.md, results.json, results.csv, images and plots.
+//!
+//! The stage plan (`render::plan`): per scene and view the analysis and plan are made
+//! once, before any method runs (their time is `PlanRow::analysis_ms`, never a render
+//! time). Each method is prepared once per scene with the base view's plan
+//! (`Method::prepare_with`) and given each view's plan by `Renderer::set_plan` before
+//! that view is rendered and timed. With `--plan both` (the default) every row runs
+//! twice on the same renderer: plan on (the main figures) and, after `set_plan(None)`,
+//! plan off (`Row::plan_off`, with the pixels whose bits differ between the two). After
+//! a scene's rows, `auto`'s pick for each view, among the GPU methods and among the CPU
+//! methods, is set against the fastest measured candidate (`PlanRow::auto`).
 
 pub mod machine;
 pub mod markdown;
@@ -53,6 +63,11 @@ pub struct ReportArgs {
     /// Largest sphere of the scaling sweep (triangles; the sweep is 10^3, 10^4, ... up to it).
     #[arg(long, default_value_t = 1_000_000)]
     pub sweep_max: usize,
+    /// Stage plan: `on` (renderers leave out what the scene and view do not need),
+    /// `off` (every stage), or `both` (main figures plan on, each row timed again plan
+    /// off, and the two HitBuffers compared bit for bit).
+    #[arg(long, default_value = "both")]
+    pub plan: String,
 }
 
 struct SceneSpec {
@@ -107,6 +122,10 @@ fn family(m: &Method) -> &'static str {
     }
 }
 
+fn is_reference(m: &Method) -> bool {
+    matches!(m, Method::Embree | Method::CpuCastBruteF64)
+}
+
 fn is_brute(m: &Method) -> bool {
     m.name().contains(":brute")
 }
@@ -120,6 +139,12 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         a.sweep_max = a.sweep_max.min(10_000);
     }
     let (w, h) = crate::cli::parse_size(&a.size)?;
+    let (plan_main, plan_both) = match a.plan.as_str() {
+        "both" => (true, true),
+        "on" => (true, false),
+        "off" => (false, false),
+        p => anyhow::bail!("--plan '{p}': expected on, off or both"),
+    };
     let scenes: Vec<SceneSpec> = if a.scenes.is_empty() {
         default_scenes(assets)
     } else {
@@ -184,16 +209,28 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .iter()
             .map(|&v| (v, camera_for(&scene, v, w, h)))
             .collect();
+        // The analysis and plan of each view, once, before any method runs.
+        let mut analyses = Vec::new();
+        let mut plans = Vec::new();
         for (v, c) in &cams {
+            let t0 = std::time::Instant::now();
             let an = render::analysis::SceneAnalysis::of(&scene, c);
             let plan = render::analysis::StagePlan::from(&an);
+            let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
                 view: v.name().into(),
                 analysis: an.summary(),
                 plan: plan.explain(),
+                stage_plan: Some(plan.clone()),
+                analysis_ms,
+                auto: Vec::new(),
             });
+            analyses.push(an);
+            plans.push(plan);
         }
+        // The plan of view i for the main run (None: plan off).
+        let main_plan = |i: usize| plan_main.then(|| &plans[i]);
         let mut embree = Method::Embree.prepare(&scene)?;
         let refs: Vec<render::HitBuffer> = cams
             .iter()
@@ -246,7 +283,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 pb.inc(1);
                 continue;
             }
-            let mut prepared = match m.prepare(&scene) {
+            let mut prepared = match m.prepare_with(&scene, main_plan(0)) {
                 Ok(p) => p,
                 Err(e) => {
                     for (v, _) in &cams {
@@ -259,19 +296,21 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     continue;
                 }
             };
-            let info = prepared.build_info();
             for (i, (v, cam)) in cams.iter().enumerate() {
                 let mut r = base_row(v);
-                r.build_ms = info.build_ms;
-                r.upload_ms = info.upload_ms;
-                r.structure_bytes = info.structure_bytes;
-                if let Some(s) = &info.stats {
-                    r.nodes = s.nodes;
-                    r.max_leaf_depth = s.max_leaf_depth;
-                    r.sah_cost = s.sah_cost;
-                }
-                r.notes = info.notes.clone();
+                r.plan = if plan_main { "on" } else { "off" }.into();
                 let outcome = (|| -> Result<()> {
+                    prepared.set_plan(main_plan(i))?;
+                    let info = prepared.build_info();
+                    r.build_ms = info.build_ms;
+                    r.upload_ms = info.upload_ms;
+                    r.structure_bytes = info.structure_bytes;
+                    if let Some(s) = &info.stats {
+                        r.nodes = s.nodes;
+                        r.max_leaf_depth = s.max_leaf_depth;
+                        r.sah_cost = s.sah_cost;
+                    }
+                    r.notes = info.notes.clone();
                     let hb = prepared.render(cam)?;
                     let c = compare(&hb, &refs[i]);
                     r.coverage = hb.coverage();
@@ -283,6 +322,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.edge_ties = c.edge_ties;
                     r.max_rel_t_err = c.max_rel_t_err;
                     r.rms_rel_t_err = c.rms_rel_t_err;
+                    r.plan_use = Some(prepared.plan_use());
                     if *v == View::Base && c.errors + c.ties() > 0 {
                         let p = img_dir.join(format!(
                             "{}_{}_{}_diff.png",
@@ -295,15 +335,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                             &p,
                         )?;
                     }
-                    drop(hb);
                     let t = prepared.time(cam, a.warmup, a.reps)?;
                     let (med, min, max, iqr) = results::summary(&t.render_ms);
-                    r.clock = match t.clock {
-                        render::methods::Clock::Wall => "wall",
-                        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
-                        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
-                    }
-                    .into();
+                    r.clock = clock_name(t.clock).into();
                     r.render_median_ms = med;
                     r.render_min_ms = min;
                     r.render_max_ms = max;
@@ -317,6 +351,10 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         r.mrays_per_s = (w * h) as f64 / med / 1e3;
                         r.mtris_per_s = scene.triangle_count() as f64 / med / 1e3;
                     }
+                    // The references (Embree, the f64 oracle) run every stage anyway.
+                    if plan_both && !is_reference(m) {
+                        r.plan_off = Some(plan_off_run(prepared.as_mut(), cam, &hb, &a));
+                    }
                     Ok(())
                 })();
                 r.status = match outcome {
@@ -327,9 +365,19 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             }
             pb.inc(1);
         }
+        for (i, (v, _)) in cams.iter().enumerate() {
+            let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
+            if let Some(p) = res
+                .plans
+                .iter_mut()
+                .find(|p| p.scene == scene.name && p.view == v.name())
+            {
+                p.auto = autos;
+            }
+        }
     }
     if !res.interrupted {
-        res.sweep = sweep(&a, &methods, w, h, &pb)?;
+        res.sweep = sweep(&a, &methods, w, h, &pb, plan_main)?;
         res.interrupted = INTERRUPTED.load(Ordering::SeqCst);
     }
     if !res.interrupted && !a.no_stress {
@@ -368,6 +416,7 @@ fn sweep(
     w: u32,
     h: u32,
     pb: &ProgressBar,
+    plan_on: bool,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::new();
     let mut n = 1000usize;
@@ -380,12 +429,13 @@ fn sweep(
         let scene = render::builtin::sphere(n);
         let cam = camera_for(&scene, View::Base, w, h);
         let reference = Method::Embree.prepare(&scene)?.render(&cam)?;
+        let plan = plan_on.then(|| render::analysis::StagePlan::of(&scene, &cam));
         for m in &chosen {
             if INTERRUPTED.load(Ordering::SeqCst) {
                 return Ok(out);
             }
             pb.set_message(format!("sweep {} / {}", scene.name, m.name()));
-            let mut p = match m.prepare(&scene) {
+            let mut p = match m.prepare_with(&scene, plan.as_ref()) {
                 Ok(p) => p,
                 Err(e) => {
                     pb.println(format!("sweep: {} on {}: {e:#}", m.name(), scene.name));
@@ -408,6 +458,97 @@ fn sweep(
         n *= 10;
     }
     Ok(out)
+}
+
+fn clock_name(c: render::methods::Clock) -> &'static str {
+    match c {
+        render::methods::Clock::Wall => "wall",
+        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
+        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
+    }
+}
+
+/// The row's second run on the same renderer with the plan off: render (compared bit
+/// for bit with the plan-on HitBuffer `on`) and time.
+fn plan_off_run(
+    r: &mut dyn render::Renderer,
+    cam: &render::Camera,
+    on: &render::HitBuffer,
+    a: &ReportArgs,
+) -> results::PlanOffRun {
+    let mut p = results::PlanOffRun::default();
+    let outcome = (|| -> Result<()> {
+        r.set_plan(None)?;
+        p.build_ms = r.build_info().build_ms;
+        let hb = r.render(cam)?;
+        p.differing_pixels = hb.bit_differences(on);
+        let t = r.time(cam, a.warmup, a.reps)?;
+        p.clock = clock_name(t.clock).into();
+        let (med, _, _, iqr) = results::summary(&t.render_ms);
+        p.render_median_ms = med;
+        p.render_iqr_ms = iqr;
+        p.wall_median_ms = results::summary(&t.wall_ms).0;
+        Ok(())
+    })();
+    p.status = match outcome {
+        Ok(()) => "ok".into(),
+        Err(e) => format!("failed: {e:#}"),
+    };
+    p
+}
+
+/// `auto`'s pick for one scene and view among the GPU and among the CPU candidates of
+/// the shipped cost model, each against the fastest candidate measured in `rows`.
+fn auto_picks(
+    rows: &[Row],
+    scene: &str,
+    view: &str,
+    an: &render::analysis::SceneAnalysis,
+) -> Vec<results::AutoPick> {
+    let model = render::analysis::CostModel::shipped();
+    let gpu_here = render::auto::uses_gpu();
+    let row = |m: &str| {
+        rows.iter()
+            .find(|r| r.scene == scene && r.view == view && r.method == m && r.ok())
+    };
+    let mut out = Vec::new();
+    for gpu in [true, false] {
+        let pred = render::auto::predictions(&model, an, gpu);
+        let Some(&(pick, predicted_ms)) = pred.first() else {
+            continue;
+        };
+        let used_here = gpu == gpu_here;
+        let auto_row_ms = row("auto")
+            .filter(|_| used_here)
+            .map(|r| r.render_median_ms);
+        let pick_ms = row(&pick.name()).map(|r| r.render_median_ms);
+        let measured: Vec<(String, f64)> = pred
+            .iter()
+            .filter_map(|(m, _)| row(&m.name()).map(|r| (m.name(), r.render_median_ms)))
+            .collect();
+        let best = measured
+            .iter()
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .cloned();
+        let regret_pct = match (pick_ms, &best) {
+            (Some(p), Some((_, b))) if *b > 0.0 => Some((p - b) / b * 100.0),
+            _ => None,
+        };
+        out.push(results::AutoPick {
+            pool: if gpu { "gpu" } else { "cpu" }.into(),
+            used_here,
+            pick: pick.name(),
+            predicted_ms,
+            pick_ms,
+            auto_row_ms,
+            best: best.as_ref().map(|b| b.0.clone()).unwrap_or_default(),
+            best_ms: best.map(|b| b.1),
+            regret_pct,
+            candidates: pred.len(),
+            measured: measured.len(),
+        });
+    }
+    out
 }
 
 pub fn file_safe(s: &str) -> String {

@@ -47,6 +47,32 @@ pub struct Row {
     pub rms_rel_t_err: f64,
     pub non_finite: usize,
     pub notes: String,
+    /// How the row's main figures ran: "on" (the renderer read the stage plan of the
+    /// scene and view) or "off" (every stage); empty in results from before the plan.
+    #[serde(default)]
+    pub plan: String,
+    /// What the renderer left out in the main run, from its own counters and state.
+    #[serde(default)]
+    pub plan_use: Option<render::plan::PlanUse>,
+    /// The same renderer and view run again with the plan off (`--plan both`).
+    #[serde(default)]
+    pub plan_off: Option<PlanOffRun>,
+}
+
+/// A row's second run, with the plan off: every stage, no culling, structure built,
+/// default bin and tile sizes.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PlanOffRun {
+    /// "ok", or "failed: ...".
+    pub status: String,
+    pub clock: String,
+    pub render_median_ms: f64,
+    pub render_iqr_ms: f64,
+    pub wall_median_ms: f64,
+    /// Build time with the plan off (a structure the plan left out is built now).
+    pub build_ms: f64,
+    /// Pixels whose id, t, u or v bits differ from the plan-on HitBuffer (0: the same).
+    pub differing_pixels: usize,
 }
 
 impl Row {
@@ -95,8 +121,8 @@ pub struct Results {
     pub stress: Vec<render::stress::StressRow>,
     #[serde(default)]
     pub stress_size: String,
-    /// Per scene and view: the scene analysis and the stage plan it implies
-    /// (render::analysis; the renderers do not read the plan yet).
+    /// Per scene and view: the scene analysis, the stage plan the renderers read, and
+    /// `auto`'s picks against the fastest measured method.
     #[serde(default)]
     pub plans: Vec<PlanRow>,
 }
@@ -105,11 +131,49 @@ pub struct Results {
 pub struct PlanRow {
     pub scene: String,
     pub view: String,
+    /// `SceneAnalysis::summary`.
     pub analysis: String,
+    /// `StagePlan::explain`.
     pub plan: String,
+    /// The plan itself (what the renderers read).
+    #[serde(default)]
+    pub stage_plan: Option<render::analysis::StagePlan>,
+    /// Milliseconds of the analysis and plan (not part of any render time).
+    #[serde(default)]
+    pub analysis_ms: f64,
+    /// `auto`'s pick for this view among the GPU methods and among the CPU methods,
+    /// against the fastest measured candidate.
+    #[serde(default)]
+    pub auto: Vec<AutoPick>,
 }
 
-pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes";
+/// What `auto` picks (or would pick) for one scene and view among one pool of
+/// candidates, and how far that is from the fastest of them as measured in this run.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct AutoPick {
+    /// "gpu" (candidates on a machine with a real GPU) or "cpu" (without one).
+    pub pool: String,
+    /// `auto` picks from this pool on this machine, so its own row ran this pick.
+    pub used_here: bool,
+    pub pick: String,
+    pub predicted_ms: f64,
+    /// Measured milliseconds of the pick: its own row (plan on, like every candidate's),
+    /// so the regret is 0 exactly when the pick is the fastest.
+    pub pick_ms: Option<f64>,
+    /// The `auto` row's own median where `used_here` (auto delegating to the pick: the
+    /// same work, timed in another run).
+    pub auto_row_ms: Option<f64>,
+    /// The fastest measured candidate of the pool and its median.
+    pub best: String,
+    pub best_ms: Option<f64>,
+    /// `(pick_ms - best_ms) / best_ms * 100`.
+    pub regret_pct: Option<f64>,
+    /// Candidates of the pool, and how many of them have a measured row here.
+    pub candidates: usize,
+    pub measured: usize,
+}
+
+pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels";
 
 fn q(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\""))
@@ -120,11 +184,14 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             q(&r.scene), q(&r.scene_label), r.triangles, r.view, r.width, r.height, q(&r.method), q(&r.family), r.gpu, q(&r.status), r.clock, r.reps,
             r.render_median_ms, r.render_min_ms, r.render_max_ms, r.render_iqr_ms, r.wall_median_ms, r.fps, r.mrays_per_s, r.mtris_per_s,
             r.build_ms, r.upload_ms, r.structure_bytes, r.nodes, r.max_leaf_depth, r.sah_cost, r.coverage, r.errors, r.errors_hit_vs_miss,
-            r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err, r.rms_rel_t_err, r.non_finite, q(&r.notes)
+            r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err, r.rms_rel_t_err, r.non_finite, q(&r.notes),
+            r.plan,
+            r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.render_median_ms.to_string()).unwrap_or_default(),
+            r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.differing_pixels.to_string()).unwrap_or_default(),
         ));
     }
     out
