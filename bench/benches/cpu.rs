@@ -5,8 +5,8 @@
 //!
 //!   cargo bench -p bench --bench cpu -- --warm-up-time 1 --measurement-time 3
 
-use accel::structure::{build, StructureKind};
 use accel::intersect::Isect;
+use accel::structure::{build, StructureKind};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use render::{camera_for, View};
 use std::hint::black_box;

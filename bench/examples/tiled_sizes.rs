@@ -26,9 +26,18 @@ fn median(v: &[f64]) -> f64 {
 
 fn same_bits(a: &HitBuffer, b: &HitBuffer) -> bool {
     a.prim == b.prim
-        && a.t.iter().zip(&b.t).all(|(x, y)| x.to_bits() == y.to_bits())
-        && a.u.iter().zip(&b.u).all(|(x, y)| x.to_bits() == y.to_bits())
-        && a.v.iter().zip(&b.v).all(|(x, y)| x.to_bits() == y.to_bits())
+        && a.t
+            .iter()
+            .zip(&b.t)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+        && a.u
+            .iter()
+            .zip(&b.u)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+        && a.v
+            .iter()
+            .zip(&b.v)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 fn main() -> Result<()> {
@@ -64,14 +73,18 @@ fn main() -> Result<()> {
         })
         .collect::<Result<_>>()?;
     let ctx = render::gpu::GpuContext::shared()?;
-    eprintln!("adapter: {}; {w}x{h}, {reps} timed runs after 2 warm-up", ctx.describe());
+    eprintln!(
+        "adapter: {}; {w}x{h}, {reps} timed runs after 2 warm-up",
+        ctx.describe()
+    );
     println!("| scene | view | bin | tile | render ms (median) | setup / bin / coarse / fine ms | same bits as 128/8 | errors vs embree |");
     println!("|---|---|---:|---:|---:|---|---|---:|");
     for name in scenes.split(',') {
         let scene = load_scene(name, None)?;
         let tris = scene.triangles();
         let mut embree = Method::Embree.prepare(&scene)?;
-        let mut default = TiledRenderer::with_params(&tris, Cull::for_scene(&scene), TiledParams::default())?;
+        let mut default =
+            TiledRenderer::with_params(&tris, Cull::for_scene(&scene), TiledParams::default())?;
         for view in View::ALL {
             let cam = camera_for(&scene, view, w, h);
             let reference = embree.render(&cam)?;
@@ -80,7 +93,13 @@ fn main() -> Result<()> {
                 let mut r = match TiledRenderer::with_params(&tris, Cull::for_scene(&scene), p) {
                     Ok(r) => r,
                     Err(e) => {
-                        println!("| {} | {} | {} | {} | - | - | - | {e:#} |", scene.name, view.name(), p.bin_size, p.tile_size);
+                        println!(
+                            "| {} | {} | {} | {} | - | - | - | {e:#} |",
+                            scene.name,
+                            view.name(),
+                            p.bin_size,
+                            p.tile_size
+                        );
                         continue;
                     }
                 };

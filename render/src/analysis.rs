@@ -96,7 +96,7 @@ pub struct SceneAnalysis {
     /// show its back faces to an outside eye).
     pub outward: bool,
     /// Per plane of [`PLANES`]: triangles with vertices on both sides of it (in clip
-    /// space of `camera.view_proj()`), not counting triangles wholly outside some plane
+    /// space of `camera.clip_transform()`), not counting triangles wholly outside some plane
     /// (those are rejected before any clipping).
     pub planes_crossed: [usize; 6],
     /// Triangles wholly outside at least one frustum plane.
@@ -145,7 +145,9 @@ impl SceneAnalysis {
         let consistent = topo.inconsistent == 0;
         let outward = closed && consistent && topo.volume > 0.0 && topo.inward_components == 0;
 
-        let vp = camera.view_proj();
+        // The rasterizers' own transform (camera::ClipTransform): eye-relative vertices.
+        let ct = camera.clip_transform();
+        let vp = ct.m;
         let vp_abs = glam::Mat4::from_cols(
             vp.x_axis.abs(),
             vp.y_axis.abs(),
@@ -161,7 +163,7 @@ impl SceneAnalysis {
         let mut sizes: Vec<f64> = Vec::with_capacity(scene.indices.len());
         let mut larger_than_bin = 0usize;
         for f in &scene.indices {
-            let p = f.map(|i| Vec3::from_array(scene.positions[i as usize]));
+            let p = f.map(|i| Vec3::from_array(scene.positions[i as usize]) - ct.eye);
             let clip = p.map(|v| vp * v.extend(1.0));
             let d = clip.map(plane_distances);
             // The rounding-aware classification (see CLIP_MARGIN).

@@ -70,6 +70,26 @@ pub struct RayGen {
     pub sy_scale: f32,
 }
 
+/// World to clip space for the rasterizers: vertices are first made eye-relative by
+/// one subtraction (exact when a coordinate is within a factor 2 of the eye's, one
+/// rounding otherwise), then rotated and projected. A translation column in the matrix
+/// instead (`view_proj`) would add terms of the size of the coordinates and cancel them
+/// again: 10^6 from the origin that loses every bit of a small triangle's shape. The
+/// ray casters work the same way (`v - origin` first). The GPU kernels mirror it with
+/// `RayGen::origin` as the eye.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClipTransform {
+    pub m: Mat4,
+    pub eye: Vec3,
+}
+
+impl ClipTransform {
+    #[inline(always)]
+    pub fn apply(&self, p: Vec3) -> Vec4 {
+        self.m * (p - self.eye).extend(1.0)
+    }
+}
+
 impl Camera {
     /// A camera at `eye` looking at `target` with world up +y.
     pub fn look_at(
@@ -151,6 +171,22 @@ impl Camera {
 
     pub fn view_proj(&self) -> Mat4 {
         self.proj_matrix() * self.view_matrix()
+    }
+
+    /// The transform every rasterizer uses: `clip = m * (p - eye, 1)`, with `m` the
+    /// projection times the view *rotation* (no translation column).
+    pub fn clip_transform(&self) -> ClipTransform {
+        let (r, u, f) = (self.right, self.up, self.forward);
+        let rot = Mat4::from_cols(
+            Vec4::new(r.x, u.x, -f.x, 0.0),
+            Vec4::new(r.y, u.y, -f.y, 0.0),
+            Vec4::new(r.z, u.z, -f.z, 0.0),
+            Vec4::new(0.0, 0.0, 0.0, 1.0),
+        );
+        ClipTransform {
+            m: self.proj_matrix() * rot,
+            eye: self.eye,
+        }
     }
 
     pub fn raygen(&self) -> RayGen {

@@ -99,7 +99,7 @@ fn clip_near_plane_with_a_real_camera() {
         0.1,
         100.0,
     );
-    let vp = cam.view_proj();
+    let vp = cam.clip_transform();
     // In the plane y = 0.2 (depth - 0.1), through the near window's centre: one vertex
     // behind the eye (w < 0), two far in front; the part between the eye and the near
     // plane lies inside the four side planes, so the near plane really cuts it.
@@ -203,7 +203,7 @@ fn clip_bound_is_nine_vertices_seven_triangles_and_reached() {
 #[test]
 fn facing_det_is_positive_for_front_faces() {
     let cam = Camera::look_at(Vec3::new(0.3, 0.2, 3.0), Vec3::ZERO, 45.0, W, H, 0.1, 100.0);
-    let vp = cam.view_proj();
+    let vp = cam.clip_transform();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mut checked = 0;
     for _ in 0..10_000 {

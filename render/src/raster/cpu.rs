@@ -97,7 +97,7 @@ pub fn rasterize_with(
 ) -> (HitBuffer, RasterStats) {
     let vp = Viewport::for_camera(cam);
     let rg = cam.raygen();
-    let view_proj = cam.view_proj();
+    let clip_tf = cam.clip_transform();
     let n = tris.len();
     let chunk = opts.setup_chunk.max(1);
 
@@ -107,7 +107,7 @@ pub fn rasterize_with(
         .map(|c| {
             let mut out = Chunk::default();
             for id in c * chunk..((c + 1) * chunk).min(n) {
-                match setup_triangle_with(id as u32, tris.verts(id), &view_proj, stages, &vp, |t| {
+                match setup_triangle_with(id as u32, tris.verts(id), &clip_tf, stages, &vp, |t| {
                     out.tris.push(t)
                 }) {
                     SetupOutcome::Culled => out.culled += 1,

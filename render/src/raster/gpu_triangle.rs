@@ -35,9 +35,8 @@
 
 use super::setup::{Cull, FrustumTest, RasterStages};
 use crate::analysis::StagePlan;
-use crate::gpu::shader::set_u32_const;
-use std::collections::HashMap;
 use crate::camera::{Camera, RayGen};
+use crate::gpu::shader::set_u32_const;
 use crate::gpu::shader::{shader_source, COMMON};
 use crate::gpu::{
     buffers,
@@ -49,6 +48,7 @@ use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Result};
+use std::collections::HashMap;
 use std::time::Instant;
 
 pub const RASTER_SETUP: &str = include_str!("../gpu/shaders/raster_setup.wgsl");
@@ -62,7 +62,7 @@ const KEY32: &str = include_str!("../gpu/shaders/raster_key32.wgsl");
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct RasterParams {
     pub rg: RayGen,
-    /// `camera.view_proj()`, column-major.
+    /// `camera.clip_transform().m`, column-major: applied to `p - rg.origin`.
     pub view_proj: [f32; 16],
     pub n_tris: u32,
     /// 1: cull back faces.
@@ -74,7 +74,7 @@ impl RasterParams {
     pub fn new(cam: &Camera, n_tris: u32, cull: Cull) -> RasterParams {
         RasterParams {
             rg: cam.raygen(),
-            view_proj: cam.view_proj().to_cols_array(),
+            view_proj: cam.clip_transform().m.to_cols_array(),
             n_tris,
             cull_back: (cull == Cull::Back) as u32,
             pad: [0; 2],
@@ -345,7 +345,11 @@ pub struct GpuTriangleRenderer {
 impl GpuTriangleRenderer {
     /// Plan off: every stage, no culling.
     pub fn new(scene: &Scene) -> Result<GpuTriangleRenderer> {
-        Self::with_options(&scene.triangles(), Cull::None, GpuTriangleOptions::default())
+        Self::with_options(
+            &scene.triangles(),
+            Cull::None,
+            GpuTriangleOptions::default(),
+        )
     }
 
     pub fn with_options(

@@ -261,7 +261,7 @@ impl HwRasterRenderer {
     fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
         let proj = cam.proj_matrix();
         let p = HwParams {
-            view_proj: cam.view_proj().to_cols_array(),
+            view_proj: cam.clip_transform().m.to_cols_array(),
             rg: cam.raygen(),
             // z = a' + b/w with a' = -proj.z_axis.z, b = proj.w_axis.z (glam's
             // perspective_rh), so 1/w = (z + proj.z_axis.z) / proj.w_axis.z.

@@ -23,8 +23,8 @@
 //!   (`ClipVertex::bary`) and are interpolated perspective-correctly.
 
 use super::clip::{self, ClipVertex};
-use crate::camera::{Camera, RayGen};
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use crate::camera::{Camera, ClipTransform, RayGen};
+use glam::{Vec2, Vec3, Vec4};
 
 /// Whether back faces are culled. The methods take it from the stage plan
 /// ([`RasterStages::from_plan`]); [`Cull::for_scene`] (the scene's own `two_sided`
@@ -105,10 +105,7 @@ impl RasterStages {
     }
 
     /// The plan's reasons for what these stages leave out (empty for `EVERY`).
-    pub fn skipped(
-        &self,
-        plan: Option<&crate::analysis::StagePlan>,
-    ) -> Vec<String> {
+    pub fn skipped(&self, plan: Option<&crate::analysis::StagePlan>) -> Vec<String> {
         let mut v = Vec::new();
         let Some(p) = plan else {
             return v;
@@ -377,13 +374,13 @@ pub enum SetupOutcome {
     Emitted { pieces: usize, clipped: bool },
 }
 
-/// Transforms triangle `id` (world-space vertices) with `view_proj` and sets it up:
+/// Transforms triangle `id` (world-space vertices) with `ct` and sets it up:
 /// `emit` is called with each screen triangle of its clipped fan, in fan order. Every
 /// frustum stage runs ([`FrustumTest::Clip`]).
 pub fn setup_triangle(
     id: u32,
     verts: [Vec3; 3],
-    view_proj: &Mat4,
+    ct: &ClipTransform,
     cull: Cull,
     vp: &Viewport,
     emit: impl FnMut(ScreenTri),
@@ -392,7 +389,7 @@ pub fn setup_triangle(
         cull,
         frustum: FrustumTest::Clip,
     };
-    setup_triangle_with(id, verts, view_proj, &stages, vp, emit)
+    setup_triangle_with(id, verts, ct, &stages, vp, emit)
 }
 
 /// [`setup_triangle`] with the stages of a plan: with [`FrustumTest::RejectOnly`] a
@@ -403,12 +400,12 @@ pub fn setup_triangle(
 pub fn setup_triangle_with(
     id: u32,
     verts: [Vec3; 3],
-    view_proj: &Mat4,
+    ct: &ClipTransform,
     stages: &RasterStages,
     vp: &Viewport,
     mut emit: impl FnMut(ScreenTri),
 ) -> SetupOutcome {
-    let c = verts.map(|p| *view_proj * p.extend(1.0));
+    let c = verts.map(|p| ct.apply(p));
     let det = clip::facing_det(c[0], c[1], c[2]);
     if det == 0.0 || !det.is_finite() {
         return SetupOutcome::Culled;
@@ -420,15 +417,17 @@ pub fn setup_triangle_with(
     let clipped = match stages.frustum {
         FrustumTest::None => false,
         FrustumTest::RejectOnly => {
-            let (a, b, cc) = (clip::outcode(c[0]), clip::outcode(c[1]), clip::outcode(c[2]));
+            let (a, b, cc) = (
+                clip::outcode(c[0]),
+                clip::outcode(c[1]),
+                clip::outcode(c[2]),
+            );
             if a & b & cc != 0 {
                 return SetupOutcome::Clipped;
             }
             false
         }
-        FrustumTest::Clip => {
-            (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0
-        }
+        FrustumTest::Clip => (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0,
     };
     if !clipped {
         // The common case, without the clipper's 9-vertex buffers.
@@ -523,6 +522,6 @@ pub fn pixel_rect(p: [Vec2; 3], vp: &Viewport) -> Option<PixelRect> {
 }
 
 /// Clip-space position of a world point (for tests and tools).
-pub fn to_clip(view_proj: &Mat4, p: Vec3) -> Vec4 {
-    *view_proj * p.extend(1.0)
+pub fn to_clip(ct: &ClipTransform, p: Vec3) -> Vec4 {
+    ct.apply(p)
 }

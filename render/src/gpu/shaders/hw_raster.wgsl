@@ -29,7 +29,8 @@ struct VsOut {
 @vertex
 fn vs_main(@builtin(vertex_index) vi: u32, @location(0) p: vec4f) -> VsOut {
     var o: VsOut;
-    o.pos = params.view_proj * vec4f(p.xyz, 1.0);
+    // camera::ClipTransform: eye-relative first (no translation column)
+    o.pos = params.view_proj * vec4f(p.xyz - params.rg.origin, 1.0);
     o.id = vi / 3u;
     return o;
 }

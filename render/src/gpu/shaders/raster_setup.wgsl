@@ -8,7 +8,8 @@
 // The uniform of the rasterizer kernels (raster::gpu_triangle::RasterParams), 144 bytes.
 struct RasterParams {
     rg: RayGen,
-    // camera.view_proj(), column-major (glam's to_cols_array)
+    // camera.clip_transform().m, column-major (glam's to_cols_array), applied to
+    // p - rg.origin (see to_clip)
     view_proj: mat4x4f,
     n_tris: u32,
     // 1: cull back faces (the stage plan allows it)
@@ -24,6 +25,12 @@ struct RasterParams {
 const FRUSTUM: u32 = 2u;
 
 const MAX_CLIP_VERTICES: u32 = 9u;
+
+// camera::ClipTransform::apply: the vertex made eye-relative first, then rotated and
+// projected (no translation column to cancel 10^6 from the origin).
+fn to_clip(m: mat4x4f, eye: vec3f, p: vec3f) -> vec4f {
+    return m * vec4f(p - eye, 1.0);
+}
 
 struct ClipVertex {
     pos: vec4f,

@@ -75,9 +75,9 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
     var b = vec4f(0.0);
     var c = vec4f(0.0);
     if live {
-        a = params.view_proj * vec4f(tris[3u * id].xyz, 1.0);
-        b = params.view_proj * vec4f(tris[3u * id + 1u].xyz, 1.0);
-        c = params.view_proj * vec4f(tris[3u * id + 2u].xyz, 1.0);
+        a = to_clip(params.view_proj, params.rg.origin, tris[3u * id].xyz);
+        b = to_clip(params.view_proj, params.rg.origin, tris[3u * id + 1u].xyz);
+        c = to_clip(params.view_proj, params.rg.origin, tris[3u * id + 2u].xyz);
     }
     let det = facing_det(a, b, c);
     let edge_on = det == 0.0 || !is_finite(det);

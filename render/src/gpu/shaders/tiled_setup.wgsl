@@ -41,9 +41,10 @@ fn emit(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32, wr
 // setup::setup_triangle: vec2u(pieces emitted, outcome).
 fn setup_triangle(id: u32, write: bool, base: u32) -> vec2u {
     let m = u.raster.view_proj;
-    let a = m * vec4f(tris[3u * id].xyz, 1.0);
-    let b = m * vec4f(tris[3u * id + 1u].xyz, 1.0);
-    let c = m * vec4f(tris[3u * id + 2u].xyz, 1.0);
+    let eye = u.raster.rg.origin;
+    let a = to_clip(m, eye, tris[3u * id].xyz);
+    let b = to_clip(m, eye, tris[3u * id + 1u].xyz);
+    let c = to_clip(m, eye, tris[3u * id + 2u].xyz);
     let det = facing_det(a, b, c);
     if det == 0.0 || !is_finite(det) {
         return vec2u(0u, OUTCOME_CULLED);
