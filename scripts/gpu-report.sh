@@ -30,8 +30,8 @@ run)
   nvidia-smi --query-gpu=name,driver_version --format=csv,noheader || true
   date -u
   # SIGINT: the report writes what it gathered if it runs out of time
-  timeout -s INT -k 20 "${REPORT_LIMIT_S:-470}" ./.dev/bench --assets .assets report --stress-size 640x360 --out "$out" "$@" 2>&1 | grep -v XDG_RUNTIME
-  timeout -k 10 "${TILED_LIMIT_S:-90}" ./.dev/tiled_sizes --scenes cornell,dragon,elephant > "$out/tiled_sizes.md" 2> >(grep -v XDG_RUNTIME >&2)
+  timeout -s INT -k 20 "${REPORT_LIMIT_S:-470}" ./.dev/bench --assets .assets report --stress-size "${STRESS_SIZE:-640x360}" --out "$out" "$@" 2>&1 | grep -v XDG_RUNTIME
+  [ "${TILED_LIMIT_S:-90}" = 0 ] || timeout -k 10 "${TILED_LIMIT_S:-90}" ./.dev/tiled_sizes --scenes cornell,dragon,elephant > "$out/tiled_sizes.md" 2> >(grep -v XDG_RUNTIME >&2)
   ;;
 *)
   echo "usage: $0 pack | run OUTDIR [report args...]" >&2
