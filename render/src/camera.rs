@@ -176,15 +176,44 @@ impl Camera {
     /// The transform every rasterizer uses: `clip = m * (p - eye, 1)`, with `m` the
     /// projection times the view *rotation* (no translation column).
     pub fn clip_transform(&self) -> ClipTransform {
+        ClipTransform {
+            m: self.proj_matrix() * self.view_rotation(),
+            eye: self.eye,
+        }
+    }
+
+    /// The view matrix without its translation (rows right, up, -forward).
+    pub fn view_rotation(&self) -> Mat4 {
         let (r, u, f) = (self.right, self.up, self.forward);
-        let rot = Mat4::from_cols(
+        Mat4::from_cols(
             Vec4::new(r.x, u.x, -f.x, 0.0),
             Vec4::new(r.y, u.y, -f.y, 0.0),
             Vec4::new(r.z, u.z, -f.z, 0.0),
             Vec4::new(0.0, 0.0, 0.0, 1.0),
-        );
+        )
+    }
+
+    /// Reversed-Z coefficients `(c1, c2)`: depth `z = c1 + c2 / w`, 0 at the far plane
+    /// and 1 at the near one (`1 -` the depth of [`Camera::proj_matrix`]), computed in
+    /// f64. With the float depth buffer's precision concentrated near 0, this keeps
+    /// distant surfaces apart even for near 1e-6 / far 1e6, where the forward depth
+    /// rounds to 1.0 beyond w ~ 10 (`hw-raster` uses it).
+    pub fn reversed_depth(&self) -> (f64, f64) {
+        let (n, f) = (self.near as f64, self.far as f64);
+        (-n / (f - n), n * f / (f - n))
+    }
+
+    /// [`Camera::clip_transform`] with reversed-Z depth ([`Camera::reversed_depth`]):
+    /// the clip z row is built from the f64 coefficients, not as `w - z` in f32 (which
+    /// would cancel to 0 when near/far is tiny).
+    pub fn clip_transform_reversed(&self) -> ClipTransform {
+        let mut p = self.proj_matrix();
+        let (c1, c2) = self.reversed_depth();
+        // z_clip = c1 * w + c2 with w = -z_eye
+        p.z_axis.z = (-c1) as f32;
+        p.w_axis.z = c2 as f32;
         ClipTransform {
-            m: self.proj_matrix() * rot,
+            m: p * self.view_rotation(),
             eye: self.eye,
         }
     }

@@ -5,11 +5,13 @@
 //! - **Raster pass** (`shaders/hw_raster.wgsl`, `vs_main` / `fs_main`): the scene's
 //!   pre-gathered triangle array is the vertex stream as it is (non-indexed, 3 vertices
 //!   per triangle in id order, `[x, y, z, 0]` read as `Float32x4`); the vertex shader
-//!   transforms by `Camera::view_proj` and passes `vertex_index / 3`, the triangle id,
+//!   transforms by `Camera::clip_transform_reversed` (eye-relative, reversed-Z depth)
+//!   and passes `vertex_index / 3`, the triangle id,
 //!   flat to the fragment shader, which writes it to an `R32Uint` target cleared to
 //!   `NONE`. This works on every adapter; `@builtin(primitive_index)` would need the
-//!   PRIMITIVE_INDEX feature and saves nothing here. Depth is `Depth32Float`, compare
-//!   `Less`, cleared to 1. Primitives are processed in submission order, so at exactly
+//!   PRIMITIVE_INDEX feature and saves nothing here. Depth is `Depth32Float` with
+//!   reversed Z (1 at near, 0 at far: float precision where the depths are small),
+//!   compare `Greater`, cleared to 0. Primitives are processed in submission order, so at exactly
 //!   equal depth the first drawn, the lower id, keeps the pixel: the software
 //!   rasterizers' tie rule. Culling: none, with the plan on or off. The stage plan may
 //!   allow it, but here it would not keep the bits: the hardware's snapped vertices
@@ -117,7 +119,8 @@ fn raster_pipeline(
         depth_stencil: Some(wgpu::DepthStencilState {
             format: wgpu::TextureFormat::Depth32Float,
             depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
+            // reversed Z (Camera::clip_transform_reversed): nearer is greater
+            depth_compare: Some(wgpu::CompareFunction::Greater),
             stencil: Default::default(),
             bias: Default::default(),
         }),
@@ -259,14 +262,13 @@ impl HwRasterRenderer {
     }
 
     fn prepare_frame(&mut self, cam: &Camera) -> Result<()> {
-        let proj = cam.proj_matrix();
+        // reversed Z: z = c1 + c2 / w, so 1/w = (z - c1) / c2
+        let (c1, c2) = cam.reversed_depth();
         let p = HwParams {
-            view_proj: cam.clip_transform().m.to_cols_array(),
+            view_proj: cam.clip_transform_reversed().m.to_cols_array(),
             rg: cam.raygen(),
-            // z = a' + b/w with a' = -proj.z_axis.z, b = proj.w_axis.z (glam's
-            // perspective_rh), so 1/w = (z + proj.z_axis.z) / proj.w_axis.z.
-            depth_a: proj.z_axis.z,
-            depth_b: proj.w_axis.z,
+            depth_a: (-c1) as f32,
+            depth_b: c2 as f32,
             n_tris: self.n_tris,
             pad: 0,
         };
@@ -404,7 +406,7 @@ impl HwRasterRenderer {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &f.depth_view,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: wgpu::LoadOp::Clear(0.0),
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
@@ -559,7 +561,7 @@ impl Renderer for HwRasterRenderer {
         BuildInfo {
             upload_ms: self.upload_ms,
             notes: format!(
-                "wgpu render pipeline: non-indexed vertex stream, id = vertex_index/3 (flat), Depth32Float Less (equal depth: first drawn = lower id), R32Uint id target, back-face culling {}; compute resolve of t/u/v from the pixel ray (8x8); render_ms = raster + resolve; {passes}; last render: {} covered, {} ray fallbacks; {}",
+                "wgpu render pipeline: non-indexed vertex stream, id = vertex_index/3 (flat), Depth32Float reversed-Z Greater (equal depth: first drawn = lower id), R32Uint id target, back-face culling {}; compute resolve of t/u/v from the pixel ray (8x8); render_ms = raster + resolve; {passes}; last render: {} covered, {} ray fallbacks; {}",
                 if self.cull == Cull::Back { "on" } else { "off" },
                 self.last_stats.covered,
                 self.last_stats.ray_fallbacks,
