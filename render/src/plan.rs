@@ -24,14 +24,16 @@
 //! | renderer | with the plan |
 //! |---|---|
 //! | `cpu-raster`, `gpu-raster-triangle`, `gpu-raster-tiled` | no clipper where no triangle crosses or nearly touches a plane ([`FrustumTest::RejectOnly`]), no frustum test at all where every triangle is inside ([`FrustumTest::None`]; on the GPU both are compiled out through the `FRUSTUM` constant of raster_setup.wgsl), back-face culling where allowed; the tiled rasterizer takes its bin and tile sizes from the plan |
-//! | `hw-raster` | nothing: clipping is the hardware's own, and culling, even where the plan allows it, would not keep the bits (the hardware's snapped silhouettes and interpolated depth can let a back face win a pixel: 1 pixel of sphere:2000 zoom50 at 160x120 on lavapipe), so it is left on |
+//! | `hw-raster` | nothing: clipping is the hardware's own, and culling, even where the plan allows it, would not keep the bits (the hardware's snapped silhouettes and interpolated depth can let a back face win a pixel: 1 pixel of sphere:2000 zoom50 at 160x120 on lavapipe), so culling stays off |
 //! | `cpu-cast:<s>`, `gpu-cast:<s>` | no structure below [`crate::analysis::STRUCTURE_THRESHOLD`] triangles: brute force instead ([`PlannedCast`]) |
 //! | `auto` | passes the plan of the view it analysed on to its pick |
 //! | `embree`, `cpu-cast:brute-f64`, `*:brute` | nothing (references; brute force builds nothing) |
 //!
 //! No renderer interpolates an attribute the HitBuffer does not hold: the rasterizers
 //! carry only `1/w` and the triangle id through the depth test and get `t`, `u`, `v`
-//! from the pixel's ray afterwards, so there are no shading attributes to leave out.
+//! from the pixel's ray afterwards, so there are no shading attributes to leave out
+//! (the barycentrics that WGSL's `sample_tri` computes are read by no raster kernel:
+//! dead code for the shader compiler).
 //!
 //! **Why the result stays the same bits.** Clipping a triangle that crosses no plane
 //! returns the triangle itself, and rejection of one wholly outside a plane is kept
@@ -45,9 +47,9 @@
 //! in f32 a back face could still beat a front face within rounding at a sample a hair
 //! from a silhouette edge (the software rasterizers' exact edge functions make that a
 //! matter of ~1e-7 relative depth; `hw-raster`'s snapping made it real, so it does not
-//! cull): the tests
-//! (`tests/tests/plan.rs`) compare every renderer's bits with the plan on and off on
-//! every built-in scene and view and on the stress cases. Brute force returns the same
+//! cull): the tests (`tests/tests/plan.rs`) compare every renderer's bits with the plan
+//! on and off on every built-in scene and view and on the stress cases, and the report
+//! does on every row it runs. Brute force returns the same
 //! bits as every structure by construction (the same ray/triangle test and hit order;
 //! on NVIDIA, FMA contraction can differ between the GPU kernels, see the README).
 //! Bin and tile sizes never change the tiled rasterizer's result.

@@ -361,3 +361,49 @@ fn every_stage_is_the_plan_off_baseline() {
         assert_same_bits(&a, &b, &m.name());
     }
 }
+
+/// A sphere in view, a copy wholly left of the view and a small one between the eye and
+/// the near plane: no triangle crosses a plane, so the clipper is left out, but the
+/// frustum test must stay to reject the copies (the one before the near plane would
+/// otherwise cover the middle of the image, nearer than anything).
+#[test]
+fn triangles_wholly_outside_keep_the_rejection_when_the_clipper_is_left_out() {
+    let s = load_scene("sphere:2000", None).unwrap();
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO, 45.0, W, H, 2.0, 100.0);
+    let mut positions = s.positions.clone();
+    let mut indices = s.indices.clone();
+    for (offset, scale) in [(Vec3::new(-40.0, 0.0, 0.0), 1.0), (Vec3::new(0.0, 0.0, 5.0), 0.3)] {
+        let base = positions.len() as u32;
+        positions.extend(
+            s.positions
+                .iter()
+                .map(|p| (Vec3::from_array(*p) * scale + offset).to_array()),
+        );
+        indices.extend(s.indices.iter().map(|f| f.map(|i| i + base)));
+    }
+    let scene = Scene::from_mesh("three_spheres", "test", positions, indices).unwrap();
+    let a = SceneAnalysis::of(&scene, &cam);
+    let plan = StagePlan::from(&a);
+    eprintln!("{}\n{}", a.summary(), plan.explain());
+    assert_eq!(a.planes_crossed, [0; 6]);
+    assert_eq!(a.outside, 2 * s.triangle_count());
+    assert!(!plan.clip_needed.value && plan.frustum_test_needed.value);
+    // The copy before the near plane: no culling either.
+    assert!(!plan.cull_allowed.value);
+    for m in counting_rasterizers() {
+        let mut r = m.prepare_with(&scene, Some(&plan)).unwrap();
+        let on = r.render(&cam).unwrap();
+        let u = r.plan_use();
+        eprintln!("{}: {}", m.name(), u.summary());
+        assert!(u.skipped.iter().any(|x| x.starts_with("clipping")), "{u:?}");
+        assert!(!u.skipped.iter().any(|x| x.starts_with("frustum test")), "{u:?}");
+        let off = m.prepare(&scene).unwrap().render(&cam).unwrap();
+        assert_same_bits(&on, &off, &m.name());
+        // Only the sphere in view is seen.
+        assert!(on
+            .prim
+            .iter()
+            .all(|&p| p == HitBuffer::NONE || (p as usize) < s.triangle_count()));
+        assert!(on.coverage() > 0.05);
+    }
+}
