@@ -21,12 +21,26 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or((320u32, 180u32));
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(15);
     let families: [(&str, Vec<&str>); 2] = [
-        ("cpu-cast", vec!["brute", "octree-seed", "octree", "kdtree", "bvh"]),
-        ("gpu-cast", vec!["brute", "octree-seed", "octree", "kdtree", "bvh"]),
+        (
+            "cpu-cast",
+            vec!["brute", "octree-seed", "octree", "kdtree", "bvh"],
+        ),
+        (
+            "gpu-cast",
+            vec!["brute", "octree-seed", "octree", "kdtree", "bvh"],
+        ),
     ];
     let specs = [
-        "sphere:4", "sphere:8", "sphere:12", "sphere:16", "sphere:24", "cornell", "sphere:40",
-        "sphere:60", "sphere:84", "sphere:112",
+        "sphere:4",
+        "sphere:8",
+        "sphere:12",
+        "sphere:16",
+        "sphere:24",
+        "cornell",
+        "sphere:40",
+        "sphere:60",
+        "sphere:84",
+        "sphere:112",
     ];
     println!("{w}x{h}, median of {reps} renders (wall clock around submit and wait on the GPU)");
     println!("family | scene | tris | view | brute ms | best structure | its ms | brute / best");

@@ -84,7 +84,11 @@ fn quick_report_writes_files_that_parse() {
     assert_eq!(plans.len(), 4, "one plan per scene x view");
     for p in plans {
         assert!(p["stage_plan"]["clip_needed"]["value"].is_boolean(), "{p}");
-        let head = format!("### {} / {}", p["scene"].as_str().unwrap(), p["view"].as_str().unwrap());
+        let head = format!(
+            "### {} / {}",
+            p["scene"].as_str().unwrap(),
+            p["view"].as_str().unwrap()
+        );
         assert!(md.contains(&head), "REPORT.md lacks {head}");
         let autos = p["auto"].as_array().unwrap();
         assert_eq!(autos.len(), 2, "{p}");
@@ -97,7 +101,10 @@ fn quick_report_writes_files_that_parse() {
                 }
             }
             if let Some(x) = a["regret_pct"].as_f64() {
-                assert!(x >= 0.0, "regret against the fastest measured is never negative: {a}");
+                assert!(
+                    x >= 0.0,
+                    "regret against the fastest measured is never negative: {a}"
+                );
                 let s = format!("| {x:.1}% |");
                 assert!(md.contains(&s), "REPORT.md lacks the regret {s}");
             }
@@ -114,7 +121,10 @@ fn quick_report_writes_files_that_parse() {
         left_out += used["skipped"].as_array().unwrap().len();
         let off = &r["plan_off"];
         if m == "embree" || m == "cpu-cast:brute-f64" {
-            assert!(off.is_null(), "{m}: the references are not run again plan off");
+            assert!(
+                off.is_null(),
+                "{m}: the references are not run again plan off"
+            );
             continue;
         }
         assert_eq!(off["status"], "ok", "{m}: {off}");

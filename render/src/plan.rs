@@ -216,7 +216,8 @@ impl PlannedCast {
         } else {
             &mut self.full
         };
-        slot.as_mut().expect("set_plan prepares the active delegate")
+        slot.as_mut()
+            .expect("set_plan prepares the active delegate")
     }
 
     fn active_ref(&self) -> &dyn Renderer {

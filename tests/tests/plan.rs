@@ -122,7 +122,10 @@ fn plan_skips_clipping_for_a_fully_visible_scene_and_clips_where_needed() {
         r.render(&cams[1].1).unwrap();
         let u = r.plan_use();
         eprintln!("{} zoom50: {}", m.name(), u.summary());
-        assert!(!u.skipped.iter().any(|s| s.starts_with("clipping")), "{u:?}");
+        assert!(
+            !u.skipped.iter().any(|s| s.starts_with("clipping")),
+            "{u:?}"
+        );
         assert!(u.triangles_clipped.unwrap() > 0, "{}: {u:?}", m.name());
     }
 }
@@ -165,7 +168,10 @@ fn plan_never_skips_clipping_or_culls_when_the_near_plane_is_crossed() {
 /// and off (offsets of 10^6 and more, slivers, z-fighting, near/far extremes, ...).
 #[test]
 fn stress_cases_give_the_same_bits_with_the_plan_on_and_off() {
-    let methods: Vec<Method> = planned_methods().into_iter().filter(is_rasterizer).collect();
+    let methods: Vec<Method> = planned_methods()
+        .into_iter()
+        .filter(is_rasterizer)
+        .collect();
     for case in render::stress::cases(W, H) {
         if case.scene.triangle_count() > 20_000 {
             continue; // teapot_in_stadium, when the assets exist: covered by the report
@@ -298,10 +304,22 @@ fn ray_casters_skip_the_structure_below_the_threshold() {
             let r = m.prepare_with(scene, Some(&plan)).unwrap();
             let u = r.plan_use();
             let info = r.build_info();
-            eprintln!("{} on {}: {}; build {} ms, {} bytes", m.name(), scene.name, u.summary(), info.build_ms, info.structure_bytes);
+            eprintln!(
+                "{} on {}: {}; build {} ms, {} bytes",
+                m.name(),
+                scene.name,
+                u.summary(),
+                info.build_ms,
+                info.structure_bytes
+            );
             assert_eq!(u.skipped.len(), skip as usize, "{u:?}");
             if skip {
-                assert_eq!(info.structure_bytes, 0, "{}: a structure was built", m.name());
+                assert_eq!(
+                    info.structure_bytes,
+                    0,
+                    "{}: a structure was built",
+                    m.name()
+                );
                 assert_eq!(info.build_ms, 0.0);
                 assert!(u.skipped[0].contains(k.name()));
             } else {
@@ -323,7 +341,12 @@ fn tiled_rasterizer_takes_its_bin_and_tile_sizes_from_the_plan() {
         assert_eq!(t.params, TiledParams::default());
         t.set_plan(Some(&plan)).unwrap();
         let on = t.render(&cam).unwrap();
-        eprintln!("cornell {}: {:?}; {}", view.name(), t.params, t.plan_use().summary());
+        eprintln!(
+            "cornell {}: {:?}; {}",
+            view.name(),
+            t.params,
+            t.plan_use().summary()
+        );
         assert_eq!(t.params, TiledParams::from_plan(&plan));
         sixteen += (t.params.tile_size == 16) as usize;
         assert_same_bits(&on, &off, view.name());
@@ -335,7 +358,11 @@ fn tiled_rasterizer_takes_its_bin_and_tile_sizes_from_the_plan() {
         t.set_plan(Some(&p64)).unwrap();
         let b = t.render(&cam).unwrap();
         assert_eq!(t.params.bin_size, 64);
-        assert!(t.plan_use().settings.iter().any(|s| s.starts_with("bins 64")));
+        assert!(t
+            .plan_use()
+            .settings
+            .iter()
+            .any(|s| s.starts_with("bins 64")));
         assert_same_bits(&b, &off, "64 px bins");
         // Back to plan off: the default sizes again.
         t.set_plan(None).unwrap();
@@ -372,7 +399,10 @@ fn triangles_wholly_outside_keep_the_rejection_when_the_clipper_is_left_out() {
     let cam = Camera::look_at(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO, 45.0, W, H, 2.0, 100.0);
     let mut positions = s.positions.clone();
     let mut indices = s.indices.clone();
-    for (offset, scale) in [(Vec3::new(-40.0, 0.0, 0.0), 1.0), (Vec3::new(0.0, 0.0, 5.0), 0.3)] {
+    for (offset, scale) in [
+        (Vec3::new(-40.0, 0.0, 0.0), 1.0),
+        (Vec3::new(0.0, 0.0, 5.0), 0.3),
+    ] {
         let base = positions.len() as u32;
         positions.extend(
             s.positions
@@ -396,7 +426,10 @@ fn triangles_wholly_outside_keep_the_rejection_when_the_clipper_is_left_out() {
         let u = r.plan_use();
         eprintln!("{}: {}", m.name(), u.summary());
         assert!(u.skipped.iter().any(|x| x.starts_with("clipping")), "{u:?}");
-        assert!(!u.skipped.iter().any(|x| x.starts_with("frustum test")), "{u:?}");
+        assert!(
+            !u.skipped.iter().any(|x| x.starts_with("frustum test")),
+            "{u:?}"
+        );
         let off = m.prepare(&scene).unwrap().render(&cam).unwrap();
         assert_same_bits(&on, &off, &m.name());
         // Only the sphere in view is seen.

@@ -477,7 +477,10 @@ fn back_face_culling_agrees_with_cpu_raster() {
             assert_eq!(ca.errors, silhouette_errors(&a, &cpu, &tris, &cam).0);
             assert_eq!(cb.errors, 0);
             assert_eq!(ti.last_stats.culled as usize, cs.culled);
-            assert_eq!(ti.last_stats.back_faces_culled as usize, cs.back_faces_culled);
+            assert_eq!(
+                ti.last_stats.back_faces_culled as usize,
+                cs.back_faces_culled
+            );
             assert!(cs.culled > cs.triangles / 3);
         }
     }

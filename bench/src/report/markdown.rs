@@ -106,7 +106,10 @@ fn opt_ms(x: Option<f64>) -> String {
 /// Per scene and view: the analysis, the plan, each renderer's time with the plan on and
 /// off and what it left out, and `auto`'s picks with their regret.
 fn plan_section(o: &mut String, res: &Results) {
-    let _ = writeln!(o, "## Stage plan: what each renderer leaves out, plan on and off\n");
+    let _ = writeln!(
+        o,
+        "## Stage plan: what each renderer leaves out, plan on and off\n"
+    );
     let both = res.rows.iter().any(|r| r.plan_off.is_some());
     let _ = writeln!(
         o,
@@ -122,7 +125,11 @@ left out here. The stress rows further down run with the plan off.\n",
     );
     for p in &res.plans {
         let _ = writeln!(o, "### {} / {}\n", p.scene, p.view);
-        let _ = writeln!(o, "{} (analysis and plan: {:.2} ms)\n", p.analysis, p.analysis_ms);
+        let _ = writeln!(
+            o,
+            "{} (analysis and plan: {:.2} ms)\n",
+            p.analysis, p.analysis_ms
+        );
         for line in p.plan.lines() {
             let _ = writeln!(o, "- {line}");
         }

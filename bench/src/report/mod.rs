@@ -526,10 +526,7 @@ fn auto_picks(
             .iter()
             .filter_map(|(m, _)| row(&m.name()).map(|r| (m.name(), r.render_median_ms)))
             .collect();
-        let best = measured
-            .iter()
-            .min_by(|x, y| x.1.total_cmp(&y.1))
-            .cloned();
+        let best = measured.iter().min_by(|x, y| x.1.total_cmp(&y.1)).cloned();
         let regret_pct = match (pick_ms, &best) {
             (Some(p), Some((_, b))) if *b > 0.0 => Some((p - b) / b * 100.0),
             _ => None,

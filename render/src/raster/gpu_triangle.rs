@@ -35,9 +35,8 @@
 
 use super::setup::{Cull, FrustumTest, RasterStages};
 use crate::analysis::StagePlan;
-use crate::gpu::shader::set_u32_const;
-use std::collections::HashMap;
 use crate::camera::{Camera, RayGen};
+use crate::gpu::shader::set_u32_const;
 use crate::gpu::shader::{shader_source, COMMON};
 use crate::gpu::{
     buffers,
@@ -49,6 +48,7 @@ use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Result};
+use std::collections::HashMap;
 use std::time::Instant;
 
 pub const RASTER_SETUP: &str = include_str!("../gpu/shaders/raster_setup.wgsl");
@@ -345,7 +345,11 @@ pub struct GpuTriangleRenderer {
 impl GpuTriangleRenderer {
     /// Plan off: every stage, no culling.
     pub fn new(scene: &Scene) -> Result<GpuTriangleRenderer> {
-        Self::with_options(&scene.triangles(), Cull::None, GpuTriangleOptions::default())
+        Self::with_options(
+            &scene.triangles(),
+            Cull::None,
+            GpuTriangleOptions::default(),
+        )
     }
 
     pub fn with_options(

@@ -105,10 +105,7 @@ impl RasterStages {
     }
 
     /// The plan's reasons for what these stages leave out (empty for `EVERY`).
-    pub fn skipped(
-        &self,
-        plan: Option<&crate::analysis::StagePlan>,
-    ) -> Vec<String> {
+    pub fn skipped(&self, plan: Option<&crate::analysis::StagePlan>) -> Vec<String> {
         let mut v = Vec::new();
         let Some(p) = plan else {
             return v;
@@ -420,15 +417,17 @@ pub fn setup_triangle_with(
     let clipped = match stages.frustum {
         FrustumTest::None => false,
         FrustumTest::RejectOnly => {
-            let (a, b, cc) = (clip::outcode(c[0]), clip::outcode(c[1]), clip::outcode(c[2]));
+            let (a, b, cc) = (
+                clip::outcode(c[0]),
+                clip::outcode(c[1]),
+                clip::outcode(c[2]),
+            );
             if a & b & cc != 0 {
                 return SetupOutcome::Clipped;
             }
             false
         }
-        FrustumTest::Clip => {
-            (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0
-        }
+        FrustumTest::Clip => (clip::outcode(c[0]) | clip::outcode(c[1]) | clip::outcode(c[2])) != 0,
     };
     if !clipped {
         // The common case, without the clipper's 9-vertex buffers.

@@ -55,7 +55,6 @@ use super::gpu_shared::{hits_to_buffer, RESOLVE_WGSL};
 use super::gpu_triangle::{RasterParams, RASTER_SETUP};
 use super::setup::{Cull, FrustumTest, RasterStages};
 use crate::analysis::StagePlan;
-use std::collections::HashMap;
 use crate::camera::Camera;
 use crate::gpu::shader::{set_u32_const, shader_source, COMMON};
 use crate::gpu::{
@@ -68,6 +67,7 @@ use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Result};
+use std::collections::HashMap;
 use std::time::Instant;
 
 const TILED_COMMON: &str = include_str!("../gpu/shaders/tiled_common.wgsl");
@@ -99,7 +99,7 @@ impl Default for TiledParams {
 
 impl TiledParams {
     /// The plan's bin and tile sizes (a bin size of 0, "one bin holds the image", is the
-    /// default 128 px bin, which then is one bin). `None` when the plan has none.
+    /// default 128 px bin, which then is one bin).
     pub fn from_plan(plan: &StagePlan) -> TiledParams {
         let d = TiledParams::default();
         TiledParams {
@@ -552,7 +552,13 @@ impl Pipelines {
             frustum.wgsl_value(),
         )?;
         Ok(Pipelines {
-            setup: Stage::new(ctx, "setup", setup_src, "urwww", &["setup_count", "setup_write"])?,
+            setup: Stage::new(
+                ctx,
+                "setup",
+                setup_src,
+                "urwww",
+                &["setup_count", "setup_write"],
+            )?,
             scan: Stage::new(
                 ctx,
                 "scan",
@@ -922,14 +928,7 @@ impl TiledRenderer {
             ST_SCREEN as u32,
             st,
         )?;
-        let matrix_scan = Scan::new(
-            ctx,
-            &pp.scan,
-            &matrix,
-            matrix_len as u32,
-            ST_BIN as u32,
-            st,
-        )?;
+        let matrix_scan = Scan::new(ctx, &pp.scan, &matrix, matrix_len as u32, ST_BIN as u32, st)?;
         let batch_scan = Scan::new(
             ctx,
             &pp.scan,
@@ -1231,7 +1230,9 @@ impl Renderer for TiledRenderer {
             let want = TiledParams::from_plan(p);
             match want.check(self.ctx) {
                 Ok(()) => params = want,
-                Err(e) => self.params_note = Some(format!("the plan's sizes were not taken: {e:#}")),
+                Err(e) => {
+                    self.params_note = Some(format!("the plan's sizes were not taken: {e:#}"))
+                }
             }
         }
         let key = (params, stages.frustum);
