@@ -440,3 +440,24 @@ fn triangles_wholly_outside_keep_the_rejection_when_the_clipper_is_left_out() {
         assert!(on.coverage() > 0.05);
     }
 }
+
+/// The real models, where the assets folder exists (dragon, elephant and bunny are
+/// closed and outward, so the plan culls them): the rasterizers and a ray caster give
+/// the same bits with the plan on and off in both views.
+#[test]
+fn real_models_give_the_same_bits_with_the_plan_on_and_off() {
+    let mut methods: Vec<Method> = planned_methods()
+        .into_iter()
+        .filter(is_rasterizer)
+        .collect();
+    methods.push(Method::CpuCast(accel::StructureKind::Bvh));
+    for scene in asset_scenes(&["dragon", "elephant", "bunny_70k", "teapot_in_stadium"]) {
+        for (view, cam) in cameras(&scene, W, H) {
+            let plan = StagePlan::of(&scene, &cam);
+            for &m in &methods {
+                let (_, summary) = on_off(m, &scene, &cam, &plan);
+                eprintln!("{} {} {}: {summary}", scene.name, view.name(), m.name());
+            }
+        }
+    }
+}
