@@ -99,7 +99,7 @@ impl Default for TiledParams {
 
 impl TiledParams {
     /// The plan's bin and tile sizes (a bin size of 0, "one bin holds the image", is the
-    /// default 128 px bin, which then is one bin). `None` when the plan has none.
+    /// default 128 px bin, which then is one bin).
     pub fn from_plan(plan: &StagePlan) -> TiledParams {
         let d = TiledParams::default();
         TiledParams {
