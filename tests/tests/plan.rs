@@ -450,7 +450,10 @@ fn real_models_give_the_same_bits_with_the_plan_on_and_off() {
         .into_iter()
         .filter(is_rasterizer)
         .collect();
-    methods.push(Method::CpuCast(accel::StructureKind::Bvh));
+    methods.push(Method::CpuCast(
+        accel::StructureKind::Bvh,
+        accel::intersect::Isect::MollerTrumbore,
+    ));
     for scene in asset_scenes(&["dragon", "elephant", "bunny_70k", "teapot_in_stadium"]) {
         for (view, cam) in cameras(&scene, W, H) {
             let plan = StagePlan::of(&scene, &cam);
