@@ -529,6 +529,51 @@ fn gpu_raster_triangle_gives_the_same_bits_over_five_runs() {
     }
 }
 
+/// Row bands (several invocations per triangle) change who writes which pixel, never
+/// the result: the same keys and HitBuffer bits for 1, 3 and 64 bands, in both key
+/// modes where the adapter has both.
+#[test]
+fn gpu_raster_triangle_gives_the_same_bits_for_every_band_count() {
+    assert_eq!(render::raster::gpu_triangle::default_bands(32), 64);
+    assert_eq!(render::raster::gpu_triangle::default_bands(100_000), 1);
+    for spec in ["cornell", "sphere:2000"] {
+        let scene = render::load_scene(spec, None).unwrap();
+        for (view, cam) in cameras(&scene, W, H) {
+            let mut image: Option<HitBuffer> = None;
+            for mode in [None, Some(KeyMode::TwoPass32)] {
+                let mut keys0: Option<Vec<[u32; 2]>> = None;
+                for bands in [1, 3, 64] {
+                    let mut g = GpuTriangleRenderer::with_options(
+                        &scene.triangles(),
+                        Cull::for_scene(&scene),
+                        GpuTriangleOptions {
+                            key_mode: mode,
+                            bands: Some(bands),
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap();
+                    assert_eq!(g.bands(), bands);
+                    let hb = g.render(&cam).unwrap();
+                    let keys = g.read_keys().unwrap();
+                    let v = view.name();
+                    match &image {
+                        None => image = Some(hb),
+                        Some(h0) => assert!(hb == *h0, "{spec} {v}: {bands} bands {mode:?} differ"),
+                    }
+                    match &keys0 {
+                        None => keys0 = Some(keys),
+                        Some(k0) => assert!(
+                            keys == *k0,
+                            "{spec} {v}: {bands} bands {mode:?} keys differ"
+                        ),
+                    }
+                }
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- special cases
 
 fn single_scene(name: &str, positions: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) -> Scene {
@@ -758,7 +803,20 @@ fn gpu_raster_triangle_reports_an_adapter_loop_cap_instead_of_holes() {
         vec![[-50.0, -40.0, -2.0], [50.0, -40.0, -2.0], [0.0, 60.0, -2.0]],
         vec![[0, 1, 2]],
     );
-    let mut g = gpu_raster(&scene, None);
+    // One invocation per triangle (no row bands), the seed's scheme.
+    let mut g = GpuTriangleRenderer::with_options(
+        &scene.triangles(),
+        Cull::for_scene(&scene),
+        GpuTriangleOptions {
+            bands: Some(1),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // With the default row bands (64 for one triangle) each invocation stays under the
+    // cap: the frame renders fully on every adapter.
+    let full = gpu_raster(&scene, None).render(&cam).unwrap();
+    assert_eq!(full.coverage(), 1.0);
     let r = g.render(&cam);
     if ctx.info.name.to_lowercase().contains("llvmpipe") {
         let e = r

@@ -20,7 +20,10 @@
 //! Large triangles are this design's weakness: one invocation walks every pixel of its
 //! triangle (row spans, four samples per iteration), so a screen-filling triangle is one
 //! thread for the whole image, and triangles sharing a warp wait for the slowest lane.
-//! [`default_workgroup`] gives scenes of few triangles one triangle per workgroup.
+//! Two remedies, neither changing a bit of the result: [`default_bands`] replicates
+//! each triangle of a scene of few triangles over up to 64 invocations that share its
+//! pixel rows (each still runs the whole per-triangle pipeline), and
+//! [`default_workgroup`] sizes workgroups so the GPU gets enough of them.
 //! Edge functions and sample positions use explicit `fma` and the per-piece code has one
 //! call site, so the compiler's contraction choices cannot differ between the two
 //! triangles of a shared edge (watertightness). On llvmpipe, which silently ends a
@@ -47,7 +50,7 @@ use crate::hitbuffer::HitBuffer;
 use crate::methods::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -113,8 +116,11 @@ impl KeyMode {
 pub struct GpuTriangleOptions {
     /// `None`: the best the adapter supports. `Some(TwoPass32)` tests the fallback.
     pub key_mode: Option<KeyMode>,
-    /// Invocations (triangles) per workgroup; `None`: [`default_workgroup`].
+    /// Invocations per workgroup; `None`: [`default_workgroup`] of the invocation count.
     pub workgroup: Option<u32>,
+    /// Invocations per triangle, each taking every `bands`-th pixel row of it; `None`:
+    /// [`default_bands`].
+    pub bands: Option<u32>,
 }
 
 impl Default for GpuTriangleOptions {
@@ -122,6 +128,7 @@ impl Default for GpuTriangleOptions {
         GpuTriangleOptions {
             key_mode: None,
             workgroup: None,
+            bands: None,
         }
     }
 }
@@ -136,6 +143,25 @@ pub const MIN_WORKGROUPS: usize = 256;
 /// waits for the slowest lane (measured on the H100 at 1920x1080, Cornell zoom50: 221 ms
 /// with 64 per workgroup, 58 ms with 1); a scene of many small triangles keeps full
 /// warps (dragon base: 0.14 ms with 64, 0.54 ms with 1).
+/// Invocations the default band count aims for at least: 64 per workgroup times
+/// [`MIN_WORKGROUPS`].
+pub const MIN_INVOCATIONS: usize = 64 * MIN_WORKGROUPS;
+
+/// Invocations per triangle by default: 1 for scenes of at least [`MIN_INVOCATIONS`]
+/// triangles, else the power of two that brings the invocations up to it, at most 64.
+/// Every invocation runs its triangle's whole pipeline (transform, cull, clip, setup)
+/// and samples rows `band, band + bands, ...` of it: the FreePipe scheme with each
+/// triangle replicated, so that a scene of a few huge triangles (the Cornell box)
+/// no longer leaves all but 32 lanes of the GPU idle. The atomics make the result
+/// independent of how rows are shared out (the same bits for every band count).
+pub fn default_bands(n_tris: usize) -> u32 {
+    let mut b = 1u32;
+    while b < 64 && n_tris * (b as usize) < MIN_INVOCATIONS {
+        b *= 2;
+    }
+    b
+}
+
 pub fn default_workgroup(n_tris: usize) -> u32 {
     let mut wg = 64u32;
     while wg > 1 && n_tris / (wg as usize) < MIN_WORKGROUPS {
@@ -215,6 +241,7 @@ fn raster_pipelines(
     ctx: &GpuContext,
     mode: KeyMode,
     wg: u32,
+    bands: u32,
     layout: &wgpu::BindGroupLayout,
     frustum: FrustumTest,
 ) -> Result<Vec<wgpu::ComputePipeline>> {
@@ -231,7 +258,7 @@ fn raster_pipelines(
             src,
             layout,
             "main",
-            &[("WG", wg as f64)],
+            &[("WG", wg as f64), ("BANDS", bands as f64)],
         )?]),
         KeyMode::TwoPass32 => (0..2)
             .map(|pass| {
@@ -241,7 +268,11 @@ fn raster_pipelines(
                     src.clone(),
                     layout,
                     "main",
-                    &[("WG", wg as f64), ("PASS", pass as f64)],
+                    &[
+                        ("WG", wg as f64),
+                        ("BANDS", bands as f64),
+                        ("PASS", pass as f64),
+                    ],
                 )
             })
             .collect(),
@@ -314,8 +345,10 @@ struct Frame {
 pub struct GpuTriangleRenderer {
     ctx: &'static GpuContext,
     mode: KeyMode,
-    /// Triangles per workgroup in use.
+    /// Invocations per workgroup in use.
     workgroup: u32,
+    /// Invocations (row bands) per triangle in use.
+    bands: u32,
     n_tris: u32,
     /// The setup stages of the current plan ([`RasterStages::EVERY`] plan off).
     stages: RasterStages,
@@ -363,9 +396,13 @@ impl GpuTriangleRenderer {
         if mode == KeyMode::Atomic64 && best != KeyMode::Atomic64 {
             bail!("gpu-raster-triangle: {} lacks SHADER_INT64 / SHADER_INT64_ATOMIC_MIN_MAX for 64-bit atomics", ctx.info.name);
         }
+        let bands = opts.bands.unwrap_or_else(|| default_bands(tris.len()));
+        if bands == 0 || bands > 4096 {
+            bail!("gpu-raster-triangle: {bands} bands per triangle; 1..=4096");
+        }
         let wg = opts
             .workgroup
-            .unwrap_or_else(|| default_workgroup(tris.len()));
+            .unwrap_or_else(|| default_workgroup(tris.len() * bands as usize));
         if wg == 0
             || wg > ctx.limits.max_compute_invocations_per_workgroup
             || wg > ctx.limits.max_compute_workgroup_size_x
@@ -386,7 +423,7 @@ impl GpuTriangleRenderer {
                     storage_entry(3, false),
                 ],
             });
-        let raster = raster_pipelines(ctx, mode, wg, &raster_layout, FrustumTest::Clip)?;
+        let raster = raster_pipelines(ctx, mode, wg, bands, &raster_layout, FrustumTest::Clip)?;
         let resolve = ResolvePass::new(ctx)?;
 
         let t0 = Instant::now();
@@ -415,6 +452,7 @@ impl GpuTriangleRenderer {
             ctx,
             mode,
             workgroup: wg,
+            bands,
             n_tris: tris.len() as u32,
             stages: RasterStages {
                 cull,
@@ -452,14 +490,22 @@ impl GpuTriangleRenderer {
         self.mode
     }
 
-    /// Triangles per workgroup in use.
+    /// Invocations per workgroup in use.
     pub fn workgroup(&self) -> u32 {
         self.workgroup
     }
 
+    /// Invocations (row bands) per triangle in use.
+    pub fn bands(&self) -> u32 {
+        self.bands
+    }
+
     /// Workgroups (x, y) of the per-triangle dispatch.
     fn triangle_groups(&self) -> Result<(u32, u32)> {
-        let groups = self.n_tris.div_ceil(self.workgroup).max(1);
+        let groups = (self.n_tris as u64 * self.bands as u64)
+            .div_ceil(self.workgroup as u64)
+            .max(1);
+        let groups = u32::try_from(groups).context("gpu-raster-triangle: too many invocations")?;
         let max = self.ctx.limits.max_compute_workgroups_per_dimension;
         let gx = groups.min(max);
         let gy = groups.div_ceil(gx);
@@ -679,6 +725,7 @@ impl Renderer for GpuTriangleRenderer {
                 self.ctx,
                 self.mode,
                 self.workgroup,
+                self.bands,
                 &self.raster_layout,
                 stages.frustum,
             )?;
@@ -705,7 +752,8 @@ impl Renderer for GpuTriangleRenderer {
         BuildInfo {
             upload_ms: self.upload_ms,
             notes: format!(
-                "one invocation per triangle ({} per workgroup), {}, frustum {:?}, back-face culling {}, resolve pass from the pixel ray; {}",
+                "{} invocation(s) per triangle (row bands), {} per workgroup, {}, frustum {:?}, back-face culling {}, resolve pass from the pixel ray; {}",
+                self.bands,
                 self.workgroup,
                 self.mode.name(),
                 self.stages.frustum,

@@ -12,6 +12,9 @@
 @group(0) @binding(3) var<storage, read_write> raster_counters: array<atomic<u32>>;
 
 override WG: u32 = 64u;
+// Invocations per triangle (raster::gpu_triangle::default_bands): invocation k of a
+// triangle samples its pixel rows rect.y + k, rect.y + k + BANDS, ...
+override BANDS: u32 = 1u;
 
 // Back faces culled by this workgroup (one global atomic per workgroup, not per triangle).
 var<workgroup> wg_back: atomic<u32>;
@@ -30,13 +33,13 @@ fn raster_sample(t: ScreenTri, x: u32, y: u32, sy: f32, id: u32) {
 // an invocation once the invocation has run 65535 loop iterations in all, so a large
 // triangle is cut short there; the caller counts it, and the renderer turns the count
 // into an error instead of a wrong image. Real GPUs have no such cap.
-fn raster_piece(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32) -> bool {
+fn raster_piece(id: u32, band: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient: f32) -> bool {
     let rg = params.rg;
     let t = screen_triangle(v0, v1, v2, orient, rg);
     if !t.valid {
         return true;
     }
-    var y = t.rect.y;
+    var y = t.rect.y + band;
     while y <= t.rect.w {
         let sy = sample_y(rg, y);
         let span = row_span(t, sy, rg);
@@ -57,15 +60,17 @@ fn raster_piece(id: u32, v0: ClipVertex, v1: ClipVertex, v2: ClipVertex, orient:
         if x <= span.y {
             return false;
         }
-        y++;
+        y += BANDS;
     }
     return y > t.rect.w;
 }
 
 @compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg: vec3u, @builtin(local_invocation_index) lid: u32) {
-    // 2D dispatch for more than 65535 workgroups of triangles.
-    let id = gid.y * (nwg.x * WG) + gid.x;
+    // 2D dispatch for more than 65535 workgroups; BANDS invocations per triangle.
+    let inv = gid.y * (nwg.x * WG) + gid.x;
+    let id = inv / BANDS;
+    let band = inv % BANDS;
     if lid == 0u {
         atomicStore(&wg_back, 0u);
     }
@@ -82,7 +87,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
     let det = facing_det(a, b, c);
     let edge_on = det == 0.0 || !is_finite(det);
     let back = live && !edge_on && params.cull_back != 0u && det < 0.0;
-    if back {
+    if back && band == 0u {
         atomicAdd(&wg_back, 1u);
     }
     workgroupBarrier();
@@ -116,7 +121,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
     if FRUSTUM == 2u && crossing != 0u {
         poly = clip_triangle(a, b, c, crossing);
         pieces = max(poly.len, 2u) - 2u;
-        if pieces > 0u {
+        if pieces > 0u && band == 0u {
             atomicAdd(&raster_counters[3], 1u);
         }
     }
@@ -131,7 +136,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
             p1 = poly.v[i + 1u];
             p2 = poly.v[i + 2u];
         }
-        let ok = raster_piece(id, p0, p1, p2, orient);
+        let ok = raster_piece(id, band, p0, p1, p2, orient);
         complete = complete && ok;
         i++;
     }
