@@ -248,12 +248,12 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
         !model.methods.is_empty(),
         "assets/cost_model.json has no methods"
     );
-    // Brute force was measured on the Cornell box only: no triangle term, not a candidate.
+    // CPU brute force is measured on the Cornell box only (skipped above
+    // --max-brute-work elsewhere): no triangle term, so it is no candidate. GPU brute
+    // force (both intersection variants) runs on every scene.
     assert!(
-        model
-            .methods
-            .iter()
-            .all(|m| m.rows >= 3 && !m.method.contains(":brute") || m.method == "gpu-cast:brute"),
+        model.methods.iter().all(|m| m.rows >= 3
+            && (!m.method.contains(":brute") || m.method.starts_with("gpu-cast:brute"))),
         "{:?}",
         model.methods.iter().map(|m| &m.method).collect::<Vec<_>>()
     );
