@@ -104,7 +104,14 @@ pub struct FrameTimes {
     pub per_pass_ms: Vec<Vec<f64>>,
 }
 
-/// The timing loop every GPU renderer shares: `warmup` untimed frames, then `reps`
+/// The least time the warm-up of [`time_frames`] keeps a real GPU busy. GPU clocks
+/// follow the load: the H100 of the device machine idled at 345 MHz (P0, 1980 MHz
+/// maximum), and short rows timed right after CPU-side work measured 2-5x slower than
+/// the same kernels in a run that kept the GPU busy (NOTES.md, v3).
+pub const WARMUP_MIN_MS: f64 = 250.0;
+
+/// The timing loop every GPU renderer shares: `warmup` untimed frames (and at least
+/// [`WARMUP_MIN_MS`] of them back to back on a real GPU), then `reps`
 /// timed ones, each submitted and waited for. Wall time is taken around submit and
 /// wait; where the timer has timestamps, a frame's render time is the span from the
 /// first of its `passes` passes to the end of the last, else its wall time.
@@ -118,8 +125,23 @@ pub fn time_frames(
     mut encode: impl FnMut(bool) -> Result<wgpu::CommandBuffer>,
 ) -> Result<FrameTimes> {
     use crate::methods::{Clock, Timings};
-    for _ in 0..warmup {
-        ctx.queue.submit([encode(false)?]);
+    // Untimed warm-up: `warmup` frames, and on a real GPU also at least
+    // WARMUP_MIN_MS of frames submitted back to back (batches of 8 between waits).
+    let floor_ms = if warmup > 0 && !ctx.is_cpu_emulated() {
+        WARMUP_MIN_MS
+    } else {
+        0.0
+    };
+    let t0 = std::time::Instant::now();
+    let mut done = 0;
+    while done < warmup || t0.elapsed().as_secs_f64() * 1e3 < floor_ms {
+        for _ in 0..8 {
+            ctx.queue.submit([encode(false)?]);
+            done += 1;
+            if done >= warmup && t0.elapsed().as_secs_f64() * 1e3 >= floor_ms {
+                break;
+            }
+        }
         ctx.wait()?;
     }
     let mut render_ms = Vec::with_capacity(reps);
