@@ -147,14 +147,11 @@ impl Camera {
     }
 
     pub fn view_matrix(&self) -> Mat4 {
-        // Rows: right, up, -forward (right-handed, looking down -z in eye space).
+        // The rotation, then the translation column -R * eye.
         let (r, u, f) = (self.right, self.up, self.forward);
-        Mat4::from_cols(
-            Vec4::new(r.x, u.x, -f.x, 0.0),
-            Vec4::new(r.y, u.y, -f.y, 0.0),
-            Vec4::new(r.z, u.z, -f.z, 0.0),
-            Vec4::new(-r.dot(self.eye), -u.dot(self.eye), f.dot(self.eye), 1.0),
-        )
+        let mut m = self.view_rotation();
+        m.w_axis = Vec4::new(-r.dot(self.eye), -u.dot(self.eye), f.dot(self.eye), 1.0);
+        m
     }
 
     /// Right-handed perspective, depth in [0, 1] (wgpu/Vulkan convention).
@@ -182,7 +179,8 @@ impl Camera {
         }
     }
 
-    /// The view matrix without its translation (rows right, up, -forward).
+    /// The view matrix without its translation: rows right, up, -forward
+    /// (right-handed, looking down -z in eye space).
     pub fn view_rotation(&self) -> Mat4 {
         let (r, u, f) = (self.right, self.up, self.forward);
         Mat4::from_cols(
