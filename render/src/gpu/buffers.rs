@@ -1,5 +1,5 @@
-//! Storage buffers with a clear error when they pass the adapter's limits, and
-//! read-back.
+//! Storage buffers with a clear error when they pass the adapter's limits, uniform
+//! buffers, compute bind group layouts, and read-back.
 
 use super::GpuContext;
 use anyhow::{bail, Result};
@@ -92,4 +92,43 @@ pub fn read_back(ctx: &GpuContext, src: &wgpu::Buffer, size: u64) -> Result<Vec<
         .to_vec();
     staging.unmap();
     Ok(out)
+}
+
+/// A uniform buffer sized for `T`, written per frame (`COPY_DST`).
+pub fn uniform<T>(ctx: &GpuContext, label: &str) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: std::mem::size_of::<T>() as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// A compute bind group layout from binding kinds in order, bindings 0, 1, ...:
+/// `u` uniform, `r` read-only storage, `w` read-write storage.
+pub fn compute_layout(ctx: &GpuContext, label: &str, kinds: &str) -> wgpu::BindGroupLayout {
+    let entries: Vec<_> = kinds
+        .chars()
+        .enumerate()
+        .map(|(i, k)| wgpu::BindGroupLayoutEntry {
+            binding: i as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match k {
+                    'u' => wgpu::BufferBindingType::Uniform,
+                    'r' => wgpu::BufferBindingType::Storage { read_only: true },
+                    'w' => wgpu::BufferBindingType::Storage { read_only: false },
+                    _ => panic!("compute_layout {label}: binding kind '{k}' (expected u, r or w)"),
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    ctx.device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &entries,
+        })
 }

@@ -156,19 +156,6 @@ pub struct GpuCastRenderer {
     last_overflows: u32,
 }
 
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 impl GpuCastRenderer {
     /// Builds `kind` over the scene's triangles and uploads it (shared GPU context).
     pub fn new(scene: &Scene, kind: StructureKind, isect: Isect) -> Result<GpuCastRenderer> {
@@ -231,26 +218,7 @@ impl GpuCastRenderer {
             label: Some(&format!("gpu-cast:{}", kind.name())),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("gpu-cast"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage_entry(1, true),
-                storage_entry(2, true),
-                storage_entry(3, true),
-                storage_entry(4, false),
-                storage_entry(5, false),
-            ],
-        });
+        let layout = buffers::compute_layout(ctx, "gpu-cast", "urrrww");
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("gpu-cast"),
             bind_group_layouts: &[Some(&layout)],
@@ -302,12 +270,7 @@ impl GpuCastRenderer {
         ctx.wait()?;
         let upload_ms = t1.elapsed().as_secs_f64() * 1e3;
 
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gpu-cast params"),
-            size: std::mem::size_of::<CastParams>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let params = buffers::uniform::<CastParams>(ctx, "gpu-cast params");
         let counters = buffers::storage(
             ctx,
             "gpu-cast counters",

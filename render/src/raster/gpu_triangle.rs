@@ -170,32 +170,6 @@ pub fn default_workgroup(n_tris: usize) -> u32 {
     wg
 }
 
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 /// Creates a compute pipeline, turning validation errors into an error naming `label`.
 fn pipeline(
     ctx: &GpuContext,
@@ -290,18 +264,7 @@ impl ResolvePass {
     /// Bindings: 0 `RasterParams` uniform, 1 triangles (`array<vec4f>`), 2 pixel keys
     /// (read), 3 hits (`array<vec4u>`: prim, t, u, v bits), 4 counters (`[0]` fallbacks).
     pub fn new(ctx: &GpuContext) -> Result<ResolvePass> {
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("raster resolve"),
-                entries: &[
-                    uniform_entry(0),
-                    storage_entry(1, true),
-                    storage_entry(2, true),
-                    storage_entry(3, false),
-                    storage_entry(4, false),
-                ],
-            });
+        let layout = buffers::compute_layout(ctx, "raster resolve", "urrww");
         let src = shader_source(&[
             COMMON,
             RASTER_SETUP,
@@ -412,17 +375,7 @@ impl GpuTriangleRenderer {
                 ctx.info.name
             );
         }
-        let raster_layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("gpu-raster-triangle"),
-                entries: &[
-                    uniform_entry(0),
-                    storage_entry(1, true),
-                    storage_entry(2, false),
-                    storage_entry(3, false),
-                ],
-            });
+        let raster_layout = buffers::compute_layout(ctx, "gpu-raster-triangle", "urww");
         let raster = raster_pipelines(ctx, mode, wg, bands, &raster_layout, FrustumTest::Clip)?;
         let resolve = ResolvePass::new(ctx)?;
 
@@ -436,12 +389,7 @@ impl GpuTriangleRenderer {
         ctx.queue.submit([]);
         ctx.wait()?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("raster params"),
-            size: std::mem::size_of::<RasterParams>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let params = buffers::uniform::<RasterParams>(ctx, "raster params");
         let counters = buffers::storage(
             ctx,
             "raster counters",

@@ -226,12 +226,7 @@ impl HwRasterRenderer {
         ctx.queue.submit([]);
         ctx.wait()?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("hw-raster params"),
-            size: std::mem::size_of::<HwParams>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let params = buffers::uniform::<HwParams>(ctx, "hw-raster params");
         let counters = buffers::storage(
             ctx,
             "hw-raster counters",

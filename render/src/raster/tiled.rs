@@ -263,41 +263,6 @@ fn grid(groups: u32, max: u32) -> (u32, u32) {
     }
 }
 
-fn layout_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-/// A bind group layout from binding kinds in order: `u` uniform, `r` read-only storage,
-/// `w` read-write storage.
-fn layout(ctx: &GpuContext, label: &str, kinds: &str) -> wgpu::BindGroupLayout {
-    let entries: Vec<_> = kinds
-        .chars()
-        .enumerate()
-        .map(|(i, k)| {
-            let ty = match k {
-                'u' => wgpu::BufferBindingType::Uniform,
-                'r' => wgpu::BufferBindingType::Storage { read_only: true },
-                _ => wgpu::BufferBindingType::Storage { read_only: false },
-            };
-            layout_entry(i as u32, ty)
-        })
-        .collect();
-    ctx.device
-        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some(label),
-            entries: &entries,
-        })
-}
-
 fn bind(
     ctx: &GpuContext,
     label: &str,
@@ -343,11 +308,11 @@ impl Stage {
             label: Some(label),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-        let layout = layout(ctx, label, kinds);
+        let layout = buffers::compute_layout(ctx, label, kinds);
         let extra = entries
             .iter()
             .any(|e| e.starts_with('+'))
-            .then(|| self::layout(ctx, label, "w"));
+            .then(|| buffers::compute_layout(ctx, label, "w"));
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(label),
             bind_group_layouts: &[Some(&layout)],
@@ -657,12 +622,7 @@ impl TiledRenderer {
             (n as u64 + 1) * 4,
             wgpu::BufferUsages::COPY_DST,
         )?;
-        let uniform = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gpu-raster-tiled uniform"),
-            size: std::mem::size_of::<TiledUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let uniform = buffers::uniform::<TiledUniform>(ctx, "gpu-raster-tiled uniform");
         let status = buffers::storage(
             ctx,
             "gpu-raster-tiled status",
