@@ -78,6 +78,8 @@ enum Cmd {
     Report(crate::report::ReportArgs),
     /// Stress cases (huge offsets, slivers, degenerate and coincident triangles, camera inside a closed mesh, axis-parallel and grazing rays, near/far extremes) for every method: errors vs the f64 oracle and Embree, leaks, NaN/inf, time.
     Stress(crate::stress::StressArgs),
+    /// Compare two report runs row by row (B/A ratio per row); exits 1 when a GPU row differs by more than --tolerance.
+    Repro(crate::repro::ReproArgs),
     /// Rewrite REPORT.md and the plots of a report folder from its results.json.
     Replot {
         /// The report folder (holding results.json).
@@ -164,6 +166,11 @@ pub fn run() -> Result<()> {
             crate::report::run(&args, assets, command)?;
         }
         Cmd::Stress(args) => crate::stress::run(&args)?,
+        Cmd::Repro(args) => {
+            if !crate::repro::run(&args)? {
+                std::process::exit(1);
+            }
+        }
         Cmd::FitCostModel(args) => crate::cost_model::run(&args)?,
         Cmd::Replot { dir } => {
             let path = dir.join("results.json");

@@ -31,6 +31,23 @@ pub struct FitArgs {
     /// Where to write the model.
     #[arg(long, default_value = "assets/cost_model.json")]
     pub out: std::path::PathBuf,
+    /// Also measure the fitted model's regret on another run's results.json (out of
+    /// sample: rows the fit did not see).
+    #[arg(long)]
+    pub evaluate: Option<std::path::PathBuf>,
+}
+
+fn load_ok_rows(path: &Path) -> Result<Results> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a results file", path.display()))
+}
+
+fn ok_rows(res: &Results) -> Vec<&Row> {
+    res.rows
+        .iter()
+        .filter(|r| r.ok() && r.render_median_ms > 0.0 && r.method != "auto")
+        .collect()
 }
 
 /// A method measured on fewer distinct triangle counts is left out of the model (and
@@ -136,15 +153,8 @@ fn r2_log(pred: &[f64], y: &[f64]) -> f64 {
 }
 
 pub fn run(args: &FitArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&args.from)
-        .with_context(|| format!("{}: cannot read", args.from.display()))?;
-    let res: Results = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a results file", args.from.display()))?;
-    let ok: Vec<&Row> = res
-        .rows
-        .iter()
-        .filter(|r| r.ok() && r.render_median_ms > 0.0 && r.method != "auto")
-        .collect();
+    let res = load_ok_rows(&args.from)?;
+    let ok = ok_rows(&res);
     if ok.is_empty() {
         bail!("{}: no rows with status ok", args.from.display());
     }
@@ -223,6 +233,19 @@ pub fn run(args: &FitArgs) -> Result<()> {
             (model.regret_gpu_mean_pct, model.regret_gpu_max_pct) = (mean, max);
         } else {
             (model.regret_cpu_mean_pct, model.regret_cpu_max_pct) = (mean, max);
+        }
+    }
+    if let Some(other) = &args.evaluate {
+        let res_b = load_ok_rows(other)?;
+        let ok_b = ok_rows(&res_b);
+        println!(
+            "\nout of sample: the model fitted on {} picking on {} ({} rows)",
+            args.from.display(),
+            other.display(),
+            ok_b.len()
+        );
+        for gpu in [true, false] {
+            regret(&model, &ok_b, gpu);
         }
     }
     write(&model, &args.out)

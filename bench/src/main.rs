@@ -4,6 +4,7 @@ mod build_table;
 mod cli;
 mod cost_model;
 mod report;
+mod repro;
 mod stress;
 
 fn main() {

@@ -17,6 +17,8 @@ fn quick_report_writes_files_that_parse() {
             "cornell,sphere:2000",
             "--sweep-max",
             "1000",
+            "--plan",
+            "both",
             "--out",
         ])
         .arg(&out)
@@ -52,6 +54,26 @@ fn quick_report_writes_files_that_parse() {
                 r["method"]
             );
             assert_eq!(r["non_finite"].as_u64().unwrap(), 0, "{}", r["method"]);
+            // Interleaved rounds (--quick: 2): one median per round, the row's figure
+            // the median of them, and their spread.
+            let rounds: Vec<f64> = r["round_medians_ms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            assert_eq!(rounds.len(), 2, "{}: {rounds:?}", r["method"]);
+            let med = r["render_median_ms"].as_f64().unwrap();
+            assert!(
+                (med - 0.5 * (rounds[0] + rounds[1])).abs() <= 1e-9 * med,
+                "{}: {med} is not the median of {rounds:?}",
+                r["method"]
+            );
+            let spread = r["round_spread"].as_f64().unwrap();
+            let hi = rounds[0].max(rounds[1]);
+            let lo = rounds[0].min(rounds[1]);
+            assert!((spread - hi / lo).abs() < 1e-9, "{}", r["method"]);
+            assert!(!r["clock_check"].as_str().unwrap().is_empty());
         }
     }
     assert!(!v["sweep"].as_array().unwrap().is_empty());

@@ -83,3 +83,8 @@ pub fn brute_f64(tris: &Triangles, ray: &accel::Ray) -> Hit {
         None => Hit::NONE,
     }
 }
+
+/// The worker threads the CPU casters run on (rayon's global pool).
+pub fn threads() -> usize {
+    rayon::current_num_threads()
+}

@@ -187,6 +187,28 @@ pub struct Timings {
     pub render_ms: Vec<f64>,
     /// Per timed run, wall milliseconds (submit to completion for GPU methods).
     pub wall_ms: Vec<f64>,
+    /// GPU methods: the median SM clock (MHz) over the kept samples, where NVML reads
+    /// it (`gpu::clock`); `None` elsewhere.
+    pub gpu_clock_mhz: Option<f64>,
+    /// Samples discarded because the SM clock was low, and taken again.
+    pub discarded_samples: usize,
+    /// How the GPU clock was checked: "nvml", "calibrated (...)", "clock not read (...)";
+    /// "cpu" for CPU methods.
+    pub clock_check: String,
+}
+
+impl Timings {
+    /// Wall-clock timings of a CPU method.
+    pub fn cpu_wall(ms: Vec<f64>) -> Timings {
+        Timings {
+            clock: Clock::Wall,
+            render_ms: ms.clone(),
+            wall_ms: ms,
+            gpu_clock_mhz: None,
+            discarded_samples: 0,
+            clock_check: "cpu".into(),
+        }
+    }
 }
 
 /// Build (structure, upload) information of a prepared method.
@@ -246,11 +268,7 @@ pub trait Renderer {
             std::hint::black_box(self.render(cam)?);
             ms.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        Ok(Timings {
-            clock: Clock::Wall,
-            render_ms: ms.clone(),
-            wall_ms: ms,
-        })
+        Ok(Timings::cpu_wall(ms))
     }
     fn build_info(&self) -> BuildInfo;
     /// Takes the stage plan for the frames that follow (`None`: plan off, every stage).

@@ -240,9 +240,10 @@ pub fn report(res: &Results, plots: &[(String, String)]) -> String {
     );
     let _ = writeln!(
         o,
-        "- image {}x{}, {} timed runs after {} warm-up runs per row{}\n",
+        "- image {}x{}, {} interleaved timing rounds per scene, each with up to {} timed runs after {} warm-up runs per row{}\n",
         res.width,
         res.height,
+        res.rounds.max(1),
         res.reps,
         res.warmup,
         if res.interrupted {
@@ -262,8 +263,16 @@ distances within 1e-4 relative (shared edges, coplanar faces) or hit-against-mis
 triangles to a farther one (f32 Möller–Trumbore is not watertight). Render time is the median of the timed runs: GPU \
 methods are timed with GPU timestamp queries around their passes where the adapter has them (clock `gpu-timestamp`), \
 else the wall clock around submit and wait; CPU methods with the wall clock. Structure build and upload times are \
-listed apart and not included in render time. Views: `base` frames the model's bounding sphere (eye 2.2 radii from \
-its centre, 45° vertical field of view); `zoom50` is the seed's Table III view, the camera 50% closer.\n"
+listed apart and not included in render time. *Timing rounds:* each scene's methods are timed in interleaved \
+rounds; a round runs every method's warm-up and timed frames once, in an order rotated from round to round, so no \
+method is always the first GPU row after CPU work; a row's render time is the median of its round medians, and its \
+*spread* is the largest round median over the smallest (flagged ⚠ over {spread_flag:.2}). Rows whose frame is long get \
+fewer frames per round (at least one). *Clock check:* on an NVIDIA card the SM clock is read through NVML (read only) \
+before and after every GPU sample; a sample taken under 75% of the maximum SM clock is discarded and taken again after \
+keeping the GPU busy (as nvbench does); without NVML a fixed calibration dispatch runs before each GPU row until it is \
+within 3% of its best; on a CPU-emulated adapter the clock is not read. Compare rows of one run on one card only. Views: `base` frames the model's bounding sphere (eye 2.2 radii from \
+its centre, 45° vertical field of view); `zoom50` is the seed's Table III view, the camera 50% closer.\n",
+        spread_flag = super::rounds::SPREAD_FLAG
     );
     let _ = writeln!(o, "## The seed's tables, reproduced\n");
     let _ = writeln!(
@@ -284,16 +293,16 @@ where the real models are absent, the columns are the built-in stand-ins named i
     }
     for (scene, label, n) in &scenes {
         let _ = writeln!(o, "### {label} — `{scene}`, {n} triangles\n");
-        let _ = writeln!(o, "| method | view | render ms (median) | IQR ms | FPS | Mrays/s | build ms | upload ms | structure MiB | errors (at edges) | ties depth/edge | max rel t err | coverage | clock |");
+        let _ = writeln!(o, "| method | view | render ms (median of rounds) | IQR ms | round spread | FPS | Mrays/s | build ms | upload ms | structure MiB | errors (at edges) | ties depth/edge | max rel t err | coverage | clock | SM MHz (discarded) |");
         let _ = writeln!(
             o,
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"
         );
         for r in res.rows.iter().filter(|r| r.scene == *scene) {
             if !r.ok() {
                 let _ = writeln!(
                     o,
-                    "| `{}` | {} | {} | | | | | | | | | | | |",
+                    "| `{}` | {} | {} | | | | | | | | | | | | | |",
                     r.method,
                     r.view,
                     r.status.replace('|', "/")
@@ -302,14 +311,15 @@ where the real models are absent, the columns are the built-in stand-ins named i
             }
             let _ = writeln!(
                 o,
-                "| `{}` | {} | {:.3} | {:.3} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {} ({}) | {}/{} | {:.2e} | {:.1}% | {} |",
-                r.method, r.view, r.render_median_ms, r.render_iqr_ms, r.fps, r.mrays_per_s, r.build_ms, r.upload_ms,
+                "| `{}` | {} | {:.3} | {:.3} | {} | {:.1} | {:.1} | {:.2} | {:.2} | {:.2} | {} ({}) | {}/{} | {:.2e} | {:.1}% | {} | {} |",
+                r.method, r.view, r.render_median_ms, r.render_iqr_ms, spread_cell(r), r.fps, r.mrays_per_s, r.build_ms, r.upload_ms,
                 r.structure_bytes as f64 / 1048576.0, r.errors, r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err,
-                r.coverage * 100.0, r.clock
+                r.coverage * 100.0, r.clock, clock_cell(r)
             );
         }
         let _ = writeln!(o);
     }
+    timing_quality(&mut o, res);
     if !res.sweep.is_empty() {
         let _ = writeln!(o, "## Scaling sweep (built-in sphere, base view)\n");
         let _ = writeln!(
@@ -388,4 +398,92 @@ the f64 oracle.\n\n{}",
     }
     let _ = writeln!(o, "Every figure above is read from `results.json` of this run (also `results.csv`). Images: `images/`.");
     o
+}
+
+/// The round spread of a row, flagged over [`super::rounds::SPREAD_FLAG`].
+fn spread_cell(r: &Row) -> String {
+    if r.round_medians_ms.is_empty() {
+        return "-".into();
+    }
+    let flag = if r.round_spread > super::rounds::SPREAD_FLAG {
+        " ⚠"
+    } else {
+        ""
+    };
+    format!("{:.3}{flag}", r.round_spread)
+}
+
+/// The median SM clock of a GPU row and its discarded samples, or why there is none.
+fn clock_cell(r: &Row) -> String {
+    match r.gpu_clock_mhz {
+        Some(m) => format!("{m:.0} ({})", r.discarded_samples),
+        None if r.gpu => "not read".into(),
+        None => format!("CPU, {} threads", r.threads),
+    }
+}
+
+/// How far the timing can be trusted: rows over the spread flag, discarded samples,
+/// the clock readings.
+fn timing_quality(o: &mut String, res: &Results) {
+    let timed: Vec<&Row> = res
+        .rows
+        .iter()
+        .filter(|r| r.ok() && !r.round_medians_ms.is_empty())
+        .collect();
+    if timed.is_empty() {
+        return;
+    }
+    let _ = writeln!(o, "## Timing quality
+");
+    let gpu: Vec<&&Row> = timed.iter().filter(|r| r.gpu).collect();
+    let flagged: Vec<&&Row> = timed
+        .iter()
+        .filter(|r| r.round_spread > super::rounds::SPREAD_FLAG)
+        .collect();
+    let discarded: usize = timed.iter().map(|r| r.discarded_samples).sum();
+    let clocks: Vec<f64> = gpu.iter().filter_map(|r| r.gpu_clock_mhz).collect();
+    let _ = writeln!(
+        o,
+        "- {} timed rows ({} GPU), {} rounds each; {} rows have a round spread over {:.2} ({} of them GPU rows).",
+        timed.len(),
+        gpu.len(),
+        res.rounds.max(1),
+        flagged.len(),
+        super::rounds::SPREAD_FLAG,
+        flagged.iter().filter(|r| r.gpu).count()
+    );
+    if clocks.is_empty() {
+        let check = gpu
+            .first()
+            .map(|r| r.clock_check.clone())
+            .unwrap_or_else(|| "no GPU rows".into());
+        let _ = writeln!(o, "- GPU clock: {check}.");
+    } else {
+        let lo = clocks.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = clocks.iter().copied().fold(0.0, f64::max);
+        let _ = writeln!(
+            o,
+            "- GPU SM clock (median per row, NVML): {lo:.0} to {hi:.0} MHz over {} rows; {discarded} samples discarded for a clock under 75% of the maximum and taken again.",
+            clocks.len()
+        );
+    }
+    if !flagged.is_empty() {
+        let _ = writeln!(o, "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|");
+        for r in &flagged {
+            let _ = writeln!(
+                o,
+                "| {} | {} | `{}` | {} | {:.3} |",
+                r.scene,
+                r.view,
+                r.method,
+                r.round_medians_ms
+                    .iter()
+                    .map(|m| format!("{m:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                r.round_spread
+            );
+        }
+    }
+    let _ = writeln!(o);
 }

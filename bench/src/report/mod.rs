@@ -15,6 +15,7 @@ pub mod machine;
 pub mod markdown;
 pub mod plots;
 pub mod results;
+pub mod rounds;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -38,16 +39,22 @@ pub struct ReportArgs {
     /// Image size WxH.
     #[arg(long, default_value = "1920x1080")]
     pub size: String,
-    /// Timed runs per row (after the warm-up runs).
-    #[arg(long, default_value_t = 7)]
+    /// Interleaved timing rounds per scene: each round times every method once, in an
+    /// order rotated from round to round; a row's figure is the median of its round
+    /// medians (see `report::rounds`).
+    #[arg(long, default_value_t = 5)]
+    pub rounds: usize,
+    /// Timed runs per row and round (after the warm-up runs; rows whose frame takes
+    /// long get fewer, at least one).
+    #[arg(long, default_value_t = 3)]
     pub reps: usize,
-    /// Untimed warm-up runs per row.
-    #[arg(long, default_value_t = 2)]
+    /// Untimed warm-up runs per row and round.
+    #[arg(long, default_value_t = 1)]
     pub warmup: usize,
     /// Output folder.
     #[arg(long, default_value = "reports/latest")]
     pub out: PathBuf,
-    /// Smoke test: 320x180, 2 reps, 1 warm-up, small scaling sweep (what CI runs).
+    /// Smoke test: 320x180, 2 rounds of 2 reps after 1 warm-up, small scaling sweep (what CI runs).
     #[arg(long)]
     pub quick: bool,
     /// Brute-force rows whose work (triangles x pixels) exceeds this are skipped, and say
@@ -66,7 +73,7 @@ pub struct ReportArgs {
     /// Stage plan: `on` (renderers leave out what the scene and view do not need),
     /// `off` (every stage), or `both` (main figures plan on, each row timed again plan
     /// off, and the two HitBuffers compared bit for bit).
-    #[arg(long, default_value = "both")]
+    #[arg(long, default_value = "on")]
     pub plan: String,
 }
 
@@ -132,10 +139,14 @@ fn is_brute(m: &Method) -> bool {
 
 pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<()> {
     let mut a = args.clone();
+    if a.rounds == 0 {
+        anyhow::bail!("--rounds must be at least 1");
+    }
     if a.quick {
         a.size = "320x180".into();
         a.reps = 2;
         a.warmup = 1;
+        a.rounds = a.rounds.min(2);
         a.sweep_max = a.sweep_max.min(10_000);
     }
     let (w, h) = crate::cli::parse_size(&a.size)?;
@@ -174,8 +185,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
     let machine = machine::describe();
     eprintln!(
-        "report: {w}x{h}, {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
-        a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
+        "report: {w}x{h}, {} rounds of {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
+        a.rounds, a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
     );
     let gpu_is_cpu = render::gpu::GpuContext::shared()
         .map(|c| c.is_cpu_emulated())
@@ -191,6 +202,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         height: h,
         reps: a.reps,
         warmup: a.warmup,
+        rounds: a.rounds,
         ..Default::default()
     };
     let pb = ProgressBar::new((scenes.len() * methods.len()) as u64);
@@ -250,12 +262,16 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 )?;
             }
         }
+        // Phase 1, per method: prepare, and per view render once, validate against
+        // Embree and write the images (no timing yet). The renderers stay prepared for
+        // the timing rounds.
+        let mut slots: Vec<Slot> = Vec::new();
         for m in &methods {
             if INTERRUPTED.load(Ordering::SeqCst) {
                 res.interrupted = true;
                 break 'scenes;
             }
-            pb.set_message(format!("{} / {}", scene.name, m.name()));
+            pb.set_message(format!("{} / {} (validate)", scene.name, m.name()));
             let base_row = |view: &View| Row {
                 scene: scene.name.clone(),
                 scene_label: sc.label.clone(),
@@ -296,9 +312,18 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     continue;
                 }
             };
+            let mut slot = Slot {
+                rows: Vec::new(),
+                frame_ms: Vec::new(),
+                samples: Vec::new(),
+                samples_off: Vec::new(),
+                renderer: None,
+            };
             for (i, (v, cam)) in cams.iter().enumerate() {
                 let mut r = base_row(v);
                 r.plan = if plan_main { "on" } else { "off" }.into();
+                r.threads = if m.is_gpu() { 0 } else { rayon_threads() };
+                let mut frame_ms = 0.0;
                 let outcome = (|| -> Result<()> {
                     prepared.set_plan(main_plan(i))?;
                     let info = prepared.build_info();
@@ -311,7 +336,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         r.sah_cost = s.sah_cost;
                     }
                     r.notes = info.notes.clone();
+                    let t0 = std::time::Instant::now();
                     let hb = prepared.render(cam)?;
+                    frame_ms = t0.elapsed().as_secs_f64() * 1e3;
                     let c = compare(&hb, &refs[i]);
                     r.coverage = hb.coverage();
                     r.non_finite = hb.non_finite();
@@ -335,25 +362,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                             &p,
                         )?;
                     }
-                    let t = prepared.time(cam, a.warmup, a.reps)?;
-                    let (med, min, max, iqr) = results::summary(&t.render_ms);
-                    r.clock = clock_name(t.clock).into();
-                    r.render_median_ms = med;
-                    r.render_min_ms = min;
-                    r.render_max_ms = max;
-                    r.render_iqr_ms = iqr;
-                    r.wall_median_ms = results::summary(&t.wall_ms).0;
-                    // Notes again after timing: GPU rasterizers add their per-stage medians
-                    // and `auto` its pick for this camera.
-                    r.notes = prepared.build_info().notes;
-                    if med > 0.0 {
-                        r.fps = 1e3 / med;
-                        r.mrays_per_s = (w * h) as f64 / med / 1e3;
-                        r.mtris_per_s = scene.triangle_count() as f64 / med / 1e3;
-                    }
                     // The references (Embree, the f64 oracle) run every stage anyway.
                     if plan_both && !is_reference(m) {
-                        r.plan_off = Some(plan_off_run(prepared.as_mut(), cam, &hb, &a));
+                        r.plan_off = Some(plan_off_check(prepared.as_mut(), cam, &hb));
                     }
                     Ok(())
                 })();
@@ -361,9 +372,104 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     Ok(()) => "ok".into(),
                     Err(e) => format!("failed: {e:#}"),
                 };
+                let ok = r.ok();
                 res.rows.push(r);
+                if ok {
+                    slot.rows.push((i, res.rows.len() - 1));
+                    slot.frame_ms.push(frame_ms);
+                    slot.samples.push(rounds::RoundSamples::default());
+                    slot.samples_off.push(rounds::RoundSamples::default());
+                }
+            }
+            if !slot.rows.is_empty() {
+                slot.renderer = Some(prepared);
+                slots.push(slot);
             }
             pb.inc(1);
+        }
+        // Phase 2: the timing rounds, the methods in an order rotated per round.
+        'rounds: for round in 0..a.rounds {
+            for k in rounds::order(slots.len(), round, a.rounds) {
+                if INTERRUPTED.load(Ordering::SeqCst) {
+                    res.interrupted = true;
+                    break 'rounds;
+                }
+                let slot = &mut slots[k];
+                let Some(prepared) = slot.renderer.as_mut() else {
+                    continue;
+                };
+                for j in 0..slot.rows.len() {
+                    let (i, row) = slot.rows[j];
+                    if !res.rows[row].ok() {
+                        continue;
+                    }
+                    pb.set_message(format!(
+                        "{} / {} (round {}/{})",
+                        scene.name,
+                        res.rows[row].method,
+                        round + 1,
+                        a.rounds
+                    ));
+                    let (warm, reps) = rounds::frames_per_round(slot.frame_ms[j], a.warmup, a.reps);
+                    let cam = &cams[i].1;
+                    let timed = (|| -> Result<()> {
+                        prepared.set_plan(main_plan(i))?;
+                        let t = prepared.time(cam, warm, reps)?;
+                        slot.samples[j].push(&t, clock_name(t.clock));
+                        let off_ok = res.rows[row]
+                            .plan_off
+                            .as_ref()
+                            .is_some_and(|p| p.status == "ok");
+                        if off_ok {
+                            prepared.set_plan(None)?;
+                            let t = prepared.time(cam, warm, reps);
+                            prepared.set_plan(main_plan(i))?;
+                            match t {
+                                Ok(t) => slot.samples_off[j].push(&t, clock_name(t.clock)),
+                                Err(e) => {
+                                    if let Some(p) = res.rows[row].plan_off.as_mut() {
+                                        p.status = format!("failed: {e:#}");
+                                    }
+                                }
+                            }
+                        }
+                        Ok(())
+                    })();
+                    if let Err(e) = timed {
+                        res.rows[row].status = format!("failed: {e:#}");
+                    }
+                }
+            }
+        }
+        // Phase 3: each row's figures from its rounds.
+        for slot in &mut slots {
+            for (j, &(_, row)) in slot.rows.iter().enumerate() {
+                let r = &mut res.rows[row];
+                let s = &slot.samples[j];
+                if !r.ok() || s.render_ms.is_empty() {
+                    if r.ok() {
+                        r.status = "failed: no timing round finished (interrupted)".into();
+                    }
+                    continue;
+                }
+                fill_timing(r, s, w, h);
+                if let Some(p) = slot.renderer.as_ref() {
+                    // Notes again after timing: GPU rasterizers add their per-stage
+                    // medians and `auto` its pick for this camera.
+                    r.notes = p.build_info().notes;
+                }
+                let so = &slot.samples_off[j];
+                if let Some(p) = r.plan_off.as_mut().filter(|p| p.status == "ok") {
+                    let m = so.round_medians();
+                    p.render_median_ms = rounds::median_of_medians(&m);
+                    p.render_iqr_ms = results::summary(&so.all_render()).3;
+                    p.wall_median_ms = rounds::median(&so.all_wall());
+                    p.clock = so.clock.clone();
+                    p.round_spread = rounds::spread(&m);
+                    p.round_medians_ms = m;
+                }
+            }
+            slot.renderer = None;
         }
         for (i, (v, _)) in cams.iter().enumerate() {
             let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
@@ -468,13 +574,13 @@ fn clock_name(c: render::methods::Clock) -> &'static str {
     }
 }
 
-/// The row's second run on the same renderer with the plan off: render (compared bit
-/// for bit with the plan-on HitBuffer `on`) and time.
-fn plan_off_run(
+/// The row's second render on the same renderer with the plan off, compared bit for
+/// bit with the plan-on HitBuffer `on`; its timing is taken in the rounds. The plan is
+/// left off: the caller sets it again before the next frame.
+fn plan_off_check(
     r: &mut dyn render::Renderer,
     cam: &render::Camera,
     on: &render::HitBuffer,
-    a: &ReportArgs,
 ) -> results::PlanOffRun {
     let mut p = results::PlanOffRun::default();
     let outcome = (|| -> Result<()> {
@@ -482,12 +588,6 @@ fn plan_off_run(
         p.build_ms = r.build_info().build_ms;
         let hb = r.render(cam)?;
         p.differing_pixels = hb.bit_differences(on);
-        let t = r.time(cam, a.warmup, a.reps)?;
-        p.clock = clock_name(t.clock).into();
-        let (med, _, _, iqr) = results::summary(&t.render_ms);
-        p.render_median_ms = med;
-        p.render_iqr_ms = iqr;
-        p.wall_median_ms = results::summary(&t.wall_ms).0;
         Ok(())
     })();
     p.status = match outcome {
@@ -495,6 +595,48 @@ fn plan_off_run(
         Err(e) => format!("failed: {e:#}"),
     };
     p
+}
+
+/// A prepared method of one scene, kept for the timing rounds: its rows (view index,
+/// row index) that validated, the frame time of each from the validation render, and
+/// the samples the rounds gather (plan on, and plan off for `--plan both`).
+struct Slot {
+    rows: Vec<(usize, usize)>,
+    frame_ms: Vec<f64>,
+    samples: Vec<rounds::RoundSamples>,
+    samples_off: Vec<rounds::RoundSamples>,
+    renderer: Option<Box<dyn render::Renderer>>,
+}
+
+/// The threads the CPU methods run on (rayon's global pool).
+fn rayon_threads() -> usize {
+    render::cpu_cast::threads()
+}
+
+/// A row's timing figures from its rounds: the median of the round medians, the spread,
+/// min/max/IQR over every sample, the clock check.
+fn fill_timing(r: &mut Row, s: &rounds::RoundSamples, w: u32, h: u32) {
+    let m = s.round_medians();
+    let all = s.all_render();
+    let (_, min, max, iqr) = results::summary(&all);
+    let med = rounds::median_of_medians(&m);
+    r.clock = s.clock.clone();
+    r.render_median_ms = med;
+    r.render_min_ms = min;
+    r.render_max_ms = max;
+    r.render_iqr_ms = iqr;
+    r.wall_median_ms = rounds::median(&s.all_wall());
+    r.reps = all.len();
+    r.round_spread = rounds::spread(&m);
+    r.round_medians_ms = m;
+    r.gpu_clock_mhz = render::gpu::timing::median(&s.clock_mhz);
+    r.discarded_samples = s.discarded;
+    r.clock_check = s.clock_check.clone();
+    if med > 0.0 {
+        r.fps = 1e3 / med;
+        r.mrays_per_s = (w * h) as f64 / med / 1e3;
+        r.mtris_per_s = r.triangles as f64 / med / 1e3;
+    }
 }
 
 /// `auto`'s pick for one scene and view among the GPU and among the CPU candidates of

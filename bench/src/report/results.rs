@@ -57,6 +57,26 @@ pub struct Row {
     /// The same renderer and view run again with the plan off (`--plan both`).
     #[serde(default)]
     pub plan_off: Option<PlanOffRun>,
+    /// Per timing round, the median of the row's timed frames in that round (ms); the
+    /// row's `render_median_ms` is the median of these (`report::rounds`).
+    #[serde(default)]
+    pub round_medians_ms: Vec<f64>,
+    /// Largest over smallest round median (REPORT.md flags rows over 1.10).
+    #[serde(default)]
+    pub round_spread: f64,
+    /// GPU rows: the median SM clock (MHz) during the kept samples, where NVML reads it.
+    #[serde(default)]
+    pub gpu_clock_mhz: Option<f64>,
+    /// GPU rows: samples discarded for a low SM clock and taken again.
+    #[serde(default)]
+    pub discarded_samples: usize,
+    /// How the GPU clock was checked ("nvml ...", "calibrated: ...", "clock not read (...)"),
+    /// "cpu" for CPU rows.
+    #[serde(default)]
+    pub clock_check: String,
+    /// CPU rows: the worker threads the method ran on (rayon's pool); 0 for GPU rows.
+    #[serde(default)]
+    pub threads: usize,
 }
 
 /// A row's second run, with the plan off: every stage, no culling, structure built,
@@ -73,6 +93,11 @@ pub struct PlanOffRun {
     pub build_ms: f64,
     /// Pixels whose id, t, u or v bits differ from the plan-on HitBuffer (0: the same).
     pub differing_pixels: usize,
+    /// Per timing round, the median of the plan-off frames (ms).
+    #[serde(default)]
+    pub round_medians_ms: Vec<f64>,
+    #[serde(default)]
+    pub round_spread: f64,
 }
 
 impl Row {
@@ -110,8 +135,13 @@ pub struct Results {
     pub machine: Machine,
     pub width: u32,
     pub height: u32,
+    /// Timed frames and warm-up frames per row and round (fewer for long frames,
+    /// `report::rounds::frames_per_round`).
     pub reps: usize,
     pub warmup: usize,
+    /// Interleaved timing rounds per scene (`report::rounds`).
+    #[serde(default)]
+    pub rounds: usize,
     /// True when the run was stopped (Ctrl-C) before it finished.
     pub interrupted: bool,
     pub rows: Vec<Row>,
@@ -173,7 +203,7 @@ pub struct AutoPick {
     pub measured: usize,
 }
 
-pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels";
+pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels,round_medians_ms,round_spread,gpu_clock_mhz,discarded_samples,threads";
 
 fn q(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\""))
@@ -184,7 +214,7 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             q(&r.scene), q(&r.scene_label), r.triangles, r.view, r.width, r.height, q(&r.method), q(&r.family), r.gpu, q(&r.status), r.clock, r.reps,
             r.render_median_ms, r.render_min_ms, r.render_max_ms, r.render_iqr_ms, r.wall_median_ms, r.fps, r.mrays_per_s, r.mtris_per_s,
             r.build_ms, r.upload_ms, r.structure_bytes, r.nodes, r.max_leaf_depth, r.sah_cost, r.coverage, r.errors, r.errors_hit_vs_miss,
@@ -192,6 +222,11 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.plan,
             r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.render_median_ms.to_string()).unwrap_or_default(),
             r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.differing_pixels.to_string()).unwrap_or_default(),
+            q(&r.round_medians_ms.iter().map(|m| format!("{m}")).collect::<Vec<_>>().join(" ")),
+            r.round_spread,
+            r.gpu_clock_mhz.map(|m| m.to_string()).unwrap_or_default(),
+            r.discarded_samples,
+            r.threads,
         ));
     }
     out

@@ -4,7 +4,9 @@
 //! prepended by `shader_source`.
 
 pub mod buffers;
+pub mod calibrate;
 pub mod cast;
+pub mod clock;
 pub mod context;
 pub mod shader;
 pub mod timing;
