@@ -61,6 +61,11 @@ pub struct ReportArgs {
     /// so, on CPUs (and CPU-emulated GPUs such as lavapipe). 0 = never skip.
     #[arg(long, default_value_t = 3e8)]
     pub max_brute_work: f64,
+    /// The same limit for brute force on a real GPU (0 = never skip). At the default, the
+    /// Cornell box and the teapot in a stadium run and the 40k-100k meshes (0.2-1.1 s a
+    /// frame on an H100 or H200) are skipped with the reason.
+    #[arg(long, default_value_t = 5e10)]
+    pub max_brute_work_gpu: f64,
     /// Leave out the stress cases (render::stress; see `bench stress`).
     #[arg(long)]
     pub no_stress: bool,
@@ -286,14 +291,16 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 ..Default::default()
             };
             let work = scene.triangle_count() as f64 * (w * h) as f64;
-            if is_brute(m)
-                && a.max_brute_work > 0.0
-                && work > a.max_brute_work
-                && (!m.is_gpu() || gpu_is_cpu)
-            {
+            let on_cpu = !m.is_gpu() || gpu_is_cpu;
+            let (limit, flag, on) = if on_cpu {
+                (a.max_brute_work, "--max-brute-work", "on a CPU")
+            } else {
+                (a.max_brute_work_gpu, "--max-brute-work-gpu", "on the GPU")
+            };
+            if is_brute(m) && limit > 0.0 && work > limit {
                 for (v, _) in &cams {
                     let mut r = base_row(v);
-                    r.status = format!("skipped: brute force would test {:.1e} ray/triangle pairs per frame on a CPU (over --max-brute-work {:.0e})", work, a.max_brute_work);
+                    r.status = format!("skipped: brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})");
                     res.rows.push(r);
                 }
                 pb.inc(1);

@@ -46,7 +46,7 @@ pub const SPREAD_FLAG: f64 = 1.10;
 /// Time a row may take per round, about: a row whose frame takes longer than
 /// `ROUND_BUDGET_MS / reps` gets fewer timed frames per round (at least one), and one
 /// over [`LONG_FRAME_MS`] no warm-up frames (a frame that long is its own warm-up).
-pub const ROUND_BUDGET_MS: f64 = 400.0;
+pub const ROUND_BUDGET_MS: f64 = 150.0;
 pub const LONG_FRAME_MS: f64 = 100.0;
 
 /// (warm-up, timed) frames per round for a row whose frame takes about `frame_ms`
@@ -155,7 +155,8 @@ mod tests {
     #[test]
     fn long_frames_get_fewer_frames_per_round() {
         assert_eq!(frames_per_round(0.3, 1, 3), (1, 3));
-        assert_eq!(frames_per_round(150.0, 1, 3), (0, 2));
+        assert_eq!(frames_per_round(70.0, 1, 3), (1, 2));
+        assert_eq!(frames_per_round(120.0, 1, 3), (0, 1));
         assert_eq!(frames_per_round(540.0, 2, 7), (0, 1));
         assert_eq!(frames_per_round(f64::NAN, 1, 3), (1, 3));
         assert_eq!(frames_per_round(50.0, 1, 0), (1, 1));
