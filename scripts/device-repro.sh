@@ -13,17 +13,22 @@ start)
   tar -xJf .dev/assets.tar.xz
   mkdir -p "$out"
   export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf ACCEL_ASSETS=$PWD/.assets
-  setsid bash -c "
-    nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > '$out/card.txt'
-    for i in 1 2; do
-      date -u > '$out/run\$i.start'
-      ./.dev/bench --assets .assets report --out '$out/run\$i' > '$out/run\$i.log' 2>&1
-      date -u > '$out/run\$i.end'
-    done
-    ./.dev/bench repro '$out/run1' '$out/run2' --markdown '$out/repro.md' > '$out/repro.log' 2>&1
-    echo \$? > '$out/repro.rc'
-    touch '$out/done'
-  " < /dev/null > "$out/driver.log" 2>&1 &
+  # The runs are a script of their own (no quoting inside quoting: a first version of
+  # this wrote both runs into one folder named 'run$i').
+  cat > "$out/runs.sh" <<'RUNS'
+set -u
+out=$1
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/card.txt"
+for i in 1 2; do
+  date -u > "$out/run$i.start"
+  ./.dev/bench --assets .assets report --out "$out/run$i" > "$out/run$i.log" 2>&1
+  date -u > "$out/run$i.end"
+done
+./.dev/bench repro "$out/run1" "$out/run2" --markdown "$out/repro.md" > "$out/repro.log" 2>&1
+echo $? > "$out/repro.rc"
+touch "$out/done"
+RUNS
+  setsid bash "$out/runs.sh" "$out" < /dev/null > "$out/driver.log" 2>&1 &
   ;;
 wait)
   limit=${3:-560}
