@@ -12,10 +12,15 @@
 //! Per-thread stacks have a fixed size, written into the kernel at pipeline creation
 //! from the tree's depth (the same bound the CPU traversal documents). A traversal that
 //! would push past it stops, marks its pixel [`OVERFLOW_ID`] and counts itself in an
-//! output buffer; [`Renderer::render`] and [`Renderer::time`] turn a non-zero count into
-//! an error, so no pixel is ever silently wrong.
+//! output buffer. Every loop of the kernels is followed by a test of its condition: a
+//! loop the adapter ended from outside (llvmpipe stops an invocation's loops after
+//! 65535 iterations in all) marks its pixel [`CUT_ID`] and is counted too. The slots
+//! and ids come from [`super::status`]. [`Renderer::render`] and [`Renderer::time`]
+//! turn a non-zero count into a [`KernelStopped`] error, so no pixel is ever silently
+//! wrong.
 
 use super::shader::{set_f32_const, set_u32_const, shader_source, COMMON};
+use super::status::{self, KernelStopped, Stop};
 use super::{
     buffers,
     timing::{time_frames, GpuTimer},
@@ -40,8 +45,7 @@ pub const STRUCTURES: [StructureKind; 5] = [
     StructureKind::Bvh,
 ];
 
-/// The prim id of a pixel whose traversal overflowed its stack.
-pub const OVERFLOW_ID: u32 = 0xffff_fffe;
+pub use super::status::{CUT_ID, OVERFLOW_ID};
 
 /// The uniform of the kernels (`CastParams` in common.wgsl), 80 bytes.
 #[repr(C)]
@@ -97,6 +101,7 @@ pub fn kernel_wgsl(kind: StructureKind, stack_size: u32, isect: Isect) -> Result
     let src = shader_source(&[COMMON, CAST, k]);
     let src = set_f32_const(&src, "T_MAX_SLACK", accel::intersect::T_MAX_SLACK)?;
     let src = set_u32_const(&src, "WATERTIGHT", (isect == Isect::Watertight) as u32)?;
+    let src = status::inject_cast(&src)?;
     match kind {
         StructureKind::Brute => Ok(src),
         _ => set_u32_const(&src, "STACK_SIZE", stack_size.max(1)),
@@ -154,6 +159,7 @@ pub struct GpuCastRenderer {
     upload_ms: f64,
     stats: accel::BuildStats,
     last_overflows: u32,
+    last_cuts: u32,
 }
 
 impl GpuCastRenderer {
@@ -298,6 +304,7 @@ impl GpuCastRenderer {
             upload_ms,
             stats,
             last_overflows: 0,
+            last_cuts: 0,
         })
     }
 
@@ -317,6 +324,11 @@ impl GpuCastRenderer {
     /// Pixels whose traversal overflowed its stack in the last render or timing run.
     pub fn last_overflows(&self) -> u32 {
         self.last_overflows
+    }
+
+    /// Pixels whose loops the adapter cut short in the last render or timing run.
+    pub fn last_cuts(&self) -> u32 {
+        self.last_cuts
     }
 
     /// Writes the uniform and makes sure the hit buffer fits the camera's image.
@@ -397,7 +409,7 @@ impl GpuCastRenderer {
         Ok(())
     }
 
-    /// One frame's commands: clear the overflow counter, the dispatch (timestamped when
+    /// One frame's commands: clear the counters, the dispatch (timestamped when
     /// `timed` and the adapter can), the timestamp resolve.
     fn encode(&self, timed: bool) -> wgpu::CommandBuffer {
         let f = self.frame.as_ref().expect("prepare_frame first");
@@ -428,24 +440,65 @@ impl GpuCastRenderer {
         enc.finish()
     }
 
-    fn read_overflows(&mut self) -> Result<u32> {
-        let c = buffers::read_back(self.ctx, &self.counters, 4)?;
-        self.last_overflows = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        Ok(self.last_overflows)
+    /// Reads the counters of the last frame; returns the pixels that stopped early.
+    fn read_counters(&mut self) -> Result<u32> {
+        let n = status::CAST_SLOTS.len() as u64;
+        let c = buffers::read_back(self.ctx, &self.counters, 4 * n)?;
+        let c: &[u32] = bytemuck::cast_slice(&c);
+        self.last_overflows = c[status::CAST_STACK_OVERFLOW.index as usize];
+        self.last_cuts = c[status::CAST_LOOP_CUT.index as usize];
+        Ok(self.last_overflows + self.last_cuts)
     }
 
-    fn overflow_error(&self) -> anyhow::Error {
-        anyhow::anyhow!(
-            "gpu-cast:{}: the traversal stack ({} entries, tree depth {}) overflowed on {} pixels",
-            self.kind.name(),
-            self.stack_size(),
-            self.tree_depth,
-            self.last_overflows
-        )
+    /// The error of the last frame's counters, if any pixel stopped early.
+    fn stop_error(&self) -> Option<KernelStopped> {
+        let method = format!("gpu-cast:{}{}", self.kind.name(), self.opts.isect.suffix());
+        let adapter = self.ctx.info.name.clone();
+        if self.last_overflows > 0 {
+            return Some(KernelStopped {
+                method,
+                adapter,
+                stop: Stop::StackOverflow,
+                count: self.last_overflows,
+                unit: "pixels",
+                what: format!(
+                    "the traversal stack ({} entries, tree depth {})",
+                    self.stack_size(),
+                    self.tree_depth
+                ),
+                fix: "the stack is sized from the tree's depth: only a smaller stack set by hand overflows".into(),
+            });
+        }
+        if self.last_cuts > 0 {
+            let limit = status::loop_limit(&adapter).unwrap_or(status::LLVMPIPE_LOOP_LIMIT);
+            let (what, fix) = if self.kind == StructureKind::Brute {
+                (
+                    format!("brute force tests all {} triangles of the scene in one loop per pixel", self.n_tris),
+                    format!("use a structure instead of brute force (gpu-cast:bvh), a scene of at most {limit} triangles, or a real GPU (the image size does not change the loop)"),
+                )
+            } else {
+                (
+                    "these pixels' traversals (node visits plus leaf triangle tests) needed more, as where many triangles overlap along a ray".to_string(),
+                    "use another structure, a smaller scene, or a real GPU".to_string(),
+                )
+            };
+            return Some(KernelStopped {
+                method,
+                adapter,
+                stop: Stop::LoopCut,
+                count: self.last_cuts,
+                unit: "pixels",
+                what,
+                fix,
+            });
+        }
+        None
     }
 
-    /// Renders and reads back without judging overflows: pixels whose traversal
-    /// overflowed hold [`OVERFLOW_ID`] (t = u = v = 0); returns their count too.
+    /// Renders and reads back without judging the counters: pixels whose traversal
+    /// overflowed hold [`OVERFLOW_ID`], pixels whose loops were cut [`CUT_ID`] (t = u =
+    /// v = 0); returns their count too (for tests: [`Renderer::render`] never returns
+    /// such an image).
     pub fn render_raw(&mut self, cam: &Camera) -> Result<(HitBuffer, u32)> {
         self.prepare_frame(cam)?;
         self.ctx.queue.submit([self.encode(false)]);
@@ -461,23 +514,23 @@ impl GpuCastRenderer {
                 hb.v[i] = f32::from_bits(h[3]);
             }
         }
-        let n = self.read_overflows()?;
+        let n = self.read_counters()?;
         Ok((hb, n))
     }
 }
 
 impl Renderer for GpuCastRenderer {
     fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
-        let (hb, n) = self.render_raw(cam)?;
-        if n > 0 {
-            return Err(self.overflow_error());
+        let (hb, _) = self.render_raw(cam)?;
+        if let Some(e) = self.stop_error() {
+            return Err(e.into());
         }
         Ok(hb)
     }
 
     /// Timestamps around the compute pass where the adapter has them, wall clock around
     /// submit and wait always; nothing is read back but the timestamps and, at the end,
-    /// the overflow counter.
+    /// the counters (a frame that stopped early fails the timing too).
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.prepare_frame(cam)?;
         let ft = time_frames(self.ctx, &self.timer, 1, warmup, reps, |t| {
@@ -485,8 +538,9 @@ impl Renderer for GpuCastRenderer {
         })?;
         // Every frame is the same dispatch, and the counter is cleared per frame: the
         // last frame's count stands for all.
-        if self.read_overflows()? > 0 {
-            return Err(self.overflow_error());
+        self.read_counters()?;
+        if let Some(e) = self.stop_error() {
+            return Err(e.into());
         }
         Ok(ft.timings)
     }
@@ -509,13 +563,14 @@ impl Renderer for GpuCastRenderer {
             structure_bytes: self.stats.bytes,
             stats: has_tree.then(|| (&self.stats).into()),
             notes: format!(
-                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; {}",
+                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; loop-cut pixels in the last run: {}; {}",
                 self.kind.name(),
                 match self.opts.isect {
                     Isect::MollerTrumbore => "Möller–Trumbore",
                     Isect::Watertight => "watertight triangle test (Woop et al. 2013, FMA difference of products)",
                 },
                 self.last_overflows,
+                self.last_cuts,
                 self.ctx.describe()
             ),
         }

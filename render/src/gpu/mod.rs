@@ -7,6 +7,7 @@ pub mod buffers;
 pub mod cast;
 pub mod context;
 pub mod shader;
+pub mod status;
 pub mod timing;
 
 pub use context::GpuContext;

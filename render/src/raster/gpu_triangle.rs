@@ -41,6 +41,7 @@ use crate::analysis::StagePlan;
 use crate::camera::{Camera, RayGen};
 use crate::gpu::shader::set_u32_const;
 use crate::gpu::shader::{shader_source, COMMON};
+use crate::gpu::status::{self, KernelStopped, Stop};
 use crate::gpu::{
     buffers,
     timing::{time_frames, GpuTimer},
@@ -225,6 +226,7 @@ fn raster_pipelines(
     };
     let src = shader_source(&[COMMON, RASTER_SETUP, key, RASTER_TRIANGLE]);
     let src = set_u32_const(&src, "FRUSTUM", frustum.wgsl_value())?;
+    let src = status::inject(&src, &[status::TRIANGLE_LOOP_CUT])?;
     match mode {
         KeyMode::Atomic64 => Ok(vec![pipeline(
             ctx,
@@ -616,17 +618,21 @@ impl GpuTriangleRenderer {
         let c = buffers::read_back(self.ctx, &self.counters, 16)?;
         let c: &[u32] = bytemuck::cast_slice(&c);
         self.last_fallbacks = c[0];
-        self.last_cut_short = c[1];
+        self.last_cut_short = c[status::TRIANGLE_LOOP_CUT.index as usize];
         self.last_back_culled = c[2];
         self.last_clipped = c[3];
-        if c[1] > 0 {
-            bail!(
-                "gpu-raster-triangle: {} triangles were cut short on {}: the adapter stops a shader invocation's loops after a fixed \
-                 number of iterations in all (llvmpipe: 65535), and one invocation walks every pixel of its triangle; \
-                 render a smaller image or use a GPU",
-                c[1],
-                self.ctx.info.name
-            );
+        if self.last_cut_short > 0 {
+            return Err(KernelStopped {
+                method: "gpu-raster-triangle".into(),
+                adapter: self.ctx.info.name.clone(),
+                stop: Stop::LoopCut,
+                count: self.last_cut_short,
+                unit: "triangles",
+                what: "one invocation walks every pixel row of its triangle (or of its row band)"
+                    .into(),
+                fix: "render a smaller image or use a real GPU".into(),
+            }
+            .into());
         }
         Ok(())
     }

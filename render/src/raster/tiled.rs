@@ -57,6 +57,7 @@ use super::setup::{Cull, FrustumTest, RasterStages};
 use crate::analysis::StagePlan;
 use crate::camera::Camera;
 use crate::gpu::shader::{set_u32_const, shader_source, COMMON};
+use crate::gpu::status::{self, KernelStopped, Stop};
 use crate::gpu::{
     buffers,
     timing::{time_frames, GpuTimer},
@@ -201,7 +202,7 @@ const ST_CLIPPED_PARTLY: usize = 5;
 const ST_FRAGMENTS: usize = 6;
 const ST_FALLBACKS: usize = 7;
 const ST_COVERED: usize = 8;
-const ST_CUT: usize = 9;
+const ST_CUT: usize = status::TILED_LOOP_CUT.index as usize;
 const ST_BATCHES: usize = 10;
 const ST_BACK_CULLED: usize = 11;
 const STATUS_SLOTS: usize = 16;
@@ -377,6 +378,7 @@ pub fn stage_wgsl(params: &TiledParams, stage: &str) -> Result<String> {
         };
         let s = shader_source(&parts);
         let s = set_u32_const(&s, "BIN_SIZE", params.bin_size)?;
+        let s = status::inject(&s, &[status::TILED_LOOP_CUT])?;
         set_u32_const(&s, "TILE_SIZE", params.tile_size)?
     };
     Ok(match stage {
@@ -1099,7 +1101,16 @@ impl TiledRenderer {
             // Each run fills every queue up to the first that overflowed, so the
             // totals only grow between runs: this ends after a few runs.
             if reruns > 8 {
-                bail!("gpu-raster-tiled: the queues still overflow after {reruns} re-runs (status {s:?})");
+                return Err(KernelStopped {
+                    method: "gpu-raster-tiled".into(),
+                    adapter: self.ctx.info.name.clone(),
+                    stop: Stop::QueueOverflow,
+                    count: reruns,
+                    unit: "frames",
+                    what: format!("their queues (status {s:?}) and still did after growing them"),
+                    fix: "a smaller scene or image may fit".into(),
+                }
+                .into());
             }
         }
     }
@@ -1108,13 +1119,19 @@ impl TiledRenderer {
     /// after 65535 iterations in all): that frame is incomplete.
     fn check_cut(&self, s: &[u32; STATUS_SLOTS]) -> Result<()> {
         if s[ST_CUT] > 0 {
-            bail!(
-                "gpu-raster-tiled: {} invocations had their loops cut short on {}: the adapter stops a shader invocation's loops after a fixed number of iterations in all (llvmpipe: 65535), and a bin-raster batch (triangles x bins) or a tile list (bins {} px, tiles {} px) needed more; other bin and tile sizes or a smaller image may fit, or use a GPU",
-                s[ST_CUT],
-                self.ctx.info.name,
-                self.params.bin_size,
-                self.params.tile_size
-            );
+            return Err(KernelStopped {
+                method: "gpu-raster-tiled".into(),
+                adapter: self.ctx.info.name.clone(),
+                stop: Stop::LoopCut,
+                count: s[ST_CUT],
+                unit: "invocations",
+                what: format!(
+                    "a bin-raster batch (triangles x bins) or a tile list (bins {} px, tiles {} px) needed more",
+                    self.params.bin_size, self.params.tile_size
+                ),
+                fix: "other bin and tile sizes or a smaller image may fit, or use a real GPU".into(),
+            }
+            .into());
         }
         Ok(())
     }

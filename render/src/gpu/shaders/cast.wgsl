@@ -1,7 +1,12 @@
 // Ray casting, one thread per pixel: bindings, the leaf triangle test and the entry
 // point shared by the gpu-cast kernels. Each kernel file (cast_<structure>.wgsl)
 // appended after this one defines `fn trace(ray: Ray) -> Hit`, which sets
-// `overflowed` and returns early when its fixed stack is full.
+// `overflowed` and returns early when its fixed stack is full, and sets `loop_cut` and
+// returns early when one of its loops ended while the loop's own condition still held.
+// That happens only where the adapter stops loops from outside: llvmpipe (lavapipe)
+// ends every loop of an invocation once it has run 65535 iterations in all (see
+// gpu::status). Every data-dependent loop is therefore followed by a test of its
+// condition.
 
 @group(0) @binding(0) var<uniform> params: CastParams;
 // accel::Triangles.v: triangle i is tris[3i], tris[3i + 1], tris[3i + 2] (w unused)
@@ -10,17 +15,22 @@
 @group(0) @binding(3) var<storage, read> prims: array<u32>;
 // per pixel (prim, t bits, u bits, v bits)
 @group(0) @binding(4) var<storage, read_write> hits: array<vec4u>;
-// [0]: pixels whose traversal overflowed its stack
+// pixels that stopped early, per way of stopping (slots below)
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
 
-// The prim written for a pixel whose traversal overflowed (never a triangle id the
-// renderer accepts: it reports the count as an error).
+// Replaced at pipeline creation from gpu::status (the one list of the ways a kernel
+// stops early): the counter slots, and the prims written for such pixels (never a
+// triangle id the renderer accepts: it reports the counts as errors).
+const SLOT_STACK_OVERFLOW: u32 = 0u;
+const SLOT_LOOP_CUT: u32 = 1u;
 const OVERFLOW_ID: u32 = 0xfffffffeu;
+const CUT_ID: u32 = 0xfffffffdu;
 
 override WG_X: u32 = 8u;
 override WG_Y: u32 = 8u;
 
 var<private> overflowed: bool = false;
+var<private> loop_cut: bool = false;
 
 // Replaced at pipeline creation: 1 for the watertight triangle test (`+watertight`),
 // 0 for Möller–Trumbore.
@@ -56,6 +66,16 @@ fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
     }
 }
 
+// Tests prims[first .. first + count] (a leaf); false when the adapter cut the loop.
+fn test_leaf(first: u32, count: u32, ray: Ray, best: ptr<function, Hit>) -> bool {
+    let end = first + count;
+    var k = first;
+    for (; k < end; k++) {
+        test_triangle(prims[k], ray, best);
+    }
+    return k >= end;
+}
+
 fn no_hit() -> Hit {
     return Hit(params.inf, 0.0, 0.0, NONE_ID);
 }
@@ -75,8 +95,11 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
     }
     let h = trace(ray);
     if overflowed {
-        atomicAdd(&counters[0], 1u);
+        atomicAdd(&counters[SLOT_STACK_OVERFLOW], 1u);
         hits[i] = vec4u(OVERFLOW_ID, 0u, 0u, 0u);
+    } else if loop_cut {
+        atomicAdd(&counters[SLOT_LOOP_CUT], 1u);
+        hits[i] = vec4u(CUT_ID, 0u, 0u, 0u);
     } else if h.prim == NONE_ID {
         hits[i] = vec4u(NONE_ID, 0u, 0u, 0u);
     } else {

@@ -2,8 +2,13 @@
 
 fn trace(ray: Ray) -> Hit {
     var best = no_hit();
-    for (var i = 0u; i < params.n_tris; i++) {
+    var i = 0u;
+    for (; i < params.n_tris; i++) {
         test_triangle(i, ray, &best);
+    }
+    // the loop's condition still holds: the adapter ended it (cast.wgsl)
+    if i < params.n_tris {
+        loop_cut = true;
     }
     return best;
 }

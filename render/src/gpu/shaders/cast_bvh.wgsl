@@ -19,7 +19,10 @@ fn trace(ray: Ray) -> Hit {
     var stack_t: array<f32, STACK_SIZE>;
     var sp = 0u;
     var cur = 0u;
-    loop {
+    // `cur` is a node still to visit. Both loops leave by their conditions only, so that
+    // a condition still true after a loop shows the adapter cut it short (cast.wgsl).
+    var live = true;
+    while live {
         let n = nodes[cur];
         let first = n.first;
         if node_kind(n.packed) == KIND_INTERNAL {
@@ -47,25 +50,28 @@ fn trace(ray: Ray) -> Hit {
                 cur = first + 1u;
                 continue;
             }
-        } else {
-            let count = node_count(n.packed);
-            for (var k = first; k < first + count; k++) {
-                test_triangle(prims[k], ray, &best);
-            }
+        } else if !test_leaf(first, node_count(n.packed), ray, &best) {
+            loop_cut = true;
+            return best;
         }
         // Pop the next node that ray_box(.., prune_t(best.t)) would still accept: its
         // box passed with a larger t_max when pushed, so that test is `entry <= pop_limit`.
         let limit = pop_limit(best.t);
-        loop {
-            if sp == 0u {
-                return best;
-            }
+        live = false;
+        while !live && sp > 0u {
             sp -= 1u;
             if stack_t[sp] <= limit {
                 cur = stack_node[sp];
-                break;
+                live = true;
             }
         }
+        if !live && sp > 0u {
+            loop_cut = true;
+            return best;
+        }
+    }
+    if live {
+        loop_cut = true;
     }
     return best;
 }

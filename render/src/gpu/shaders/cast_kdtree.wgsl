@@ -1,6 +1,7 @@
 // gpu-cast:kdtree: front-to-back stack traversal (accel::kdtree::intersect_tree). Pop a
 // node, test its cell against the closest hit so far, test a leaf's triangles, or push
-// the far child then the near one.
+// the far child then the near one. After each loop, a condition that still holds means
+// the adapter cut the loop short (cast.wgsl, `loop_cut`).
 
 // Replaced at pipeline creation with the tree's need (KdTree::stack_size).
 const STACK_SIZE: u32 = 64u;
@@ -22,9 +23,9 @@ fn trace(ray: Ray) -> Hit {
         let first = node.first;
         let kind = node_kind(node.packed);
         if kind == KIND_LEAF {
-            let count = node_count(node.packed);
-            for (var k = first; k < first + count; k++) {
-                test_triangle(prims[k], ray, &best);
+            if !test_leaf(first, node_count(node.packed), ray, &best) {
+                loop_cut = true;
+                return best;
             }
         } else if kind == KIND_INTERNAL {
             let neg = ray.dir[node_tag(node.packed)] < 0.0;
@@ -38,6 +39,9 @@ fn trace(ray: Ray) -> Hit {
             stack[sp + 1u] = near;
             sp += 2u;
         }
+    }
+    if sp > 0u {
+        loop_cut = true;
     }
     return best;
 }

@@ -1,6 +1,7 @@
 // gpu-cast:octree: the improved octree, front to back (accel::octree::intersect_octree).
 // Children are visited in the order of octants k ^ ray octant, k = 0..8; a popped
-// node whose entry distance is beyond the closest hit is skipped.
+// node whose entry distance is beyond the closest hit is skipped. After each loop, a
+// condition that still holds means the adapter cut the loop short (cast.wgsl, `loop_cut`).
 
 // Replaced at pipeline creation with the tree's need (octree_stack_size(max_depth)).
 const STACK_SIZE: u32 = 64u;
@@ -34,15 +35,18 @@ fn trace(ray: Ray) -> Hit {
         let first = node.first;
         let count = node_count(node.packed);
         if node_kind(node.packed) == KIND_LEAF {
-            for (var k = first; k < first + count; k++) {
-                test_triangle(prims[k], ray, &best);
+            if !test_leaf(first, count, ray, &best) {
+                loop_cut = true;
+                return best;
             }
             continue;
         }
         // Slot k holds the child of octant k ^ oct, so slot 0 is the nearest cell.
         var slot_node = array<u32, 8>(NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID, NONE_ID);
         var slot_t: array<f32, 8>;
-        for (var c = first; c < first + count; c++) {
+        let end = first + count;
+        var c = first;
+        for (; c < end; c++) {
             let child = nodes[c];
             let t = ray_box(ray, child.min, child.max, prune_t(best.t));
             if t >= 0.0 {
@@ -51,8 +55,13 @@ fn trace(ray: Ray) -> Hit {
                 slot_t[s] = t;
             }
         }
+        if c < end {
+            loop_cut = true;
+            return best;
+        }
         // Push far to near so the nearest is popped first.
-        for (var s = 8; s > 0; s--) {
+        var s = 8;
+        for (; s > 0; s--) {
             let n = slot_node[s - 1];
             if n != NONE_ID {
                 if top == STACK_SIZE {
@@ -64,6 +73,13 @@ fn trace(ray: Ray) -> Hit {
                 top += 1u;
             }
         }
+        if s > 0 {
+            loop_cut = true;
+            return best;
+        }
+    }
+    if top > 0u {
+        loop_cut = true;
     }
     return best;
 }

@@ -2,7 +2,8 @@
 // A stack of (node, next child to hand out); the root goes on without a box test; an
 // INTERNAL node on top hands out its children in array order, pushing one when the
 // ray meets its box before the closest hit so far; a LEAF on top tests the triangles
-// of its TRIANGLE cells and is popped.
+// of its TRIANGLE cells and is popped. After each loop, a condition that still holds
+// means the adapter cut the loop short (cast.wgsl, `loop_cut`).
 
 // Replaced at pipeline creation with the tree's need (seed_stack_size(max_depth)).
 const STACK_SIZE: u32 = 64u;
@@ -23,8 +24,14 @@ fn trace(ray: Ray) -> Hit {
         if entry.y >= count {
             top -= 1u;
         } else if node_kind(node.packed) == KIND_LEAF {
-            for (var c = node.first; c < node.first + count; c++) {
+            let end = node.first + count;
+            var c = node.first;
+            for (; c < end; c++) {
                 test_triangle(nodes[c].first, ray, &best);
+            }
+            if c < end {
+                loop_cut = true;
+                return best;
             }
             top -= 1u;
         } else {
@@ -40,6 +47,9 @@ fn trace(ray: Ray) -> Hit {
                 top += 1u;
             }
         }
+    }
+    if top > 0u {
+        loop_cut = true;
     }
     return best;
 }

@@ -7,9 +7,12 @@
 
 @group(0) @binding(0) var<uniform> params: RasterParams;
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
-// [1]: triangles whose loops the adapter cut short (see below); [0] is the resolve's;
-// [2]: back faces culled; [3]: triangles clipped (crossing a plane, some piece kept).
+// [SLOT_LOOP_CUT]: triangles whose loops the adapter cut short (see below); [0] is the
+// resolve's; [2]: back faces culled; [3]: triangles clipped (crossing a plane, some
+// piece kept).
 @group(0) @binding(3) var<storage, read_write> raster_counters: array<atomic<u32>>;
+// Replaced at pipeline creation (gpu::status::TRIANGLE_LOOP_CUT).
+const SLOT_LOOP_CUT: u32 = 1u;
 
 override WG: u32 = 64u;
 // Invocations per triangle (raster::gpu_triangle::default_bands): invocation k of a
@@ -141,6 +144,6 @@ fn main(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups) nwg:
         i++;
     }
     if !complete || i < pieces {
-        atomicAdd(&raster_counters[1], 1u);
+        atomicAdd(&raster_counters[SLOT_LOOP_CUT], 1u);
     }
 }

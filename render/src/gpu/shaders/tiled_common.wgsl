@@ -42,6 +42,7 @@ const ST_FALLBACKS: u32 = 7u;
 const ST_COVERED: u32 = 8u;
 // invocations whose loops ended early: llvmpipe (lavapipe) stops all loops of an
 // invocation after 65535 iterations in all; a real GPU never does. Non-zero: an error.
+// Replaced at pipeline creation (gpu::status::TILED_LOOP_CUT).
 const ST_CUT: u32 = 9u;
 // coarse-raster batches (workgroups) of this frame
 const ST_BATCHES: u32 = 10u;
