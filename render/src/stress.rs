@@ -556,7 +556,10 @@ fn render_all(m: Method, scene: &Scene, cams: &[Camera]) -> Result<(Vec<HitBuffe
     ));
     match r {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(format!("error: {e:#}")),
+        Ok(Err(e)) => Err(match crate::gpu::status::not_run_reason(&e) {
+            Some(r) => format!("not run: {r}"),
+            None => format!("error: {e:#}"),
+        }),
         Err(p) => Err(format!("panic: {}", panic_text(p))),
     }
 }

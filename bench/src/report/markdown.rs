@@ -50,6 +50,7 @@ fn ms(r: Option<&Row>) -> String {
     match r {
         Some(r) if r.ok() => format!("{:.3}", r.render_median_ms),
         Some(r) if r.status.starts_with("skipped") => "skipped".into(),
+        Some(r) if super::row_status::is_not_run(&r.status) => "not run".into(),
         Some(_) => "failed".into(),
         None => "not run".into(),
     }

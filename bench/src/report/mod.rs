@@ -15,6 +15,7 @@ pub mod machine;
 pub mod markdown;
 pub mod plots;
 pub mod results;
+pub mod row_status;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -288,7 +289,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 Err(e) => {
                     for (v, _) in &cams {
                         let mut r = base_row(v);
-                        r.status = format!("failed: {e:#}");
+                        row_status::set_failed(&mut r, &e);
                         res.rows.push(r);
                     }
                     pb.println(format!("{} on {}: {e:#}", m.name(), scene.name));
@@ -357,10 +358,10 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     }
                     Ok(())
                 })();
-                r.status = match outcome {
-                    Ok(()) => "ok".into(),
-                    Err(e) => format!("failed: {e:#}"),
-                };
+                match outcome {
+                    Ok(()) => r.status = "ok".into(),
+                    Err(e) => row_status::set_failed(&mut r, &e),
+                }
                 res.rows.push(r);
             }
             pb.inc(1);
@@ -443,9 +444,22 @@ fn sweep(
                 }
             };
             let build_ms = p.build_info().build_ms;
-            let hb = p.render(&cam)?;
+            // a kernel that stopped early (loops cut on lavapipe) gives no point
+            let run = p
+                .render(&cam)
+                .and_then(|hb| Ok((hb, p.time(&cam, a.warmup, a.reps.min(5))?)));
+            let (hb, t) = match run {
+                Err(e) if render::gpu::status::not_run_reason(&e).is_some() => {
+                    pb.println(format!(
+                        "sweep: {} on {}: not run: {e}",
+                        m.name(),
+                        scene.name
+                    ));
+                    continue;
+                }
+                r => r?,
+            };
             let errors = compare(&hb, &reference).errors;
-            let t = p.time(&cam, a.warmup, a.reps.min(5))?;
             out.push(SweepPoint {
                 method: m.name(),
                 scene: scene.name.clone(),
@@ -492,7 +506,7 @@ fn plan_off_run(
     })();
     p.status = match outcome {
         Ok(()) => "ok".into(),
-        Err(e) => format!("failed: {e:#}"),
+        Err(e) => render::gpu::status::status_of(&e),
     };
     p
 }

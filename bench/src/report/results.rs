@@ -15,7 +15,8 @@ pub struct Row {
     /// "reference", "ray caster" or "rasterizer".
     pub family: String,
     pub gpu: bool,
-    /// "ok", or why the row has no figures ("skipped: ...", "failed: ...").
+    /// "ok", or why the row has no figures ("skipped: ...", "not run: ..." where a GPU
+    /// kernel stopped early, "failed: ...").
     pub status: String,
     /// How `render_*` was timed: wall, gpu-timestamp, wall-submit-wait.
     pub clock: String,
