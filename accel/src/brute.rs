@@ -26,12 +26,20 @@ pub fn intersect_all(tris: &Triangles, ray: &Ray) -> Hit {
 }
 
 pub fn intersect_all_with<T: TriangleTest>(tris: &Triangles, ray: &Ray) -> Hit {
+    trace_all::<T, false>(tris, ray)
+}
+
+/// Every triangle in order; with `ANY`, stops at the first hit in the ray's range.
+pub fn trace_all<T: TriangleTest, const ANY: bool>(tris: &Triangles, ray: &Ray) -> Hit {
     let test = T::for_ray(ray);
-    let mut best = Hit::NONE;
+    let mut best = Hit::start(ray);
     for i in 0..tris.len() as u32 {
         test.test(tris, i, ray, &mut best);
+        if ANY && best.is_hit() {
+            break;
+        }
     }
-    best
+    best.or_none()
 }
 
 impl Accel for Brute {
@@ -42,6 +50,12 @@ impl Accel for Brute {
         match isect {
             Isect::MollerTrumbore => intersect_all_with::<MollerTrumbore>(tris, ray),
             Isect::Watertight => intersect_all_with::<Watertight>(tris, ray),
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => trace_all::<MollerTrumbore, true>(tris, ray),
+            Isect::Watertight => trace_all::<Watertight, true>(tris, ray),
         }
     }
     fn flat(&self) -> Option<&crate::layout::FlatTree> {

@@ -504,14 +504,20 @@ impl Bvh {
 
     /// [`Bvh::intersect_flat`] with the chosen triangle test.
     pub fn intersect_flat_with<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.trace_flat::<T, false>(tris, ray)
+    }
+
+    /// The traversal of [`Bvh::intersect_flat`]; with `ANY`, it returns at the first
+    /// hit in the ray's range (occlusion).
+    pub fn trace_flat<T: TriangleTest, const ANY: bool>(&self, tris: &Triangles, ray: &Ray) -> Hit {
         let test = T::for_ray(ray);
         let nodes = &self.tree.nodes;
-        let mut best = Hit::NONE;
+        let mut best = Hit::start(ray);
         let Some(root) = nodes.first() else {
-            return best;
+            return Hit::NONE;
         };
         if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
-            return best;
+            return Hit::NONE;
         }
         let mut stack = [(0u32, 0.0f32); STACK_SIZE];
         let mut sp = 0usize;
@@ -548,6 +554,9 @@ impl Bvh {
             } else {
                 for &id in &self.tree.prims[first..first + n.count() as usize] {
                     test.test(tris, id, ray, &mut best);
+                    if ANY && best.is_hit() {
+                        return best;
+                    }
                 }
             }
             // Pop the next node that `ray_box(.., prune_t(best.t))` would still accept
@@ -556,7 +565,7 @@ impl Bvh {
             let limit = pop_limit(best.t);
             loop {
                 if sp == 0 {
-                    return best;
+                    return best.or_none();
                 }
                 sp -= 1;
                 let (node, entry) = stack[sp];
@@ -577,6 +586,12 @@ impl Accel for Bvh {
         match isect {
             Isect::MollerTrumbore => self.intersect_flat_with::<MollerTrumbore>(tris, ray),
             Isect::Watertight => self.intersect_flat_with::<Watertight>(tris, ray),
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.trace_flat::<MollerTrumbore, true>(tris, ray),
+            Isect::Watertight => self.trace_flat::<Watertight, true>(tris, ray),
         }
     }
     fn flat(&self) -> Option<&FlatTree> {
@@ -626,10 +641,16 @@ impl BvhObvhs {
     /// rounding padding on the exit distance, so a ray grazing a box face within an
     /// ulp or so could in principle lose a hit there; none showed in the tests.
     pub fn intersect_obvhs(&self, tris: &Triangles, ray: &Ray) -> Hit {
-        let mut best = Hit::NONE;
+        self.trace_obvhs::<false>(tris, ray)
+    }
+
+    /// obvhs's traversal of [`BvhObvhs::intersect_obvhs`]; with `ANY`, the leaf
+    /// callback stops it at the first hit in the ray's range (occlusion).
+    pub fn trace_obvhs<const ANY: bool>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        let mut best = Hit::start(ray);
         let bvh = &self.tree.bvh;
         if bvh.nodes.is_empty() {
-            return best;
+            return Hit::NONE;
         }
         // Built field by field: `obvhs::ray::Ray::new` clamps 1/dir to 1/EPSILON for
         // small components, which would not be the ray our box test sees.
@@ -638,7 +659,8 @@ impl BvhObvhs {
             direction: ray.dir.into(),
             inv_direction: ray.inv_dir.into(),
             tmin: 0.0,
-            tmax: f32::INFINITY,
+            // what the leaf callback sets after a hit; +inf for a camera ray
+            tmax: (best.t * (1.0 + 2.0 * SLAB_GAMMA3)).next_up(),
         };
         let mut leaf = |node: &Bvh2Node, r: &mut obvhs::ray::Ray, _: &mut RayHit| {
             for p in node.first_index..node.first_index + node.prim_count {
@@ -647,7 +669,7 @@ impl BvhObvhs {
                     .for_each_triangle(prim, |id| test_triangle(tris, id, ray, &mut best));
             }
             r.tmax = (best.t * (1.0 + 2.0 * SLAB_GAMMA3)).next_up();
-            true
+            !(ANY && best.is_hit())
         };
         let mut hit = RayHit::none();
         // obvhs's traversal pushes at most one entry per level, `depth` in all. Its
@@ -661,7 +683,7 @@ impl BvhObvhs {
             let mut stack = HeapStack::<u32>::new_with_capacity(self.depth as usize + 1);
             bvh.ray_traverse_dynamic(&mut stack, oray, &mut hit, &mut leaf);
         }
-        best
+        best.or_none()
     }
 }
 
@@ -670,37 +692,47 @@ impl BvhObvhs {
     /// conservative `ray_box` (Ize 2013: padded exit distance, zero direction
     /// components handled) instead of obvhs's slab test, and the chosen triangle test.
     pub fn intersect_robust<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> Hit {
+        self.trace_robust::<T, false>(tris, ray)
+    }
+
+    /// [`BvhObvhs::intersect_robust`]; with `ANY`, it returns at the first hit in the
+    /// ray's range (occlusion).
+    pub fn trace_robust<T: TriangleTest, const ANY: bool>(
+        &self,
+        tris: &Triangles,
+        ray: &Ray,
+    ) -> Hit {
         // A fixed stack where the tree fits it (one entry per level), else the heap.
         if (self.depth as usize) < STACK_SIZE {
             let mut stack = ArrayStack {
                 a: [(0, 0.0); STACK_SIZE],
                 n: 0,
             };
-            self.robust_with_stack::<T, _>(tris, ray, &mut stack)
+            self.robust_with_stack::<T, _, ANY>(tris, ray, &mut stack)
         } else {
             let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
-            self.robust_with_stack::<T, _>(tris, ray, &mut stack)
+            self.robust_with_stack::<T, _, ANY>(tris, ray, &mut stack)
         }
     }
 
-    fn robust_with_stack<T: TriangleTest, S: EntryStack>(
+    fn robust_with_stack<T: TriangleTest, S: EntryStack, const ANY: bool>(
         &self,
         tris: &Triangles,
         ray: &Ray,
         stack: &mut S,
     ) -> Hit {
         let test = T::for_ray(ray);
-        let mut best = Hit::NONE;
+        let mut best = Hit::start(ray);
         let nodes = &self.tree.bvh.nodes;
         let boxed = |n: &Bvh2Node, t_max: f32| {
             let b = n.aabb();
             ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
         };
         let Some(root) = nodes.first() else {
-            return best;
+            return Hit::NONE;
         };
         if boxed(root, prune_t(best.t)).is_none() {
-            return best;
+            return Hit::NONE;
         }
         let mut cur = 0usize;
         loop {
@@ -735,12 +767,15 @@ impl BvhObvhs {
                     let prim = self.tree.bvh.primitive_indices[p as usize];
                     self.tree
                         .for_each_triangle(prim, |id| test.test(tris, id, ray, &mut best));
+                    if ANY && best.is_hit() {
+                        return best;
+                    }
                 }
             }
             let limit = pop_limit(best.t);
             loop {
                 let Some((node, entry)) = stack.pop() else {
-                    return best;
+                    return best.or_none();
                 };
                 if entry <= limit {
                     cur = node as usize;
@@ -797,6 +832,12 @@ impl Accel for BvhObvhs {
         match isect {
             Isect::MollerTrumbore => self.intersect_obvhs(tris, ray),
             Isect::Watertight => self.intersect_robust::<Watertight>(tris, ray),
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.trace_obvhs::<true>(tris, ray),
+            Isect::Watertight => self.trace_robust::<Watertight, true>(tris, ray),
         }
     }
     fn flat(&self) -> Option<&FlatTree> {

@@ -8,22 +8,35 @@
 use crate::geom::{Aabb, Triangles};
 use glam::Vec3;
 
-/// A ray `origin + t * dir`, `t` in `(0, t_max)`. `dir` need not be unit length: the
-/// cameras use `forward + sx*right + sy*up`, so `t` is the eye-space depth.
+/// A ray `origin + t * dir`; hits count for `t` in `(max(0, t_min), t_max]` (Embree's
+/// convention: `tnear < t <= tfar`). `dir` need not be unit length: the cameras use
+/// `forward + sx*right + sy*up`, so `t` is the eye-space depth.
 #[derive(Clone, Copy, Debug)]
 pub struct Ray {
     pub origin: Vec3,
     pub dir: Vec3,
     /// `1 / dir` per component (±inf for zero components).
     pub inv_dir: Vec3,
+    /// Hits at `t <= t_min` do not count (0 for camera rays).
+    pub t_min: f32,
+    /// Hits at `t > t_max` do not count (`+inf` for camera rays). A NaN range (or an
+    /// empty one, `t_max <= t_min`) hits nothing.
+    pub t_max: f32,
 }
 
 impl Ray {
+    /// A ray over `(0, inf)`.
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
+        Ray::segment(origin, dir, 0.0, f32::INFINITY)
+    }
+    /// A ray over `(t_min, t_max]`.
+    pub fn segment(origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Self {
         Ray {
             origin,
             dir,
             inv_dir: Vec3::ONE / dir,
+            t_min,
+            t_max,
         }
     }
     /// Octant of the direction: bit k set when component k is negative.
@@ -53,6 +66,25 @@ impl Hit {
     };
     pub fn is_hit(&self) -> bool {
         self.prim != Hit::NONE_ID
+    }
+    /// Where every traversal starts: no hit yet, at the ray's `t_max` (so a hit is kept
+    /// only when `t <= t_max`, and boxes beyond `t_max` are pruned). [`Hit::NONE`] for a
+    /// camera ray; finish with [`Hit::or_none`].
+    #[inline(always)]
+    pub fn start(ray: &Ray) -> Hit {
+        Hit {
+            t: ray.t_max,
+            ..Hit::NONE
+        }
+    }
+    /// `self` when it is a hit, else [`Hit::NONE`] (whatever `t` the search ended at).
+    #[inline(always)]
+    pub fn or_none(self) -> Hit {
+        if self.is_hit() {
+            self
+        } else {
+            Hit::NONE
+        }
     }
     /// The total order of hits: nearer first, then lower triangle id.
     #[inline(always)]
@@ -98,7 +130,7 @@ pub fn ray_aabb(ray: &Ray, b: &Aabb, t_max: f32) -> Option<f32> {
 }
 
 /// Möller–Trumbore, two-sided, in f32 with a fixed order of operations (see the WGSL
-/// mirror). Returns `(t, u, v)` for a hit with `t > 0`; `u`, `v` are the barycentric
+/// mirror). Returns `(t, u, v)` for a hit with `t > max(0, ray.t_min)`; `u`, `v` are the barycentric
 /// weights of vertices 1 and 2.
 #[inline(always)]
 pub fn ray_triangle(ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
@@ -121,7 +153,7 @@ pub fn ray_triangle(ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32
         return None;
     }
     let t = dot(e2, q) * inv;
-    if t > 0.0 && t.is_finite() {
+    if t > 0.0 && t > ray.t_min && t.is_finite() {
         Some((t, u, v))
     } else {
         None
@@ -164,6 +196,24 @@ pub fn prune_t(best_t: f32) -> f32 {
 #[inline(always)]
 pub fn pop_limit(best_t: f32) -> f32 {
     prune_t(best_t) * (1.0 + 2.0 * SLAB_GAMMA3)
+}
+
+/// The two queries of a ray: the closest hit, or any hit (occlusion, where a traversal
+/// stops at the first hit it finds in the ray's range).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Query {
+    #[default]
+    Closest,
+    Any,
+}
+
+impl Query {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Query::Closest => "closest",
+            Query::Any => "any",
+        }
+    }
 }
 
 /// Which ray/triangle test a caster uses: the method-name suffix (`+watertight`).
@@ -307,7 +357,7 @@ impl Watertight {
         let t_scaled = u * az + v * bz + w * cz;
         let rcp = 1.0 / det;
         let t = t_scaled * rcp;
-        if !(t > 0.0 && t.is_finite()) {
+        if !(t > 0.0 && t > ray.t_min && t.is_finite()) {
             return None;
         }
         let (bu, bv) = (v * rcp, w * rcp);

@@ -192,6 +192,12 @@ impl Accel for KdTree {
             Isect::Watertight => intersect_tree_with::<Watertight>(&self.tree, tris, ray),
         }
     }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => trace_tree::<MollerTrumbore, true>(&self.tree, tris, ray),
+            Isect::Watertight => trace_tree::<Watertight, true>(&self.tree, tris, ray),
+        }
+    }
     fn flat(&self) -> Option<&FlatTree> {
         Some(&self.tree)
     }
@@ -210,11 +216,21 @@ pub fn intersect_tree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
 
 /// [`intersect_tree`] with the chosen triangle test.
 pub fn intersect_tree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    trace_tree::<T, false>(tree, tris, ray)
+}
+
+/// The traversal of [`intersect_tree`]; with `ANY`, it returns at the first hit in the
+/// ray's range (occlusion).
+pub fn trace_tree<T: TriangleTest, const ANY: bool>(
+    tree: &FlatTree,
+    tris: &Triangles,
+    ray: &Ray,
+) -> Hit {
     let test = T::for_ray(ray);
     let nodes = &tree.nodes;
-    let mut best = Hit::NONE;
+    let mut best = Hit::start(ray);
     if nodes.is_empty() {
-        return best;
+        return Hit::NONE;
     }
     let mut stack = [0u32; STACK_SIZE];
     let mut sp = 1usize;
@@ -230,6 +246,9 @@ pub fn intersect_tree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, r
                 let f = first as usize;
                 for &id in &tree.prims[f..f + node.count() as usize] {
                     test.test(tris, id, ray, &mut best);
+                    if ANY && best.is_hit() {
+                        return best;
+                    }
                 }
             }
             NodeKind::Internal => {
@@ -245,7 +264,7 @@ pub fn intersect_tree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, r
             NodeKind::Triangle => {}
         }
     }
-    best
+    best.or_none()
 }
 
 // ---------------------------------------------------------------------------------

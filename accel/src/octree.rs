@@ -145,14 +145,24 @@ pub fn intersect_octree(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
 
 /// [`intersect_octree`] with the chosen triangle test.
 pub fn intersect_octree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    trace_octree::<T, false>(tree, tris, ray)
+}
+
+/// The traversal of [`intersect_octree`]; with `ANY`, it returns at the first hit in
+/// the ray's range (occlusion).
+pub fn trace_octree<T: TriangleTest, const ANY: bool>(
+    tree: &FlatTree,
+    tris: &Triangles,
+    ray: &Ray,
+) -> Hit {
     let test = T::for_ray(ray);
-    let mut best = Hit::NONE;
+    let mut best = Hit::start(ray);
     let nodes = &tree.nodes;
     let Some(root) = nodes.first() else {
-        return best;
+        return Hit::NONE;
     };
     let Some(t_root) = ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)) else {
-        return best;
+        return Hit::NONE;
     };
     let oct = ray.octant();
     // (node, entry distance of its box when it was pushed)
@@ -172,6 +182,9 @@ pub fn intersect_octree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles,
         if node.kind() == NodeKind::Leaf {
             for &id in &tree.prims[first..first + count] {
                 test.test(tris, id, ray, &mut best);
+                if ANY && best.is_hit() {
+                    return best;
+                }
             }
             continue;
         }
@@ -190,7 +203,7 @@ pub fn intersect_octree_with<T: TriangleTest>(tree: &FlatTree, tris: &Triangles,
             }
         }
     }
-    best
+    best.or_none()
 }
 
 impl Accel for Octree {
@@ -201,6 +214,12 @@ impl Accel for Octree {
         match isect {
             Isect::MollerTrumbore => intersect_octree_with::<MollerTrumbore>(&self.tree, tris, ray),
             Isect::Watertight => intersect_octree_with::<Watertight>(&self.tree, tris, ray),
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => trace_octree::<MollerTrumbore, true>(&self.tree, tris, ray),
+            Isect::Watertight => trace_octree::<Watertight, true>(&self.tree, tris, ray),
         }
     }
     fn flat(&self) -> Option<&FlatTree> {

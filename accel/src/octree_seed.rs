@@ -169,10 +169,20 @@ pub fn intersect_seed(nodes: &[Node], tris: &Triangles, ray: &Ray) -> Hit {
 
 /// [`intersect_seed`] with the chosen triangle test.
 pub fn intersect_seed_with<T: TriangleTest>(nodes: &[Node], tris: &Triangles, ray: &Ray) -> Hit {
+    trace_seed::<T, false>(nodes, tris, ray)
+}
+
+/// The traversal of [`intersect_seed`]; with `ANY`, it returns at the first hit in the
+/// ray's range (occlusion).
+pub fn trace_seed<T: TriangleTest, const ANY: bool>(
+    nodes: &[Node],
+    tris: &Triangles,
+    ray: &Ray,
+) -> Hit {
     let test = T::for_ray(ray);
-    let mut best = Hit::NONE;
+    let mut best = Hit::start(ray);
     if nodes.is_empty() {
-        return best;
+        return Hit::NONE;
     }
     // (node, next child to hand out)
     let mut stack = [(0u32, 0u32); STACK];
@@ -186,6 +196,9 @@ pub fn intersect_seed_with<T: TriangleTest>(nodes: &[Node], tris: &Triangles, ra
         } else if node.kind() == NodeKind::Leaf {
             for cell in &nodes[first as usize..(first + count) as usize] {
                 test.test(tris, cell.first, ray, &mut best);
+                if ANY && best.is_hit() {
+                    return best;
+                }
             }
             top -= 1;
         } else {
@@ -198,7 +211,7 @@ pub fn intersect_seed_with<T: TriangleTest>(nodes: &[Node], tris: &Triangles, ra
             }
         }
     }
-    best
+    best.or_none()
 }
 
 impl Accel for OctreeSeed {
@@ -211,6 +224,13 @@ impl Accel for OctreeSeed {
                 intersect_seed_with::<MollerTrumbore>(&self.tree.nodes, tris, ray)
             }
             Isect::Watertight => intersect_seed_with::<Watertight>(&self.tree.nodes, tris, ray),
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        let nodes = &self.tree.nodes;
+        match isect {
+            Isect::MollerTrumbore => trace_seed::<MollerTrumbore, true>(nodes, tris, ray),
+            Isect::Watertight => trace_seed::<Watertight, true>(nodes, tris, ray),
         }
     }
     fn flat(&self) -> Option<&FlatTree> {

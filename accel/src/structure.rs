@@ -1,7 +1,7 @@
 //! The list of structures and the one interface the renderers use.
 
 use crate::geom::Triangles;
-use crate::intersect::{Hit, Isect, Ray};
+use crate::intersect::{Hit, Isect, Query, Ray};
 use crate::layout::FlatTree;
 use crate::stats::BuildStats;
 
@@ -47,13 +47,24 @@ impl StructureKind {
 /// A built acceleration structure over a fixed set of triangles.
 pub trait Accel: Send + Sync {
     fn kind(&self) -> StructureKind;
-    /// Closest hit along `ray` in `(0, inf)` by the hit order of [`Hit::better_than`].
+    /// Closest hit along `ray` in its range `(t_min, t_max]` by the hit order of [`Hit::better_than`].
     fn intersect(&self, tris: &Triangles, ray: &Ray) -> Hit {
         self.intersect_with(tris, ray, Isect::MollerTrumbore)
     }
     /// The same with the chosen ray/triangle test; the traversal (with its
     /// conservative `ray_box`) is the same for both.
     fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit;
+    /// Any hit in the ray's range (occlusion): the traversal of [`Accel::intersect_with`]
+    /// that stops at the first triangle it finds in `(t_min, t_max]`. Returns that hit
+    /// (not necessarily the closest) or [`Hit::NONE`].
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit;
+    /// [`Accel::intersect_with`] or [`Accel::any_hit_with`] by `query`.
+    fn trace(&self, tris: &Triangles, ray: &Ray, isect: Isect, query: Query) -> Hit {
+        match query {
+            Query::Closest => self.intersect_with(tris, ray, isect),
+            Query::Any => self.any_hit_with(tris, ray, isect),
+        }
+    }
     /// The shared flat layout, where the structure has one.
     fn flat(&self) -> Option<&FlatTree>;
     fn stats(&self) -> &BuildStats;

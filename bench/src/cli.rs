@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use render::workload::Workload;
 use render::{camera_for, compare, load_scene, Method, View};
 use std::path::PathBuf;
 
@@ -39,6 +40,13 @@ struct SceneArgs {
     /// see render::plan) or off (every stage).
     #[arg(long, default_value = "on")]
     plan: String,
+    /// Rays: primary (the camera's), or shadow, ao, diffuse, random (a ray buffer
+    /// generated from Embree's primary hits; ray casters and embree only).
+    #[arg(long, default_value = "primary")]
+    workload: String,
+    /// Seed of the ray generation of --workload.
+    #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
+    seed: u64,
 }
 
 #[derive(Subcommand)]
@@ -85,6 +93,8 @@ enum Cmd {
     },
     /// Fit the cost model of the `auto` method from a report's results.json (per method ms = a + b*triangles + c*covered_pixels) and print its quality.
     FitCostModel(crate::cost_model::FitArgs),
+    /// For one scene and view, every workload (primary, shadow, ao, diffuse, random) x method: rays traced, Mrays/s, errors per ray against the reference.
+    Workloads(crate::workloads::WorkloadArgs),
     /// Build every acceleration structure for a scene and print its statistics table.
     Build {
         /// Scene (as for render).
@@ -164,6 +174,7 @@ pub fn run() -> Result<()> {
             crate::report::run(&args, assets, command)?;
         }
         Cmd::Stress(args) => crate::stress::run(&args)?,
+        Cmd::Workloads(args) => crate::workloads::run(&args, assets)?,
         Cmd::FitCostModel(args) => crate::cost_model::run(&args)?,
         Cmd::Replot { dir } => {
             let path = dir.join("results.json");
@@ -217,6 +228,10 @@ pub fn run() -> Result<()> {
             let cam = camera_for(&scene, view_of(&s)?, w, h);
             let m = Method::parse(&method)?;
             eprintln!("{}", scene.summary());
+            let workload = Workload::parse(&s.workload)?;
+            if workload != Workload::Primary {
+                return render_workload(&scene, &cam, m, workload, s.seed, &out);
+            }
             let plan = plan_of(&s, &scene, &cam)?;
             let mut r = m.prepare_with(&scene, plan.as_ref())?;
             let t0 = std::time::Instant::now();
@@ -245,6 +260,10 @@ pub fn run() -> Result<()> {
             let cam = camera_for(&scene, view, w, h);
             let m = Method::parse(&method)?;
             let r = Method::parse(&against)?;
+            let workload = Workload::parse(&s.workload)?;
+            if workload != Workload::Primary {
+                return validate_workload(&scene, &cam, (m, r), workload, s.seed, json);
+            }
             let plan = plan_of(&s, &scene, &cam)?;
             let mut prepared = m.prepare_with(&scene, plan.as_ref())?;
             let hb = prepared.render(&cam)?;
@@ -275,6 +294,83 @@ pub fn run() -> Result<()> {
                 std::process::exit(1);
             }
         }
+    }
+    Ok(())
+}
+
+fn ray_caster(m: Method, workload: Workload) -> Result<Method> {
+    if m.serves_primary_only() {
+        bail!(
+            "{} serves primary rays only; --workload {} needs a ray caster (cpu-cast:*, gpu-cast:*) or embree",
+            m.name(),
+            workload.name()
+        );
+    }
+    Ok(m)
+}
+
+/// `render --workload W` (not primary): the image of what the workload means.
+fn render_workload(
+    scene: &render::Scene,
+    cam: &render::Camera,
+    m: Method,
+    workload: Workload,
+    seed: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    let m = ray_caster(m, workload)?;
+    let w = render::workload::generate(scene, cam, workload, seed)?;
+    let mut r = m.prepare(scene)?;
+    let t0 = std::time::Instant::now();
+    let traced = r.trace(&w.rays, w.query)?;
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let hits = (0..traced.len()).filter(|&i| traced.is_hit(i)).count();
+    eprintln!(
+        "{}: {} {} rays ({} query) from {} hit points in {ms:.2} ms, {hits} hit",
+        m.name(),
+        w.len(),
+        workload.name(),
+        w.query.name(),
+        w.hit_points
+    );
+    render::hitbuffer::save_png(&render::workload_image::workload_image(&w, &traced), out)?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `validate --workload W` (not primary): per ray against the reference; exits 1 on errors.
+fn validate_workload(
+    scene: &render::Scene,
+    cam: &render::Camera,
+    (m, against): (Method, Method),
+    workload: Workload,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    let (m, against) = (ray_caster(m, workload)?, ray_caster(against, workload)?);
+    let w = render::workload::generate(scene, cam, workload, seed)?;
+    let mut a = m.prepare(scene)?;
+    let mut r = against.prepare(scene)?;
+    let (c, _) = render::ray_compare::validate(a.as_mut(), r.as_mut(), &w)?;
+    if json {
+        let v = serde_json::json!({
+            "scene": scene.name, "triangles": scene.triangle_count(), "width": cam.width,
+            "height": cam.height, "method": m.name(), "against": against.name(),
+            "workload": workload.name(), "seed": seed, "hit_points": w.hit_points,
+            "comparison": c,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} vs {} on {}: {}",
+            m.name(),
+            against.name(),
+            scene.name,
+            c.summary()
+        );
+    }
+    if c.errors() > 0 {
+        std::process::exit(1);
     }
     Ok(())
 }

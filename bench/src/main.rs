@@ -5,6 +5,7 @@ mod cli;
 mod cost_model;
 mod report;
 mod stress;
+mod workloads;
 
 fn main() {
     if let Err(e) = cli::run() {

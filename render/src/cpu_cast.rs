@@ -60,16 +60,31 @@ fn ray_triangle_f64(o: DVec3, d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<
     (t > 0.0).then_some((t, u, v))
 }
 
-/// The f64 brute-force oracle for one ray (closest hit, lower id on equal t).
+/// The f64 brute-force oracle for one ray (closest hit in the ray's range `(t_min,
+/// t_max]`, compared in f64, lower id on equal t).
 pub fn brute_f64(tris: &Triangles, ray: &accel::Ray) -> Hit {
+    brute_f64_trace(tris, ray, false)
+}
+
+/// [`brute_f64`] for an any-hit query: the first triangle (in index order) hit in the
+/// ray's range.
+pub fn brute_f64_any(tris: &Triangles, ray: &accel::Ray) -> Hit {
+    brute_f64_trace(tris, ray, true)
+}
+
+fn brute_f64_trace(tris: &Triangles, ray: &accel::Ray, any: bool) -> Hit {
     let o = ray.origin.as_dvec3();
     let d = ray.dir.as_dvec3();
+    let (t_min, t_max) = (ray.t_min as f64, ray.t_max as f64);
     let mut best: Option<(f64, f64, f64, u32)> = None;
     for i in 0..tris.len() {
         let [a, b, c] = tris.verts(i).map(|p| p.as_dvec3());
         if let Some((t, u, v)) = ray_triangle_f64(o, d, a, b, c) {
-            if best.is_none_or(|bb| t < bb.0) {
+            if t > t_min && t <= t_max && best.is_none_or(|bb| t < bb.0) {
                 best = Some((t, u, v, i as u32));
+                if any {
+                    break;
+                }
             }
         }
     }

@@ -121,7 +121,7 @@ impl Comparison {
     }
 }
 
-fn min_bary(u: f32, v: f32) -> f32 {
+pub(crate) fn min_bary(u: f32, v: f32) -> f32 {
     u.min(v).min(1.0 - u - v)
 }
 

@@ -14,8 +14,13 @@ pub mod hitbuffer;
 pub mod methods;
 pub mod plan;
 pub mod raster;
+pub mod ray_compare;
+pub mod ray_offset;
+pub mod rays;
 pub mod scene;
 pub mod stress;
+pub mod workload;
+pub mod workload_image;
 
 pub use camera::{Camera, View};
 pub use hitbuffer::{compare, Comparison, HitBuffer};

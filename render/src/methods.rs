@@ -4,8 +4,9 @@
 
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
+use crate::rays::{RayBuffer, Traced};
 use crate::scene::Scene;
-use accel::intersect::Isect;
+use accel::intersect::{Isect, Query};
 use accel::{BuildStats, StructureKind};
 use anyhow::Result;
 use std::time::Instant;
@@ -105,6 +106,20 @@ impl Method {
                     | Method::GpuRasterTiled
             ),
         }
+    }
+
+    /// Whether the method draws the camera's view only and cannot trace a ray buffer:
+    /// the rasterizers, and `auto` (which picks among them by a primary-ray cost model).
+    /// [`Renderer::trace`] of such a method is an error.
+    pub fn serves_primary_only(&self) -> bool {
+        matches!(
+            self,
+            Method::CpuRaster
+                | Method::GpuRasterTriangle
+                | Method::HwRaster
+                | Method::GpuRasterTiled
+                | Method::Auto
+        )
     }
 
     /// Builds what the method needs for `scene` (structure, GPU buffers).
@@ -252,6 +267,40 @@ pub trait Renderer {
             wall_ms: ms,
         })
     }
+    /// Traces a ray buffer: closest hit (a HitBuffer of `rays x 1`) or any hit (a bit
+    /// per ray). Rays that are not [`valid`](crate::rays::RayEntry::is_valid) are misses.
+    /// Ray casters and Embree implement it; the default is the error of a method that
+    /// serves primary rays only ([`Method::serves_primary_only`]).
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let _ = (rays, query);
+        anyhow::bail!(
+            "this method serves primary rays only (it rasterizes the camera's view); trace ray buffers with a ray caster or embree"
+        )
+    }
+    /// Times `reps` traces of `rays` after `warmup` untimed ones, with the contract of
+    /// [`Renderer::time`] (GPU methods: timestamps, no read-back).
+    fn time_trace(
+        &mut self,
+        rays: &RayBuffer,
+        query: Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        for _ in 0..warmup {
+            self.trace(rays, query)?;
+        }
+        let mut ms = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            std::hint::black_box(self.trace(rays, query)?);
+            ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(Timings {
+            clock: Clock::Wall,
+            render_ms: ms.clone(),
+            wall_ms: ms,
+        })
+    }
     fn build_info(&self) -> BuildInfo;
     /// Takes the stage plan for the frames that follow (`None`: plan off, every stage).
     /// Called outside timing, once per view; it may build pipelines or a structure. The
@@ -282,10 +331,13 @@ impl Renderer for EmbreeRenderer {
     fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
         Ok(self.scene.render(cam))
     }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        Ok(self.scene.trace(rays, query))
+    }
     fn build_info(&self) -> BuildInfo {
         BuildInfo {
             build_ms: self.scene.build_ms,
-            notes: "Embree 4 BVH, RTC_SCENE_FLAG_ROBUST, rtcIntersect1 per pixel".into(),
+            notes: "Embree 4 BVH, RTC_SCENE_FLAG_ROBUST, rtcIntersect1 per pixel (rtcOccluded1 for any-hit rays)".into(),
             ..Default::default()
         }
     }
@@ -306,6 +358,12 @@ impl Renderer for CpuCastRenderer {
             &self.tris,
             self.isect,
         ))
+    }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let (accel, tris, isect) = (self.accel.as_ref(), &self.tris, self.isect);
+        Ok(crate::rays::trace_cpu(rays, query, |r| {
+            accel.trace(tris, r, isect, query)
+        }))
     }
     fn build_info(&self) -> BuildInfo {
         let s = self.accel.stats();
@@ -339,6 +397,13 @@ impl Renderer for BruteF64Renderer {
         let tris = &self.tris;
         Ok(crate::cpu_cast::cast_rows(cam, |r| {
             crate::cpu_cast::brute_f64(tris, r)
+        }))
+    }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let tris = &self.tris;
+        Ok(crate::rays::trace_cpu(rays, query, |r| match query {
+            Query::Closest => crate::cpu_cast::brute_f64(tris, r),
+            Query::Any => crate::cpu_cast::brute_f64_any(tris, r),
         }))
     }
     fn build_info(&self) -> BuildInfo {

@@ -238,6 +238,22 @@ impl Renderer for PlannedCast {
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.active().time(cam, warmup, reps)
     }
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.active().trace(rays, query)
+    }
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.active().time_trace(rays, query, warmup, reps)
+    }
     fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
         self.plan_on = plan.is_some();
         self.skip = plan
@@ -306,6 +322,22 @@ impl Renderer for NoPlan {
     }
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.inner.time(cam, warmup, reps)
+    }
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.inner.trace(rays, query)
+    }
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.inner.time_trace(rays, query, warmup, reps)
     }
     fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
         self.plan_on = plan.is_some();

@@ -31,6 +31,8 @@ use accel::{StructureKind, Triangles};
 use anyhow::{bail, Context, Result};
 use std::time::Instant;
 
+mod rays;
+
 /// The structures with a GPU kernel, in report order (`bvh-obvhs` has no flat layout).
 pub const STRUCTURES: [StructureKind; 5] = [
     StructureKind::Brute,
@@ -113,6 +115,9 @@ pub struct CastOptions {
     pub workgroup: (u32, u32),
     /// The ray/triangle test (the method-name suffix `+watertight`).
     pub isect: Isect,
+    /// Ray-buffer traces: at most this many rays per dispatch (`None`: what one storage
+    /// binding holds). Smaller values are for tests of the split.
+    pub max_rays_per_dispatch: Option<u32>,
 }
 
 impl Default for CastOptions {
@@ -121,6 +126,7 @@ impl Default for CastOptions {
             stack_size: None,
             workgroup: (8, 8),
             isect: Isect::MollerTrumbore,
+            max_rays_per_dispatch: None,
         }
     }
 }
@@ -154,6 +160,7 @@ pub struct GpuCastRenderer {
     upload_ms: f64,
     stats: accel::BuildStats,
     last_overflows: u32,
+    rays: rays::RayState,
 }
 
 impl GpuCastRenderer {
@@ -298,6 +305,7 @@ impl GpuCastRenderer {
             upload_ms,
             stats,
             last_overflows: 0,
+            rays: Default::default(),
         })
     }
 
@@ -489,6 +497,24 @@ impl Renderer for GpuCastRenderer {
             return Err(self.overflow_error());
         }
         Ok(ft.timings)
+    }
+
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.trace_rays(rays, query)
+    }
+
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.time_trace_rays(rays, query, warmup, reps)
     }
 
     fn build_info(&self) -> BuildInfo {

@@ -28,6 +28,13 @@ const WATERTIGHT: u32 = 0u;
 // The watertight test's per-ray set-up, made once per ray in `main`.
 var<private> WT_RAY: WtRay;
 
+// Replaced at pipeline creation: 1 for an any-hit (occlusion) query, where every
+// traversal returns at its first hit (cast_rays.wgsl), 0 for the closest hit.
+const ANY_HIT: u32 = 0u;
+// The ray's range (t_min, t_max]: (0, inf) for camera rays, set per ray by main_rays.
+var<private> RAY_T_MIN: f32 = 0.0;
+var<private> RAY_T_MAX: f32;
+
 // Replaced at pipeline creation with accel::intersect::T_MAX_SLACK (CPU bits).
 const T_MAX_SLACK: f32 = 1.0;
 
@@ -51,13 +58,14 @@ fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
     } else {
         h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
     }
-    if h.x > 0.0 && better_than(*best, h.x, id) {
+    if h.x > RAY_T_MIN && better_than(*best, h.x, id) {
         *best = Hit(h.x, h.y, h.z, id);
     }
 }
 
+// Where every traversal starts: no hit yet, at the ray's t_max (accel's Hit::start).
 fn no_hit() -> Hit {
-    return Hit(params.inf, 0.0, 0.0, NONE_ID);
+    return Hit(RAY_T_MAX, 0.0, 0.0, NONE_ID);
 }
 
 @compute @workgroup_size(WG_X, WG_Y)
@@ -65,6 +73,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
     let rg = params.rg;
     F32_INF = params.inf;
     SLAB_PAD = params.slab_pad;
+    RAY_T_MAX = params.inf;
     if gid.x >= rg.width || gid.y >= rg.height {
         return;
     }

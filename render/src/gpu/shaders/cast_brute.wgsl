@@ -4,6 +4,9 @@ fn trace(ray: Ray) -> Hit {
     var best = no_hit();
     for (var i = 0u; i < params.n_tris; i++) {
         test_triangle(i, ray, &best);
+        if ANY_HIT == 1u && best.prim != NONE_ID {
+            return best;
+        }
     }
     return best;
 }

@@ -51,6 +51,9 @@ fn trace(ray: Ray) -> Hit {
             let count = node_count(n.packed);
             for (var k = first; k < first + count; k++) {
                 test_triangle(prims[k], ray, &best);
+                if ANY_HIT == 1u && best.prim != NONE_ID {
+                    return best;
+                }
             }
         }
         // Pop the next node that ray_box(.., prune_t(best.t)) would still accept: its

@@ -25,6 +25,9 @@ fn trace(ray: Ray) -> Hit {
             let count = node_count(node.packed);
             for (var k = first; k < first + count; k++) {
                 test_triangle(prims[k], ray, &best);
+                if ANY_HIT == 1u && best.prim != NONE_ID {
+                    return best;
+                }
             }
         } else if kind == KIND_INTERNAL {
             let neg = ray.dir[node_tag(node.packed)] < 0.0;

@@ -36,6 +36,9 @@ fn trace(ray: Ray) -> Hit {
         if node_kind(node.packed) == KIND_LEAF {
             for (var k = first; k < first + count; k++) {
                 test_triangle(prims[k], ray, &best);
+                if ANY_HIT == 1u && best.prim != NONE_ID {
+                    return best;
+                }
             }
             continue;
         }

@@ -25,6 +25,9 @@ fn trace(ray: Ray) -> Hit {
         } else if node_kind(node.packed) == KIND_LEAF {
             for (var c = node.first; c < node.first + count; c++) {
                 test_triangle(nodes[c].first, ray, &best);
+                if ANY_HIT == 1u && best.prim != NONE_ID {
+                    return best;
+                }
             }
             top -= 1u;
         } else {
