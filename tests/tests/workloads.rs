@@ -54,7 +54,12 @@ fn primary_ray_buffer_is_the_camera_path() {
                 let hb = closest(r.trace(&rays, Query::Closest).unwrap());
                 assert_eq!(hb.len(), img.len());
                 assert_eq!(
-                    (hb.prim == img.prim, hb.t == img.t, hb.u == img.u, hb.v == img.v),
+                    (
+                        hb.prim == img.prim,
+                        hb.t == img.t,
+                        hb.u == img.u,
+                        hb.v == img.v
+                    ),
                     (true, true, true, true),
                     "{} on {} {}: the primary ray buffer differs from the camera path",
                     m.name(),
@@ -109,12 +114,17 @@ fn every_caster_on_every_workload() {
                 assert_eq!(c.errors_beyond_cracks(), 0, "{what}: {}", c.summary());
                 let cl = r.trace(&w.rays, Query::Closest).unwrap();
                 let any = r.trace(&w.rays, Query::Any).unwrap();
-                let mismatched = (0..w.len()).filter(|&i| cl.is_hit(i) != any.is_hit(i)).count();
+                let mismatched = (0..w.len())
+                    .filter(|&i| cl.is_hit(i) != any.is_hit(i))
+                    .count();
                 assert_eq!(mismatched, 0, "{what}: any hit disagrees with closest hit");
                 if let Method::CpuCast(_, isect) = m {
                     let (bc, ba) = &brute_results[isect as usize][k];
                     assert_eq!(
-                        same_bits(&cl.clone().closest().unwrap(), &bc.clone().closest().unwrap()),
+                        same_bits(
+                            &cl.clone().closest().unwrap(),
+                            &bc.clone().closest().unwrap()
+                        ),
                         0,
                         "{what}: closest hits differ from cpu-cast:brute"
                     );
@@ -126,7 +136,8 @@ fn every_caster_on_every_workload() {
             let hb = closest(embree.trace(&w.rays, Query::Closest).unwrap());
             let c = compare_closest(w, &hb, &hb).unwrap();
             assert_eq!(
-                c.self_intersections, 0,
+                c.self_intersections,
+                0,
                 "embree: {} {} rays hit their own triangle",
                 scene.name,
                 w.workload.name()
@@ -171,12 +182,20 @@ fn casters_against_brute_f64() {
 #[test]
 fn invalid_and_clipped_rays() {
     let scene = load_scene("sphere:2000", None).unwrap();
-    let (o, d) = (glam::Vec3::new(0.1, 0.2, 5.0), glam::Vec3::new(0.0, 0.0, -1.0));
+    let (o, d) = (
+        glam::Vec3::new(0.1, 0.2, 5.0),
+        glam::Vec3::new(0.0, 0.0, -1.0),
+    );
     let nan = f32::NAN;
     let bad = [
         RayEntry::new(o, d, 0.0, 0.0),
         RayEntry::new(o, glam::Vec3::new(nan, 0.0, -1.0), 0.0, f32::INFINITY),
-        RayEntry::new(glam::Vec3::new(0.0, f32::INFINITY, 5.0), d, 0.0, f32::INFINITY),
+        RayEntry::new(
+            glam::Vec3::new(0.0, f32::INFINITY, 5.0),
+            d,
+            0.0,
+            f32::INFINITY,
+        ),
         RayEntry::new(o, d, -1.0, f32::INFINITY),
         RayEntry::new(o, d, nan, f32::INFINITY),
         RayEntry::new(o, d, 0.0, nan),
@@ -212,7 +231,10 @@ fn invalid_and_clipped_rays() {
         for i in 0..rays.len() {
             assert_eq!(
                 (cl.prim[i] != HitBuffer::NONE, any.get(i)),
-                (want.prim[i] != HitBuffer::NONE, want.prim[i] != HitBuffer::NONE),
+                (
+                    want.prim[i] != HitBuffer::NONE,
+                    want.prim[i] != HitBuffer::NONE
+                ),
                 "{} ray {i} ({:?})",
                 m.name(),
                 rays.rays[i]
@@ -289,9 +311,14 @@ fn ray_buffers_split_over_dispatches() {
     }
     let cornell = load_scene("cornell", None).unwrap();
     let big = {
-        let mut b = generate(&cornell, &camera_for(&cornell, View::Base, 1024, 1024), Workload::Random, SEED)
-            .unwrap()
-            .rays;
+        let mut b = generate(
+            &cornell,
+            &camera_for(&cornell, View::Base, 1024, 1024),
+            Workload::Random,
+            SEED,
+        )
+        .unwrap()
+        .rays;
         b.rays.truncate(per + 1000);
         while b.rays.len() < per + 1000 {
             let e = b.rays[b.rays.len() % 1000];
@@ -299,10 +326,13 @@ fn ray_buffers_split_over_dispatches() {
         }
         b
     };
-    let mut g = GpuCastRenderer::with_options(&cornell.triangles(), kind, CastOptions::default()).unwrap();
+    let mut g =
+        GpuCastRenderer::with_options(&cornell.triangles(), kind, CastOptions::default()).unwrap();
     let got = g.trace(&big, Query::Any).unwrap();
     assert_eq!(g.ray_dispatches(), 2);
-    let mut cpu = Method::CpuCast(kind, Default::default()).prepare(&cornell).unwrap();
+    let mut cpu = Method::CpuCast(kind, Default::default())
+        .prepare(&cornell)
+        .unwrap();
     assert_eq!(got, cpu.trace(&big, Query::Any).unwrap());
 }
 
@@ -318,7 +348,12 @@ fn generation_is_deterministic() {
         assert!(a.len() > 0, "{}", wl.name());
         if wl != Workload::Primary {
             let c = generate(&scene, &cam, wl, SEED + 1).unwrap();
-            assert_ne!(a.rays.bytes(), c.rays.bytes(), "{}: the seed changes nothing", wl.name());
+            assert_ne!(
+                a.rays.bytes(),
+                c.rays.bytes(),
+                "{}: the seed changes nothing",
+                wl.name()
+            );
         }
         let per_point = match wl {
             Workload::Ao => render::workload::AO_RAYS,
@@ -333,12 +368,65 @@ fn generation_is_deterministic() {
     // `random` needs no Embree: its bits depend only on ChaCha8 and IEEE arithmetic,
     // so they are pinned (FNV-1a of the bytes), the same on every machine.
     let r = generate(&scene, &cam, Workload::Random, SEED).unwrap();
-    let fnv = r
-        .rays
-        .bytes()
-        .iter()
-        .fold(0xcbf29ce484222325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3));
-    assert_eq!(fnv, RANDOM_FNV, "random rays of knot:3000 at {W}x{H}, seed {SEED}: {fnv:#x}");
+    let fnv = r.rays.bytes().iter().fold(0xcbf29ce484222325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    });
+    assert_eq!(
+        fnv, RANDOM_FNV,
+        "random rays of knot:3000 at {W}x{H}, seed {SEED}: {fnv:#x}"
+    );
 }
 
 const RANDOM_FNV: u64 = 0x4bf6_e788_c9a7_cf20;
+
+/// The WGSL `RayIn` is `rays::RayEntry` byte for byte, and every ray kernel (each
+/// structure, test and query) is valid WGSL.
+#[test]
+fn ray_kernels_are_valid_and_ray_in_matches_ray_entry() {
+    use render::accel::intersect::Isect;
+    use render::gpu::cast::rays::kernel_wgsl_rays;
+    for &k in render::gpu::cast::STRUCTURES.iter() {
+        for isect in Isect::ALL {
+            for q in [Query::Closest, Query::Any] {
+                let src = kernel_wgsl_rays(k, 5, isect, q).unwrap();
+                assert!(src.contains(&format!(
+                    "const ANY_HIT: u32 = {}u;",
+                    (q == Query::Any) as u32
+                )));
+                let module = naga::front::wgsl::parse_str(&src)
+                    .unwrap_or_else(|e| panic!("{}: {}", k.name(), e.emit_to_string(&src)));
+                naga::valid::Validator::new(
+                    naga::valid::ValidationFlags::all(),
+                    naga::valid::Capabilities::all(),
+                )
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("{} {q:?}: {e:?}", k.name()));
+                let (_, ty) = module
+                    .types
+                    .iter()
+                    .find(|(_, t)| t.name.as_deref() == Some("RayIn"))
+                    .expect("cast_rays.wgsl declares RayIn");
+                let naga::TypeInner::Struct { members, span } = &ty.inner else {
+                    panic!("RayIn is not a struct")
+                };
+                let got: Vec<(String, u32)> = members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap(), m.offset))
+                    .collect();
+                assert_eq!(*span as usize, std::mem::size_of::<RayEntry>());
+                assert_eq!(
+                    got,
+                    vec![
+                        (
+                            "origin".into(),
+                            std::mem::offset_of!(RayEntry, origin) as u32
+                        ),
+                        ("t_min".into(), std::mem::offset_of!(RayEntry, t_min) as u32),
+                        ("dir".into(), std::mem::offset_of!(RayEntry, dir) as u32),
+                        ("t_max".into(), std::mem::offset_of!(RayEntry, t_max) as u32),
+                    ]
+                );
+            }
+        }
+    }
+}

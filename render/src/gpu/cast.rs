@@ -31,7 +31,7 @@ use accel::{StructureKind, Triangles};
 use anyhow::{bail, Context, Result};
 use std::time::Instant;
 
-mod rays;
+pub mod rays;
 
 /// The structures with a GPU kernel, in report order (`bvh-obvhs` has no flat layout).
 pub const STRUCTURES: [StructureKind; 5] = [

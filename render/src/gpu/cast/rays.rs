@@ -43,6 +43,22 @@ fn slot(q: Query) -> usize {
     }
 }
 
+/// The full WGSL of the ray-buffer kernel: [`super::kernel_wgsl`] with
+/// `cast_rays.wgsl` appended and `ANY_HIT` written in.
+pub fn kernel_wgsl_rays(
+    kind: accel::StructureKind,
+    stack_size: u32,
+    isect: accel::intersect::Isect,
+    query: Query,
+) -> Result<String> {
+    let src = super::kernel_wgsl(kind, stack_size, isect)?;
+    set_u32_const(
+        &format!("{src}\n{CAST_RAYS}"),
+        "ANY_HIT",
+        (query == Query::Any) as u32,
+    )
+}
+
 impl GpuCastRenderer {
     /// Rays per dispatch: what one storage binding holds (or the test override of
     /// `CastOptions::max_rays_per_dispatch`), a multiple of the workgroup size.
@@ -68,12 +84,7 @@ impl GpuCastRenderer {
             .layout
             .get_or_insert_with(|| buffers::compute_layout(ctx, "gpu-cast rays", "urrrwwr"))
             .clone();
-        let src = super::kernel_wgsl(self.kind, self.stack_size, self.opts.isect)?;
-        let src = set_u32_const(
-            &format!("{src}\n{CAST_RAYS}"),
-            "ANY_HIT",
-            (query == Query::Any) as u32,
-        )?;
+        let src = kernel_wgsl_rays(self.kind, self.stack_size, self.opts.isect, query)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&format!("gpu-cast:{} rays", self.kind.name())),
