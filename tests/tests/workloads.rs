@@ -430,3 +430,38 @@ fn ray_kernels_are_valid_and_ray_in_matches_ray_entry() {
         }
     }
 }
+
+/// Any hit stops at the first hit it finds: brute force tests in index order, so with
+/// the farther triangle first it returns that one, where closest hit returns the nearer.
+#[test]
+fn any_hit_stops_at_the_first_hit() {
+    use render::accel::intersect::{Isect, Ray};
+    use render::accel::{structure, StructureKind};
+    let quad = |z: f32| [[-1.0, -1.0, z], [1.0, -1.0, z], [0.0, 1.0, z]];
+    let mut positions = quad(-5.0).to_vec();
+    positions.extend(quad(-2.0));
+    let scene = Scene::from_mesh("two", "test", positions, vec![[0, 1, 2], [3, 4, 5]]).unwrap();
+    let tris = scene.triangles();
+    let ray = Ray::new(glam::Vec3::ZERO, glam::Vec3::new(0.0, 0.0, -1.0));
+    for isect in Isect::ALL {
+        let b = structure::build(StructureKind::Brute, &tris);
+        assert_eq!(b.intersect_with(&tris, &ray, isect).prim, 1);
+        assert_eq!(b.any_hit_with(&tris, &ray, isect).prim, 0);
+        // a range that ends before both: no hit; one that starts past the near one
+        let short = Ray::segment(ray.origin, ray.dir, 0.0, 1.5);
+        assert!(!b.any_hit_with(&tris, &short, isect).is_hit());
+        let far = Ray::segment(ray.origin, ray.dir, 3.0, f32::INFINITY);
+        assert_eq!(b.intersect_with(&tris, &far, isect).prim, 0);
+        for k in StructureKind::ALL {
+            let s = structure::build(k, &tris);
+            assert_eq!(s.intersect_with(&tris, &ray, isect).prim, 1, "{}", k.name());
+            assert_eq!(s.intersect_with(&tris, &far, isect).prim, 0, "{}", k.name());
+            assert!(s.any_hit_with(&tris, &ray, isect).is_hit(), "{}", k.name());
+            assert!(
+                !s.any_hit_with(&tris, &short, isect).is_hit(),
+                "{}",
+                k.name()
+            );
+        }
+    }
+}
