@@ -107,6 +107,11 @@ pub fn measure(
     reps: usize,
 ) -> Vec<WorkloadRow> {
     let mut rows = Vec::new();
+    // The reference's answers, traced once per workload.
+    let refs: Vec<Result<render::ray_compare::Reference, String>> = ws
+        .iter()
+        .map(|w| render::ray_compare::Reference::trace(reference, w).map_err(|e| format!("{e:#}")))
+        .collect();
     for m in methods {
         let mut prepared = match m.prepare(scene) {
             Ok(r) => Some(r),
@@ -118,7 +123,7 @@ pub fn measure(
             }
         };
         let Some(r) = prepared.as_mut() else { continue };
-        for w in ws {
+        for (k, w) in ws.iter().enumerate() {
             let row = if m.serves_primary_only() {
                 if w.workload == Workload::Primary {
                     r.time(cam, warmup, reps)
@@ -127,10 +132,15 @@ pub fn measure(
                     Ok(note_row(w, m, "serves primary rays only".into()))
                 }
             } else {
-                render::ray_compare::validate(r.as_mut(), reference, w).and_then(|(c, _)| {
-                    let t = r.time_trace(&w.rays, w.query, warmup, reps)?;
-                    Ok(row_of(w, m, t, Some(c), w.len()))
-                })
+                let reference = refs[k]
+                    .as_ref()
+                    .map_err(|e| anyhow::anyhow!("the reference failed: {e}"));
+                reference
+                    .and_then(|rf| render::ray_compare::validate_with(r.as_mut(), rf, w))
+                    .and_then(|(c, _)| {
+                        let t = r.time_trace(&w.rays, w.query, warmup, reps)?;
+                        Ok(row_of(w, m, t, Some(c), w.len()))
+                    })
             };
             rows.push(row.unwrap_or_else(|e| note_row(w, m, format!("{e:#}"))));
         }

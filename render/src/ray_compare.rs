@@ -210,24 +210,50 @@ pub fn compare_any(
     Ok(out)
 }
 
-/// Traces the workload with `method` and `reference` and compares them. For any-hit
-/// workloads both also trace the rays' closest hits (to classify disagreements and
-/// count self-intersections); returns the method's own result too.
+/// A reference's answer for one workload, traced once and compared against many
+/// methods: its result for the workload's query and, for any-hit workloads, its
+/// closest hits of the same rays.
+pub struct Reference {
+    pub traced: Traced,
+    pub closest: Option<HitBuffer>,
+}
+
+impl Reference {
+    pub fn trace(reference: &mut dyn Renderer, w: &WorkloadRays) -> Result<Reference> {
+        let traced = reference.trace(&w.rays, w.query)?;
+        let closest = match w.query {
+            Query::Any => Some(reference.trace(&w.rays, Query::Closest)?.closest()?),
+            Query::Closest => None,
+        };
+        Ok(Reference { traced, closest })
+    }
+}
+
+/// Traces the workload with `method` and compares it with the reference's answer. For
+/// any-hit workloads the method also traces the rays' closest hits (to classify
+/// disagreements and count self-intersections). Returns the method's own result too.
+pub fn validate_with(
+    method: &mut dyn Renderer,
+    reference: &Reference,
+    w: &WorkloadRays,
+) -> Result<(RayComparison, Traced)> {
+    let got = method.trace(&w.rays, w.query)?;
+    let c = match (&got, &reference.traced) {
+        (Traced::Closest(a), Traced::Closest(r)) => compare_closest(w, a, r)?,
+        (Traced::Any(a), Traced::Any(r)) => {
+            let ac = method.trace(&w.rays, Query::Closest)?.closest()?;
+            compare_any(w, a, r, Some(&ac), reference.closest.as_ref())?
+        }
+        _ => bail!("the method and the reference answered different queries"),
+    };
+    Ok((c, got))
+}
+
+/// [`validate_with`] with the reference traced here.
 pub fn validate(
     method: &mut dyn Renderer,
     reference: &mut dyn Renderer,
     w: &WorkloadRays,
 ) -> Result<(RayComparison, Traced)> {
-    let got = method.trace(&w.rays, w.query)?;
-    let want = reference.trace(&w.rays, w.query)?;
-    let c = match (&got, &want) {
-        (Traced::Closest(a), Traced::Closest(r)) => compare_closest(w, a, r)?,
-        (Traced::Any(a), Traced::Any(r)) => {
-            let ac = method.trace(&w.rays, Query::Closest)?.closest()?;
-            let rc = reference.trace(&w.rays, Query::Closest)?.closest()?;
-            compare_any(w, a, r, Some(&ac), Some(&rc))?
-        }
-        _ => bail!("the method and the reference answered different queries"),
-    };
-    Ok((c, got))
+    validate_with(method, &Reference::trace(reference, w)?, w)
 }
