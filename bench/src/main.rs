@@ -6,6 +6,7 @@ mod cost_model;
 mod report;
 mod repro;
 mod stress;
+mod workloads;
 
 fn main() {
     if let Err(e) = cli::run() {

@@ -38,6 +38,13 @@ const WATERTIGHT: u32 = 0u;
 // The watertight test's per-ray set-up, made once per ray in `main`.
 var<private> WT_RAY: WtRay;
 
+// Replaced at pipeline creation: 1 for an any-hit (occlusion) query, where every
+// traversal returns at its first hit (cast_rays.wgsl), 0 for the closest hit.
+const ANY_HIT: u32 = 0u;
+// The ray's range (t_min, t_max]: (0, inf) for camera rays, set per ray by main_rays.
+var<private> RAY_T_MIN: f32 = 0.0;
+var<private> RAY_T_MAX: f32;
+
 // Replaced at pipeline creation with accel::intersect::T_MAX_SLACK (CPU bits).
 const T_MAX_SLACK: f32 = 1.0;
 
@@ -61,23 +68,33 @@ fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
     } else {
         h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
     }
-    if h.x > 0.0 && better_than(*best, h.x, id) {
+    if h.x > RAY_T_MIN && better_than(*best, h.x, id) {
         *best = Hit(h.x, h.y, h.z, id);
     }
 }
 
 // Tests prims[first .. first + count] (a leaf); false when the adapter cut the loop.
+// An any-hit query stops at the first hit (the caller then returns, see `found_any`).
 fn test_leaf(first: u32, count: u32, ray: Ray, best: ptr<function, Hit>) -> bool {
     let end = first + count;
     var k = first;
     for (; k < end; k++) {
         test_triangle(prims[k], ray, best);
+        if ANY_HIT == 1u && (*best).prim != NONE_ID {
+            return true;
+        }
     }
     return k >= end;
 }
 
+// An any-hit query is answered once a hit is found: every traversal returns then.
+fn found_any(best: Hit) -> bool {
+    return ANY_HIT == 1u && best.prim != NONE_ID;
+}
+
+// Where every traversal starts: no hit yet, at the ray's t_max (accel's Hit::start).
 fn no_hit() -> Hit {
-    return Hit(params.inf, 0.0, 0.0, NONE_ID);
+    return Hit(RAY_T_MAX, 0.0, 0.0, NONE_ID);
 }
 
 @compute @workgroup_size(WG_X, WG_Y)
@@ -85,6 +102,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
     let rg = params.rg;
     F32_INF = params.inf;
     SLAB_PAD = params.slab_pad;
+    RAY_T_MAX = params.inf;
     if gid.x >= rg.width || gid.y >= rg.height {
         return;
     }

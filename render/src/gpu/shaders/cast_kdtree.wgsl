@@ -27,6 +27,9 @@ fn trace(ray: Ray) -> Hit {
                 loop_cut = true;
                 return best;
             }
+            if found_any(best) {
+                return best;
+            }
         } else if kind == KIND_INTERNAL {
             let neg = ray.dir[node_tag(node.packed)] < 0.0;
             let near = select(first, first + 1u, neg);

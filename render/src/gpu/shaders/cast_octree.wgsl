@@ -39,6 +39,9 @@ fn trace(ray: Ray) -> Hit {
                 loop_cut = true;
                 return best;
             }
+            if found_any(best) {
+                return best;
+            }
             continue;
         }
         // Slot k holds the child of octant k ^ oct, so slot 0 is the nearest cell.
