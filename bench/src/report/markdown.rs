@@ -321,6 +321,7 @@ where the real models are absent, the columns are the built-in stand-ins named i
         let _ = writeln!(o);
     }
     timing_quality(&mut o, res);
+    super::workload_section::section(&mut o, res);
     if !res.sweep.is_empty() {
         let _ = writeln!(o, "## Scaling sweep (built-in sphere, base view)\n");
         let _ = writeln!(
@@ -434,8 +435,11 @@ fn timing_quality(o: &mut String, res: &Results) {
     if timed.is_empty() {
         return;
     }
-    let _ = writeln!(o, "## Timing quality
-");
+    let _ = writeln!(
+        o,
+        "## Timing quality
+"
+    );
     let gpu: Vec<&&Row> = timed.iter().filter(|r| r.gpu).collect();
     let flagged: Vec<&&Row> = timed
         .iter()
@@ -469,7 +473,10 @@ fn timing_quality(o: &mut String, res: &Results) {
         );
     }
     if !flagged.is_empty() {
-        let _ = writeln!(o, "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|");
+        let _ = writeln!(
+            o,
+            "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|"
+        );
         for r in &flagged {
             let _ = writeln!(
                 o,

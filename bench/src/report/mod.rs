@@ -13,10 +13,13 @@
 
 pub mod machine;
 pub mod markdown;
+pub mod plot_workloads;
 pub mod plots;
 pub mod results;
 pub mod rounds;
 pub mod row_status;
+pub mod workload_rows;
+pub mod workload_section;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,6 +84,18 @@ pub struct ReportArgs {
     /// off, and the two HitBuffers compared bit for bit).
     #[arg(long, default_value = "on")]
     pub plan: String,
+    /// Ray workloads beyond primary rays (render::workload), comma-separated: primary,
+    /// shadow, ao, diffuse, random (default: all five; `none` for none). `primary` is
+    /// the main rows; the others are traced by the `--workload-methods`.
+    #[arg(long, value_delimiter = ',')]
+    pub workloads: Vec<String>,
+    /// The ray casters traced on the secondary workloads (default: embree and the BVH,
+    /// kd-tree and octrees on CPU and GPU; see report::workload_rows::DEFAULT_METHODS).
+    #[arg(long, value_delimiter = ',')]
+    pub workload_methods: Vec<String>,
+    /// Seed of the workload rays (the same rays for every method and run).
+    #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
+    pub workload_seed: u64,
 }
 
 struct SceneSpec {
@@ -180,6 +195,22 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .iter()
             .map(|m| Method::parse(m))
             .collect::<Result<_>>()?
+    };
+    let wl: Vec<render::workload::Workload> = if a.workloads.len() == 1 && a.workloads[0] == "none"
+    {
+        Vec::new()
+    } else {
+        workload_rows::parse_workloads(&a.workloads)?
+    };
+    let secondary: Vec<render::workload::Workload> = wl
+        .iter()
+        .copied()
+        .filter(|w| *w != render::workload::Workload::Primary)
+        .collect();
+    let wl_methods = if wl.is_empty() {
+        Vec::new()
+    } else {
+        workload_rows::parse_methods(&a.workload_methods, &methods)?
     };
     let _ = ctrlc::set_handler(|| {
         if INTERRUPTED.swap(true, Ordering::SeqCst) {
@@ -321,6 +352,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 }
             };
             let mut slot = Slot {
+                method: *m,
                 rows: Vec::new(),
                 frame_ms: Vec::new(),
                 samples: Vec::new(),
@@ -477,8 +509,83 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     p.round_medians_ms = m;
                 }
             }
-            slot.renderer = None;
         }
+        // Phase 4: the secondary ray workloads of each view, on the prepared casters.
+        if !INTERRUPTED.load(Ordering::SeqCst) && !wl_methods.is_empty() {
+            for (i, (v, cam)) in cams.iter().enumerate() {
+                let view = v.name();
+                if wl.contains(&render::workload::Workload::Primary) {
+                    res.workloads.extend(workload_rows::primary_rows(
+                        &res.rows,
+                        &wl_methods,
+                        &scene.name,
+                        view,
+                    ));
+                }
+                if secondary.is_empty() {
+                    continue;
+                }
+                let ws: Vec<render::workload::WorkloadRays> = secondary
+                    .iter()
+                    .map(|&k| {
+                        render::workload::generate_from_hits(
+                            &scene,
+                            cam,
+                            &refs[i],
+                            k,
+                            a.workload_seed,
+                        )
+                    })
+                    .collect::<Result<_>>()?;
+                let mut casters: Vec<workload_rows::Caster> = slots
+                    .iter_mut()
+                    .filter(|s| wl_methods.contains(&s.method))
+                    .filter_map(|s| {
+                        let method = s.method;
+                        s.renderer.as_mut().map(|r| workload_rows::Caster {
+                            method,
+                            renderer: r.as_mut(),
+                        })
+                    })
+                    .collect();
+                let mut reference = Method::Embree.prepare(&scene)?;
+                let rows = workload_rows::run_view(
+                    &scene.name,
+                    view,
+                    &ws,
+                    &mut casters,
+                    reference.as_mut(),
+                    a.rounds,
+                    a.warmup,
+                    a.reps,
+                    &|m| pb.set_message(m),
+                );
+                res.workloads.extend(rows);
+                // What the AO workload means, from Embree's trace, for the base view.
+                if *v == View::Base {
+                    if let Some(ao) = ws
+                        .iter()
+                        .find(|w| w.workload == render::workload::Workload::Ao)
+                    {
+                        let traced = reference.trace(&ao.rays, ao.query)?;
+                        render::workload_image::workload_image(ao, &traced)
+                            .save(img_dir.join(format!(
+                                "{}_{}_ao.png",
+                                file_safe(&scene.name),
+                                view
+                            )))
+                            .with_context(|| {
+                                format!("{}: cannot write the AO image", img_dir.display())
+                            })?;
+                    }
+                }
+                if INTERRUPTED.load(Ordering::SeqCst) {
+                    res.interrupted = true;
+                    break;
+                }
+            }
+        }
+        drop(slots);
         for (i, (v, _)) in cams.iter().enumerate() {
             let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
             if let Some(p) = res
@@ -622,6 +729,7 @@ fn plan_off_check(
 /// row index) that validated, the frame time of each from the validation render, and
 /// the samples the rounds gather (plan on, and plan off for `--plan both`).
 struct Slot {
+    method: Method,
     rows: Vec<(usize, usize)>,
     frame_ms: Vec<f64>,
     samples: Vec<rounds::RoundSamples>,

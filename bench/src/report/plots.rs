@@ -78,6 +78,9 @@ pub fn draw_all(res: &Results, dir: &Path) -> Result<Vec<(String, String)>> {
     if let Some(p) = robustness_price(res, &dir.join("robustness_price.svg"))? {
         out.push(p);
     }
+    if let Some(p) = super::plot_workloads::workloads(res, &dir.join("workloads.svg"))? {
+        out.push(p);
+    }
     Ok(out)
 }
 

@@ -156,6 +156,9 @@ pub struct Results {
     /// `auto`'s picks against the fastest measured method.
     #[serde(default)]
     pub plans: Vec<PlanRow>,
+    /// The ray workloads: per scene, view, workload and method (`report::workload_rows`).
+    #[serde(default)]
+    pub workloads: Vec<super::workload_rows::WorkloadRow>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
