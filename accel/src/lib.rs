@@ -1,10 +1,11 @@
 //! `accel`: triangle storage, the ray and its intersection tests, the one flat node
 //! layout shared by every acceleration structure, the structures themselves (linear
 //! octree as in the seed, improved octree, SAH kd-tree, BVH from obvhs) and their CPU
-//! traversal. Nothing here knows about wgpu, images or reports.
+//! traversal, and the f64 oracle (brute force and a conservative BVH). Nothing here knows about wgpu, images or reports.
 
 pub mod brute;
 pub mod bvh;
+pub mod bvh_f64;
 pub mod geom;
 pub mod intersect;
 pub mod kdtree;
@@ -12,6 +13,7 @@ pub mod layout;
 pub mod octree;
 pub mod octree_build;
 pub mod octree_seed;
+pub mod oracle;
 pub mod stats;
 pub mod structure;
 

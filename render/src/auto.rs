@@ -44,10 +44,7 @@ fn candidates(model: &CostModel, gpu: bool) -> Vec<(Method, &crate::analysis::Me
         .iter()
         .filter(|m| m.gpu == gpu)
         .filter_map(|m| Method::parse(&m.method).ok().map(|k| (k, m)))
-        .filter(|(k, _)| {
-            !matches!(k, Method::Embree | Method::CpuCastBruteF64 | Method::Auto)
-                && k.is_gpu() == gpu
-        })
+        .filter(|(k, _)| !k.is_reference() && *k != Method::Auto && k.is_gpu() == gpu)
         .collect()
 }
 

@@ -19,6 +19,10 @@ pub enum Method {
     CpuCast(StructureKind, Isect),
     /// CPU brute force in f64 throughout: the independent oracle.
     CpuCastBruteF64,
+    /// The same oracle over a BVH with a conservative f64 traversal
+    /// (`accel::bvh_f64`): the same bits as `CpuCastBruteF64`, fast enough for
+    /// full-size images of large meshes.
+    CpuCastBvhF64,
     /// CPU software rasterizer (tiles over rayon), `raster::cpu`.
     CpuRaster,
     /// GPU rasterizer, one invocation per triangle, exact via atomics, `raster::gpu_triangle`.
@@ -38,7 +42,11 @@ pub enum Method {
 impl Method {
     /// Every registered method, in report order.
     pub fn all() -> Vec<Method> {
-        let mut v = vec![Method::Embree, Method::CpuCastBruteF64];
+        let mut v = vec![
+            Method::Embree,
+            Method::CpuCastBruteF64,
+            Method::CpuCastBvhF64,
+        ];
         for isect in Isect::ALL {
             v.extend(
                 StructureKind::ALL
@@ -66,6 +74,7 @@ impl Method {
             Method::Embree => "embree".into(),
             Method::CpuCast(k, i) => format!("cpu-cast:{}{}", k.name(), i.suffix()),
             Method::CpuCastBruteF64 => "cpu-cast:brute-f64".into(),
+            Method::CpuCastBvhF64 => "cpu-cast:bvh-f64".into(),
             Method::CpuRaster => "cpu-raster".into(),
             Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
             Method::GpuCast(k, i) => format!("gpu-cast:{}{}", k.name(), i.suffix()),
@@ -89,6 +98,15 @@ impl Method {
                         .join(", ")
                 )
             })
+    }
+
+    /// The references: Embree and the two forms of the f64 oracle. They run every
+    /// stage (no plan), and `auto` never picks them.
+    pub fn is_reference(&self) -> bool {
+        matches!(
+            self,
+            Method::Embree | Method::CpuCastBruteF64 | Method::CpuCastBvhF64
+        )
     }
 
     /// Whether the method runs on the GPU (and so needs an adapter). `auto` runs on
@@ -126,6 +144,11 @@ impl Method {
             Method::CpuCastBruteF64 => Box::new(BruteF64Renderer {
                 tris: scene.triangles(),
             }),
+            Method::CpuCastBvhF64 => {
+                let tris = scene.triangles();
+                let bvh = accel::bvh_f64::BvhF64::build(&tris);
+                Box::new(BvhF64Renderer { tris, bvh })
+            }
             Method::CpuRaster => Box::new(crate::raster::cpu::CpuRasterRenderer::new(scene)),
             Method::GpuRasterTriangle => Box::new(
                 crate::raster::gpu_triangle::GpuTriangleRenderer::new(scene)?,
@@ -151,7 +174,7 @@ impl Method {
         let name = self.name();
         let mut r: Box<dyn Renderer> = if let Some(fallback) = crate::plan::brute_fallback(*self) {
             Box::new(crate::plan::PlannedCast::new(scene, *self, fallback, plan)?)
-        } else if matches!(self, Method::Embree | Method::CpuCastBruteF64) {
+        } else if self.is_reference() {
             Box::new(crate::plan::NoPlan::new(
                 self.prepare(scene)?,
                 "a reference runs every stage",
@@ -344,6 +367,28 @@ impl Renderer for BruteF64Renderer {
     fn build_info(&self) -> BuildInfo {
         BuildInfo {
             notes: "every triangle tested per ray in f64".into(),
+            ..Default::default()
+        }
+    }
+}
+
+struct BvhF64Renderer {
+    tris: accel::Triangles,
+    bvh: accel::bvh_f64::BvhF64,
+}
+
+impl Renderer for BvhF64Renderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        let (tris, bvh) = (&self.tris, &self.bvh);
+        Ok(crate::cpu_cast::cast_rows(cam, |r| bvh.intersect(tris, r)))
+    }
+    fn build_info(&self) -> BuildInfo {
+        let s = self.bvh.stats();
+        BuildInfo {
+            build_ms: s.build_ms,
+            structure_bytes: s.bytes,
+            stats: Some(s.into()),
+            notes: "obvhs PLOC BVH2, boxes recomputed and padded in f64, conservative f64 traversal; the f64 test of brute-f64 (same bits)".into(),
             ..Default::default()
         }
     }

@@ -151,6 +151,9 @@ impl PlanUse {
 /// structure, by name (`cpu-cast:kdtree` -> `cpu-cast:brute`, `gpu-cast:bvh+x` ->
 /// `gpu-cast:brute+x` where that method exists); `None` for every other method.
 pub fn brute_fallback(m: Method) -> Option<Method> {
+    if m.is_reference() {
+        return None;
+    }
     let name = m.name();
     let (family, rest) = name.split_once(':')?;
     if family != "cpu-cast" && family != "gpu-cast" {

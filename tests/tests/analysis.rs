@@ -283,10 +283,7 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
                 .and_then(|r| r.split_whitespace().next())
                 .unwrap_or_else(|| panic!("notes do not name the pick: {notes}"));
             let m = Method::parse(picked).unwrap();
-            assert!(!matches!(
-                m,
-                Method::Auto | Method::Embree | Method::CpuCastBruteF64
-            ));
+            assert!(m != Method::Auto && !m.is_reference());
             assert_eq!(m.is_gpu(), render::auto::uses_gpu(), "{notes}");
             assert!(notes.contains("predicted ms"));
         }

@@ -16,7 +16,7 @@ use tests::*;
 fn planned_methods() -> Vec<Method> {
     Method::all()
         .into_iter()
-        .filter(|m| !matches!(m, Method::Embree | Method::CpuCastBruteF64))
+        .filter(|m| !m.is_reference())
         .collect()
 }
 
