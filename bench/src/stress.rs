@@ -233,7 +233,7 @@ pub fn variant_pairs(rows: &[StressRow]) -> Vec<VariantPair> {
     for r in rows {
         if is_caster(&r.method)
             && !r.method.ends_with("+watertight")
-            && r.method != "cpu-cast:brute-f64"
+            && Method::parse(&r.method).map_or(true, |m| !m.is_reference())
             && !bases.contains(&r.method.as_str())
         {
             bases.push(&r.method);

@@ -77,6 +77,40 @@ fn quick_report_writes_files_that_parse() {
     }
     assert!(out.join("images").join("cornell_base_embree.png").exists());
 
+    // Error figures against the f64 oracle on every ok row, Embree's included; the
+    // oracle's BVH form agrees with its brute-force form exactly.
+    assert!(md.contains("## Error against the f64 oracle"));
+    let mut points = std::collections::HashSet::new();
+    for r in rows.iter().filter(|r| r["status"] == "ok") {
+        let m = r["method"].as_str().unwrap();
+        let o = &r["oracle"];
+        let which = o["oracle"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{m}: no oracle figures"));
+        assert!(
+            which == "cpu-cast:brute-f64" || which == "cpu-cast:bvh-f64",
+            "{m}: {which}"
+        );
+        assert_eq!(o["rays"].as_u64(), Some(320 * 180), "{m}");
+        if m.ends_with("-f64") {
+            assert_eq!(o["errors"].as_u64(), Some(0), "{m}: {o}");
+            assert_eq!(o["depth_ties"].as_u64(), Some(0), "{m}: {o}");
+            assert_eq!(o["max_rel_t_err"].as_f64(), Some(0.0), "{m}: {o}");
+        }
+        points.insert((r["scene"].as_str().unwrap(), m));
+    }
+    // error_vs_time.svg draws one point per scene and method: each has a radius-1 dot.
+    let svg = std::fs::read_to_string(out.join("plots").join("error_vs_time.svg")).unwrap();
+    assert_eq!(
+        svg.matches("r=\"1\"").count(),
+        points.len(),
+        "points in error_vs_time.svg"
+    );
+    assert!(
+        !svg.contains("1000000.0") && !svg.contains(">0.001<"),
+        "tick labels as 10^k"
+    );
+
     // The stage plan: one entry per scene and view, with the plan the renderers read
     // and auto's pick among the GPU and among the CPU methods.
     assert!(md.contains("## Stage plan"));
@@ -120,7 +154,7 @@ fn quick_report_writes_files_that_parse() {
         assert_eq!(used["plan_on"], true, "{m}: {used}");
         left_out += used["skipped"].as_array().unwrap().len();
         let off = &r["plan_off"];
-        if m == "embree" || m == "cpu-cast:brute-f64" {
+        if m == "embree" || m == "cpu-cast:brute-f64" || m == "cpu-cast:bvh-f64" {
             assert!(
                 off.is_null(),
                 "{m}: the references are not run again plan off"

@@ -140,8 +140,7 @@ left out here. The stress rows further down run with the plan off.\n",
             .filter(|r| {
                 r.scene == p.scene
                     && r.view == p.view
-                    && r.method != "embree"
-                    && r.method != "cpu-cast:brute-f64"
+                    && render::Method::parse(&r.method).map_or(true, |m| !m.is_reference())
             })
             .collect();
         if rows.iter().any(|r| r.ok()) {
@@ -362,6 +361,7 @@ the f64 oracle.\n\n{}",
             crate::stress::table(&res.stress)
         );
     }
+    o.push_str(&super::oracle::section(res));
     if !plots.is_empty() {
         let _ = writeln!(o, "## Plots\n");
         for (file, caption) in plots {

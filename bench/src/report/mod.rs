@@ -11,8 +11,10 @@
 //! a scene's rows, `auto`'s pick for each view, among the GPU methods and among the CPU
 //! methods, is set against the fastest measured candidate (`PlanRow::auto`).
 
+pub mod labels;
 pub mod machine;
 pub mod markdown;
+pub mod oracle;
 pub mod plots;
 pub mod results;
 
@@ -123,7 +125,7 @@ fn family(m: &Method) -> &'static str {
 }
 
 fn is_reference(m: &Method) -> bool {
-    matches!(m, Method::Embree | Method::CpuCastBruteF64)
+    m.is_reference()
 }
 
 fn is_brute(m: &Method) -> bool {
@@ -237,6 +239,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .map(|(_, c)| embree.render(c))
             .collect::<Result<_>>()?;
         drop(embree);
+        let oracle =
+            oracle::render_views(&scene, &cams, analyses[0].closed, a.max_brute_work, &pb)?;
         let tris = scene.triangles();
         for (i, (v, c)) in cams.iter().enumerate() {
             if *v == View::Base {
@@ -313,6 +317,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.notes = info.notes.clone();
                     let hb = prepared.render(cam)?;
                     let c = compare(&hb, &refs[i]);
+                    r.oracle = Some(oracle.figures(i, &hb));
                     r.coverage = hb.coverage();
                     r.non_finite = hb.non_finite();
                     r.errors = c.errors;

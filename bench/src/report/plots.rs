@@ -2,8 +2,10 @@
 //! count, build time against render time, and the price of robustness (stress-case
 //! errors against run time per intersection variant). Returns (file, caption) pairs.
 
-use super::results::Results;
+use super::labels::{self, PixBox};
+use super::results::{Results, Row};
 use anyhow::{anyhow, Result};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -50,6 +52,8 @@ fn palette(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
+/// A log axis range over the positive values, widened to whole decades (so at least
+/// two ticks carry a 10^k label).
 fn range_log(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for v in vals.filter(|v| *v > 0.0 && v.is_finite()) {
@@ -59,7 +63,40 @@ fn range_log(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (1e-3, 1.0);
     }
-    (lo / 2.0, hi * 2.0)
+    (
+        10f64.powf((lo / 1.5).log10().floor()),
+        10f64.powf((hi * 1.5).log10().ceil()),
+    )
+}
+
+/// `k` in superscript digits ("³", "⁻²").
+fn superscript(k: i32) -> String {
+    const D: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut s = String::new();
+    if k < 0 {
+        s.push('⁻');
+    }
+    for c in k.unsigned_abs().to_string().chars() {
+        s.push(D[c.to_digit(10).unwrap() as usize]);
+    }
+    s
+}
+
+/// Tick label of a log axis: `10ᵏ` at exact powers of ten ("1" and "10" for 10⁰ and
+/// 10¹), nothing at the ticks between (never `1000000.0`).
+pub fn log_tick(v: &f64) -> String {
+    if !(*v > 0.0 && v.is_finite()) {
+        return String::new();
+    }
+    let k = v.log10().round();
+    if (v / 10f64.powf(k) - 1.0).abs() > 1e-6 {
+        return String::new();
+    }
+    match k as i32 {
+        0 => "1".into(),
+        1 => "10".into(),
+        k => format!("10{}", superscript(k)),
+    }
 }
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -70,7 +107,9 @@ pub fn draw_all(res: &Results, dir: &Path) -> Result<Vec<(String, String)>> {
     register_font()?;
     let mut out = Vec::new();
     out.push(time_per_method(res, &dir.join("time_per_method.svg"))?);
-    out.push(error_vs_time(res, &dir.join("error_vs_time.svg"))?);
+    if let Some(p) = error_vs_time(res, &dir.join("error_vs_time.svg"))? {
+        out.push(p);
+    }
     if !res.sweep.is_empty() {
         out.push(scaling(res, &dir.join("scaling.svg"))?);
     }
@@ -131,6 +170,7 @@ fn time_per_method(res: &Results, path: &Path) -> Result<(String, String)> {
             }
         })
         .y_label_style(("sans-serif", 13))
+        .x_label_formatter(&log_tick)
         .x_desc("render ms (log)")
         .draw()
         .map_err(err)?;
@@ -167,72 +207,379 @@ fn time_per_method(res: &Results, path: &Path) -> Result<(String, String)> {
     ))
 }
 
-fn error_vs_time(res: &Results, path: &Path) -> Result<(String, String)> {
-    let rows: Vec<_> = res
-        .rows
-        .iter()
-        .filter(|r| r.ok() && r.method != "embree")
-        .collect();
-    let (lo, hi) = range_log(rows.iter().map(|r| r.render_median_ms));
-    let ymax = rows
-        .iter()
-        .map(|r| (r.errors + r.depth_ties + r.edge_ties + 1) as f64)
-        .fold(10.0, f64::max)
-        * 3.0;
-    let root = SVGBackend::new(path, (1100, 700)).into_drawing_area();
+/// One point of the error-rate plot: a method on a scene, over all its views.
+#[derive(Clone, Debug)]
+pub struct ErrPoint {
+    pub method: String,
+    pub scene: String,
+    pub family: String,
+    /// Mean over the views of the render median, ms.
+    pub ms: f64,
+    pub errors: usize,
+    pub rays: usize,
+}
+
+impl ErrPoint {
+    pub fn per_million(&self) -> f64 {
+        self.errors as f64 * 1e6 / self.rays.max(1) as f64
+    }
+}
+
+/// The points of `rows` (one workload): every `ok` row with oracle figures, summed
+/// over the views of each scene and method. In row order.
+pub fn error_points(rows: &[&Row]) -> Vec<ErrPoint> {
+    let mut out: Vec<(ErrPoint, usize)> = Vec::new();
+    for r in rows.iter().filter(|r| r.ok() && r.render_median_ms > 0.0) {
+        let Some(o) = &r.oracle else { continue };
+        match out
+            .iter_mut()
+            .find(|(p, _)| p.scene == r.scene && p.method == r.method)
+        {
+            Some((p, n)) => {
+                p.ms += r.render_median_ms;
+                p.errors += o.errors;
+                p.rays += o.rays;
+                *n += 1;
+            }
+            None => out.push((
+                ErrPoint {
+                    method: r.method.clone(),
+                    scene: r.scene.clone(),
+                    family: r.family.clone(),
+                    ms: r.render_median_ms,
+                    errors: o.errors,
+                    rays: o.rays,
+                },
+                1,
+            )),
+        }
+    }
+    out.into_iter()
+        .map(|(mut p, n)| {
+            p.ms /= n as f64;
+            p
+        })
+        .collect()
+}
+
+/// What marks a point: the reference (Embree), the f64 oracle, a `+watertight`
+/// caster, a rasterizer, any other caster (Möller–Trumbore).
+#[derive(Clone, Copy, PartialEq)]
+enum Mark {
+    Embree,
+    Oracle,
+    Watertight,
+    Raster,
+    Caster,
+}
+
+fn mark_of(p: &ErrPoint) -> Mark {
+    if p.method == "embree" {
+        Mark::Embree
+    } else if p.method.ends_with("-f64") {
+        Mark::Oracle
+    } else if p.method.ends_with("+watertight") {
+        Mark::Watertight
+    } else if p.family == "rasterizer" {
+        Mark::Raster
+    } else {
+        Mark::Caster
+    }
+}
+
+/// Draws one marker at pixel `p` on `area` (`c` the scene colour). Every data point
+/// also gets a radius-1 dot at its exact position (the plot test counts them).
+fn draw_mark(
+    area: &DrawingArea<SVGBackend, Shift>,
+    m: Mark,
+    p: (i32, i32),
+    c: RGBColor,
+    dot: bool,
+) -> Result<()> {
+    match m {
+        Mark::Embree => {
+            area.draw(&Circle::new(p, 7, BLACK.stroke_width(2)))
+                .map_err(err)?;
+            area.draw(&Cross::new(p, 5, BLACK.stroke_width(2)))
+                .map_err(err)?;
+        }
+        Mark::Oracle => area
+            .draw(&Circle::new(p, 5, c.stroke_width(2)))
+            .map_err(err)?,
+        Mark::Watertight => area
+            .draw(&TriangleMarker::new(p, 6, c.filled()))
+            .map_err(err)?,
+        Mark::Raster => area
+            .draw(&Rectangle::new(
+                [(p.0 - 4, p.1 - 4), (p.0 + 4, p.1 + 4)],
+                c.filled(),
+            ))
+            .map_err(err)?,
+        Mark::Caster => area.draw(&Circle::new(p, 4, c.filled())).map_err(err)?,
+    }
+    if dot {
+        area.draw(&Circle::new(p, 1, BLACK.filled())).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// `error_vs_time.svg`: one panel per workload (today the primary rays only). `None`
+/// when no row has figures against the oracle (results from before them).
+fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
+    let rows: Vec<&Row> = res.rows.iter().collect();
+    let pts = error_points(&rows);
+    if pts.is_empty() {
+        return Ok(None);
+    }
+    let root = SVGBackend::new(path, (1500, 960)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Error against run time (one point per method, scene and view)",
-            ("sans-serif", 20),
-        )
-        .margin(12)
+    let (panel, legend) = root.split_horizontally(1110);
+    let oracles: Vec<&str> = {
+        let mut v: Vec<&str> = Vec::new();
+        for r in &res.rows {
+            if let Some(o) = &r.oracle {
+                if !v.contains(&o.oracle.as_str()) {
+                    v.push(&o.oracle);
+                }
+            }
+        }
+        v
+    };
+    let methods = error_rate_panel(
+        &root,
+        &panel,
+        &pts,
+        &format!(
+            "Primary rays, {}x{}: errors against the f64 oracle vs render time",
+            res.width, res.height
+        ),
+    )?;
+    error_rate_legend(&legend, &methods, &scenes(res))?;
+    root.present().map_err(err)?;
+    Ok(Some((
+        "error_vs_time.svg".into(),
+        format!(
+            "Errors per million rays against the f64 oracle ({}; ties are not errors) against render time (mean of the views' medians), one point per method and scene; exact methods sit on the line labelled 0. Each Möller–Trumbore caster is joined to its +watertight twin; Embree (circled cross) is the usual reference. Numbers name the methods (legend on the right).",
+            oracles.join(", ")
+        ),
+    )))
+}
+
+/// Draws the error-rate panel of one workload's points on `panel` (labels on `root`,
+/// in pixels). Returns the methods in the order of their numbers.
+fn error_rate_panel(
+    root: &DrawingArea<SVGBackend, Shift>,
+    panel: &DrawingArea<SVGBackend, Shift>,
+    pts: &[ErrPoint],
+    title: &str,
+) -> Result<Vec<String>> {
+    let (xlo, xhi) = range_log(pts.iter().map(|p| p.ms));
+    // Exact points sit on a floor a decade below the smallest non-zero rate.
+    let nonzero = pts.iter().map(|p| p.per_million()).filter(|&y| y > 0.0);
+    let min_nz = nonzero.clone().fold(f64::INFINITY, f64::min);
+    let max_nz = nonzero.fold(0.0, f64::max);
+    let floor = if min_nz.is_finite() {
+        10f64.powf(min_nz.log10().floor() - 1.0)
+    } else {
+        1.0
+    };
+    let top = if max_nz > 0.0 {
+        10f64.powf((max_nz * 1.5).log10().ceil())
+    } else {
+        floor * 1e3
+    }
+    .max(floor * 100.0);
+    let y_of = |p: &ErrPoint| p.per_million().max(floor);
+    let mut chart = ChartBuilder::on(panel)
+        .caption(title, ("sans-serif", 18))
+        .margin(14)
         .x_label_area_size(50)
         .y_label_area_size(70)
-        .build_cartesian_2d((lo..hi).log_scale(), (1f64..ymax).log_scale())
+        .build_cartesian_2d((xlo..xhi).log_scale(), (floor / 2.0..top).log_scale())
         .map_err(err)?;
+    let y_tick = move |v: &f64| {
+        if (v / floor - 1.0).abs() < 1e-6 {
+            "0".to_string()
+        } else {
+            log_tick(v)
+        }
+    };
     chart
         .configure_mesh()
-        .x_desc("render ms (median, log)")
-        .y_desc("pixels differing from Embree (errors + ties) + 1, log")
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&y_tick)
+        .x_desc("render ms per frame (median, mean of the views; log)")
+        .y_desc("errors per million rays against the f64 oracle (log; 0 on the floor)")
         .draw()
         .map_err(err)?;
-    for (si, s) in scenes(res).iter().enumerate() {
-        let c = palette(si);
-        let pts: Vec<(f64, f64, String)> = rows
-            .iter()
-            .filter(|r| &r.scene == s)
-            .map(|r| {
-                (
-                    r.render_median_ms,
-                    (r.errors + r.depth_ties + r.edge_ties + 1) as f64,
-                    r.method.clone(),
-                )
-            })
-            .collect();
-        chart
-            .draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 4, c.filled())))
-            .map_err(err)?
-            .label(s.clone())
-            .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
-        chart
-            .draw_series(pts.iter().filter(|p| p.1 > 1.0).map(|p| {
-                Text::new(
-                    p.2.clone(),
-                    (p.0, p.1),
-                    ("sans-serif", 10).into_font().color(&c),
-                )
-            }))
-            .map_err(err)?;
-    }
     chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
+        .draw_series(DashedLineSeries::new(
+            [(xlo, floor), (xhi, floor)],
+            4,
+            4,
+            RGBColor(120, 120, 120).stroke_width(1),
+        ))
         .map_err(err)?;
-    root.present().map_err(err)?;
-    Ok(("error_vs_time.svg".into(), "Pixels that differ from Embree (errors and ties, +1 so identical results sit on the bottom line) against render time; methods off the bottom line are labelled.".into()))
+    let scene_names: Vec<&str> = {
+        let mut v: Vec<&str> = Vec::new();
+        for p in pts {
+            if !v.contains(&p.scene.as_str()) {
+                v.push(&p.scene);
+            }
+        }
+        v
+    };
+    let colour = |p: &ErrPoint| palette(scene_names.iter().position(|s| *s == p.scene).unwrap());
+    // Each Möller–Trumbore caster joined to its +watertight twin (same scene).
+    for p in pts.iter().filter(|p| !p.method.ends_with("+watertight")) {
+        let twin = format!("{}+watertight", p.method);
+        if let Some(q) = pts.iter().find(|q| q.scene == p.scene && q.method == twin) {
+            chart
+                .draw_series(LineSeries::new(
+                    [(p.ms, y_of(p)), (q.ms, y_of(q))],
+                    colour(p).stroke_width(1),
+                ))
+                .map_err(err)?;
+        }
+    }
+    let px: Vec<(i32, i32)> = pts
+        .iter()
+        .map(|p| chart.backend_coord(&(p.ms, y_of(p))))
+        .collect();
+    for (p, &c) in pts.iter().zip(&px) {
+        draw_mark(root, mark_of(p), c, colour(p), true)?;
+    }
+    // Labels: Embree by name, every other method by its number in the legend.
+    let mut methods: Vec<String> = Vec::new();
+    for p in pts.iter().filter(|p| p.method != "embree") {
+        if !methods.contains(&p.method) {
+            methods.push(p.method.clone());
+        }
+    }
+    let text: Vec<String> = pts
+        .iter()
+        .map(|p| match methods.iter().position(|m| *m == p.method) {
+            Some(i) => (i + 1).to_string(),
+            None => "Embree".into(),
+        })
+        .collect();
+    let colours: Vec<RGBColor> = pts
+        .iter()
+        .map(|p| {
+            if p.method == "embree" {
+                BLACK
+            } else {
+                colour(p)
+            }
+        })
+        .collect();
+    draw_labels(
+        root,
+        &px,
+        &text,
+        &colours,
+        chart.plotting_area().get_pixel_range(),
+        12,
+    )?;
+    Ok(methods)
+}
+
+/// Draws `text[i]` beside pixel `px[i]` on `root` without overlaps ([`labels::place`]),
+/// with a grey leader line where a label had to move away; `area` is the plot's pixel
+/// range, `font` the text size.
+fn draw_labels(
+    root: &DrawingArea<SVGBackend, Shift>,
+    px: &[(i32, i32)],
+    text: &[String],
+    colours: &[RGBColor],
+    area: (std::ops::Range<i32>, std::ops::Range<i32>),
+    font: u32,
+) -> Result<()> {
+    let char_w = font as f64 * 0.58;
+    let sizes: Vec<(i32, i32)> = text
+        .iter()
+        .map(|t| {
+            (
+                (t.chars().count() as f64 * char_w).ceil() as i32 + 2,
+                font as i32 + 1,
+            )
+        })
+        .collect();
+    let (xr, yr) = area;
+    let area = PixBox {
+        x0: xr.start,
+        y0: yr.start,
+        x1: xr.end,
+        y1: yr.end,
+    };
+    let placed = labels::place(px, &sizes, 6, area);
+    for (((&c, t), l), col) in px.iter().zip(text).zip(&placed).zip(colours) {
+        if l.leader {
+            root.draw(&PathElement::new(
+                vec![c, l.b.nearest(c)],
+                RGBColor(150, 150, 150).stroke_width(1),
+            ))
+            .map_err(err)?;
+        }
+        root.draw(&Text::new(
+            t.clone(),
+            (l.b.x0 + 1, l.b.y0),
+            ("sans-serif", font).into_font().color(col),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The legend of the error-rate plot: the markers, the scene colours, the numbers.
+fn error_rate_legend(
+    area: &DrawingArea<SVGBackend, Shift>,
+    methods: &[String],
+    scenes: &[String],
+) -> Result<()> {
+    // Coordinates relative to the legend's own area.
+    let height = area.dim_in_pixel().1 as i32;
+    let x = 10;
+    let mut y = 30;
+    let font = ("sans-serif", 12).into_font();
+    let grey = RGBColor(90, 90, 90);
+    for (m, what) in [
+        (Mark::Embree, "Embree (the usual reference)"),
+        (Mark::Oracle, "f64 oracle (brute-f64, bvh-f64)"),
+        (Mark::Caster, "ray caster, Möller–Trumbore"),
+        (Mark::Watertight, "ray caster, +watertight"),
+        (Mark::Raster, "rasterizer"),
+    ] {
+        draw_mark(area, m, (x + 6, y + 6), grey, false)?;
+        area.draw(&Text::new(what, (x + 20, y), font.clone()))
+            .map_err(err)?;
+        y += 18;
+    }
+    y += 6;
+    for (i, s) in scenes.iter().enumerate() {
+        area.draw(&Circle::new((x + 6, y + 6), 4, palette(i).filled()))
+            .map_err(err)?;
+        area.draw(&Text::new(s.clone(), (x + 20, y), font.clone()))
+            .map_err(err)?;
+        y += 16;
+    }
+    y += 8;
+    let rows_left = ((height - y) / 15).max(1) as usize;
+    let col_w = if methods.len() > rows_left { 190 } else { 380 };
+    let small = ("sans-serif", 11).into_font();
+    for (i, m) in methods.iter().enumerate() {
+        let (cx, cy) = (
+            x + (i / rows_left) as i32 * col_w,
+            y + (i % rows_left) as i32 * 15,
+        );
+        area.draw(&Text::new(
+            format!("{:>2}  {m}", i + 1),
+            (cx, cy),
+            small.clone(),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
 }
 
 fn scaling(res: &Results, path: &Path) -> Result<(String, String)> {
@@ -252,6 +599,8 @@ fn scaling(res: &Results, path: &Path) -> Result<(String, String)> {
         .map_err(err)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&log_tick)
         .x_desc("triangles (log)")
         .y_desc("render ms (log)")
         .draw()
@@ -316,10 +665,13 @@ fn build_vs_render(res: &Results, path: &Path) -> Result<(String, String)> {
         .map_err(err)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&log_tick)
         .x_desc("build ms (log)")
         .y_desc("render ms (log)")
         .draw()
         .map_err(err)?;
+    let (mut px, mut text, mut colours) = (Vec::new(), Vec::new(), Vec::new());
     for (si, s) in scenes(res).iter().enumerate() {
         let c = palette(si);
         let pts: Vec<(f64, f64, String)> = rows
@@ -332,16 +684,20 @@ fn build_vs_render(res: &Results, path: &Path) -> Result<(String, String)> {
             .map_err(err)?
             .label(s.clone())
             .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
-        chart
-            .draw_series(pts.iter().map(|p| {
-                Text::new(
-                    p.2.clone(),
-                    (p.0, p.1),
-                    ("sans-serif", 10).into_font().color(&c),
-                )
-            }))
-            .map_err(err)?;
+        for p in &pts {
+            px.push(chart.backend_coord(&(p.0, p.1)));
+            text.push(p.2.clone());
+            colours.push(c);
+        }
     }
+    draw_labels(
+        &root,
+        &px,
+        &text,
+        &colours,
+        chart.plotting_area().get_pixel_range(),
+        10,
+    )?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -391,10 +747,13 @@ fn robustness_price(res: &Results, path: &Path) -> Result<Option<(String, String
         .map_err(err)?;
     chart
         .configure_mesh()
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&log_tick)
         .x_desc("stress run time, ms summed over the cases both variants ran (log)")
         .y_desc("wrong pixels vs the f64 oracle (errors + leaks) + 1, log")
         .draw()
         .map_err(err)?;
+    let (mut px, mut text, mut colours) = (Vec::new(), Vec::new(), Vec::new());
     for (i, (name, [mt, wt])) in pairs.iter().enumerate() {
         let c = palette(i);
         chart
@@ -408,14 +767,18 @@ fn robustness_price(res: &Results, path: &Path) -> Result<Option<(String, String
         chart
             .draw_series([TriangleMarker::new(*wt, 6, c.filled())])
             .map_err(err)?;
-        chart
-            .draw_series([Text::new(
-                name.clone(),
-                *mt,
-                ("sans-serif", 10).into_font().color(&c),
-            )])
-            .map_err(err)?;
+        px.push(chart.backend_coord(mt));
+        text.push(name.clone());
+        colours.push(c);
     }
+    draw_labels(
+        &root,
+        &px,
+        &text,
+        &colours,
+        chart.plotting_area().get_pixel_range(),
+        10,
+    )?;
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))

@@ -57,6 +57,38 @@ pub struct Row {
     /// The same renderer and view run again with the plan off (`--plan both`).
     #[serde(default)]
     pub plan_off: Option<PlanOffRun>,
+    /// The row's HitBuffer against the f64 oracle (`report::oracle`); `None` in
+    /// results from before the oracle figures.
+    #[serde(default)]
+    pub oracle: Option<OracleFigures>,
+}
+
+/// A row's error figures against the f64 oracle (`render::hitbuffer::compare` with the
+/// oracle's HitBuffer as the reference).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct OracleFigures {
+    /// The oracle that rendered the reference: `cpu-cast:brute-f64` where triangles x
+    /// pixels is within `--max-brute-work`, else `cpu-cast:bvh-f64` (the same bits).
+    pub oracle: String,
+    pub rays: usize,
+    /// A different triangle at a different distance, or a hit against a miss.
+    pub errors: usize,
+    /// The part of `errors` where the oracle's hit grazes an edge: cracks.
+    pub errors_at_edges: usize,
+    pub errors_hit_vs_miss: usize,
+    pub depth_ties: usize,
+    pub edge_ties: usize,
+    pub max_rel_t_err: f64,
+    pub rms_rel_t_err: f64,
+    /// Closed meshes only: rays the method misses where the oracle hits.
+    pub leaks: Option<usize>,
+}
+
+impl OracleFigures {
+    /// Errors per million rays.
+    pub fn errors_per_million(&self) -> f64 {
+        self.errors as f64 * 1e6 / self.rays.max(1) as f64
+    }
 }
 
 /// A row's second run, with the plan off: every stage, no culling, structure built,
@@ -173,7 +205,7 @@ pub struct AutoPick {
     pub measured: usize,
 }
 
-pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels";
+pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels,oracle,oracle_errors,oracle_errors_at_edges,oracle_depth_ties,oracle_edge_ties,oracle_max_rel_t_err,oracle_rms_rel_t_err,oracle_leaks";
 
 fn q(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\""))
@@ -193,8 +225,29 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.render_median_ms.to_string()).unwrap_or_default(),
             r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.differing_pixels.to_string()).unwrap_or_default(),
         ));
+        out.pop();
+        out.push_str(&oracle_csv(r.oracle.as_ref()));
+        out.push('\n');
     }
     out
+}
+
+/// The oracle columns of a CSV line (empty fields where the row has none).
+fn oracle_csv(o: Option<&OracleFigures>) -> String {
+    match o {
+        None => ",,,,,,,,".into(),
+        Some(o) => format!(
+            ",{},{},{},{},{},{},{},{}",
+            q(&o.oracle),
+            o.errors,
+            o.errors_at_edges,
+            o.depth_ties,
+            o.edge_ties,
+            o.max_rel_t_err,
+            o.rms_rel_t_err,
+            o.leaks.map(|l| l.to_string()).unwrap_or_default()
+        ),
+    }
 }
 
 /// Median, min, max and interquartile range of a sample.
