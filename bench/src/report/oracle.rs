@@ -54,13 +54,20 @@ pub fn render_views(
         ));
         views.push(r.render(c)?);
     }
-    pb.println(format!(
+    let line = format!(
         "oracle {} on {}: {} views in {:.1} s",
         method.name(),
         scene.name,
         views.len(),
         t0.elapsed().as_secs_f64()
-    ));
+    );
+    // The bar hides its printed lines where stderr is no terminal; this one says why
+    // a scene takes a while, so it goes out either way.
+    if pb.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        pb.println(line);
+    }
     Ok(OracleRefs {
         method,
         views,

@@ -298,7 +298,7 @@ fn draw_mark(
 ) -> Result<()> {
     match m {
         Mark::Embree => {
-            area.draw(&Circle::new(p, 7, BLACK.stroke_width(2)))
+            area.draw(&Circle::new(p, 7, c.stroke_width(2)))
                 .map_err(err)?;
             area.draw(&Cross::new(p, 5, BLACK.stroke_width(2)))
                 .map_err(err)?;
