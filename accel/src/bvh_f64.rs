@@ -190,10 +190,69 @@ impl BvhF64 {
     }
 }
 
+impl BvhF64 {
+    /// Whether any triangle is hit with `t_min < t < t_max`: the same answer as
+    /// `brute_f64_any_in` (every ancestor of a hit brute force accepts is entered
+    /// before `t_max`, by the argument of the module doc).
+    pub fn any_hit_in(&self, tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> bool {
+        let r = RayF64::new(ray);
+        let accept = |b: &PaddedBox| {
+            let (enter, exit) = r.slab(b);
+            enter <= exit && exit > t_min && enter < t_max
+        };
+        if self.nodes.is_empty() || !accept(&self.nodes[0].b) {
+            return false;
+        }
+        let mut stack = [0u32; STACK_SIZE];
+        let mut sp = 0usize;
+        let mut cur = 0usize;
+        loop {
+            let n = &self.nodes[cur];
+            let first = n.first as usize;
+            if n.leaf {
+                let ids = &self.prims[first..first + n.count as usize];
+                if ids.iter().any(|&id| {
+                    r.triangle(verts_f64(tris, id as usize), t_min, t_max)
+                        .is_some()
+                }) {
+                    return true;
+                }
+            } else {
+                let (a, b) = (
+                    accept(&self.nodes[first].b),
+                    accept(&self.nodes[first + 1].b),
+                );
+                match (a, b) {
+                    (true, true) => {
+                        stack[sp] = first as u32 + 1;
+                        sp += 1;
+                        cur = first;
+                        continue;
+                    }
+                    (true, false) => {
+                        cur = first;
+                        continue;
+                    }
+                    (false, true) => {
+                        cur = first + 1;
+                        continue;
+                    }
+                    (false, false) => {}
+                }
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            cur = stack[sp] as usize;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::oracle::{brute_f64, brute_f64_in};
+    use crate::oracle::{brute_f64, brute_f64_any_in, brute_f64_in};
     use glam::Vec3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -264,6 +323,12 @@ mod tests {
                 same(&got, &want),
                 "ray {k} in ({t0}, {t1}): {got:?} != {want:?}"
             );
+            assert_eq!(
+                bvh.any_hit_in(&tris, &ray, t0, t1),
+                brute_f64_any_in(&tris, &ray, t0, t1),
+                "any hit, ray {k} in ({t0}, {t1})"
+            );
+            assert_eq!(want.is_hit(), brute_f64_any_in(&tris, &ray, t0, t1));
         }
         assert!(hits > 400, "the rays must hit often enough to test: {hits}");
     }

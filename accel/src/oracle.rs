@@ -183,6 +183,12 @@ pub fn brute_f64_in(tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> Hit 
     best.hit()
 }
 
+/// Any hit with `t_min < t < t_max` (brute force, f64): the oracle of any-hit queries.
+pub fn brute_f64_any_in(tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> bool {
+    let r = RayF64::new(ray);
+    (0..tris.len()).any(|i| r.triangle(verts_f64(tris, i), t_min, t_max).is_some())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
