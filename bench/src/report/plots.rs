@@ -225,20 +225,25 @@ impl ErrPoint {
     }
 }
 
-/// The points of `rows` (one workload): every `ok` row with oracle figures, summed
-/// over the views of each scene and method. In row order.
-pub fn error_points(rows: &[&Row]) -> Vec<ErrPoint> {
+/// The points of `rows` (one workload): every `ok` row, summed over the views of each
+/// scene and method, in row order. Errors against the oracle (`Row::oracle`); with
+/// `oracle` false (results from before the oracle figures) against Embree.
+pub fn error_points(rows: &[&Row], oracle: bool) -> Vec<ErrPoint> {
     let mut out: Vec<(ErrPoint, usize)> = Vec::new();
     for r in rows.iter().filter(|r| r.ok() && r.render_median_ms > 0.0) {
-        let Some(o) = &r.oracle else { continue };
+        let (errors, rays) = match (&r.oracle, oracle) {
+            (Some(o), true) => (o.errors, o.rays),
+            (None, true) => continue,
+            (_, false) => (r.errors, (r.width * r.height) as usize),
+        };
         match out
             .iter_mut()
             .find(|(p, _)| p.scene == r.scene && p.method == r.method)
         {
             Some((p, n)) => {
                 p.ms += r.render_median_ms;
-                p.errors += o.errors;
-                p.rays += o.rays;
+                p.errors += errors;
+                p.rays += rays;
                 *n += 1;
             }
             None => out.push((
@@ -247,8 +252,8 @@ pub fn error_points(rows: &[&Row]) -> Vec<ErrPoint> {
                     scene: r.scene.clone(),
                     family: r.family.clone(),
                     ms: r.render_median_ms,
-                    errors: o.errors,
-                    rays: o.rays,
+                    errors,
+                    rays,
                 },
                 1,
             )),
@@ -323,14 +328,21 @@ fn draw_mark(
     Ok(())
 }
 
-/// `error_vs_time.svg`: one panel per workload (today the primary rays only). `None`
-/// when no row has figures against the oracle (results from before them).
+/// `error_vs_time.svg`: one panel per workload (today the primary rays only). Results
+/// from before the oracle figures are plotted against Embree, and say so. `None`
+/// without any `ok` row.
 fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
     let rows: Vec<&Row> = res.rows.iter().collect();
-    let pts = error_points(&rows);
+    let use_oracle = rows.iter().any(|r| r.oracle.is_some());
+    let pts = error_points(&rows, use_oracle);
     if pts.is_empty() {
         return Ok(None);
     }
+    let against = if use_oracle {
+        "the f64 oracle"
+    } else {
+        "Embree (these results have no oracle figures)"
+    };
     let root = SVGBackend::new(path, (1500, 960)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (panel, legend) = root.split_horizontally(1110);
@@ -350,17 +362,22 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
         &panel,
         &pts,
         &format!(
-            "Primary rays, {}x{}: errors against the f64 oracle vs render time",
+            "Primary rays, {}x{}: errors against {against} vs render time",
             res.width, res.height
         ),
+        against,
     )?;
     error_rate_legend(&legend, &methods, &scenes(res))?;
     root.present().map_err(err)?;
     Ok(Some((
         "error_vs_time.svg".into(),
         format!(
-            "Errors per million rays against the f64 oracle ({}; ties are not errors) against render time (mean of the views' medians), one point per method and scene; exact methods sit on the line labelled 0. Each Möller–Trumbore caster is joined to its +watertight twin; Embree (circled cross) is the usual reference. Numbers name the methods (legend on the right).",
-            oracles.join(", ")
+            "Errors per million rays against {against}{}, ties not counted, against render time (mean of the views' medians), one point per method and scene; exact methods sit on the line labelled 0. Each Möller–Trumbore caster is joined to its +watertight twin; Embree (circled cross) is the usual reference. Numbers name the methods (legend on the right).",
+            if oracles.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", oracles.join(", "))
+            }
         ),
     )))
 }
@@ -372,6 +389,7 @@ fn error_rate_panel(
     panel: &DrawingArea<SVGBackend, Shift>,
     pts: &[ErrPoint],
     title: &str,
+    against: &str,
 ) -> Result<Vec<String>> {
     let (xlo, xhi) = range_log(pts.iter().map(|p| p.ms));
     // Exact points sit on a floor a decade below the smallest non-zero rate.
@@ -409,7 +427,10 @@ fn error_rate_panel(
         .x_label_formatter(&log_tick)
         .y_label_formatter(&y_tick)
         .x_desc("render ms per frame (median, mean of the views; log)")
-        .y_desc("errors per million rays against the f64 oracle (log; 0 on the floor)")
+        .y_desc(format!(
+            "errors per million rays against {} (log; 0 on the floor)",
+            against.split(" (").next().unwrap_or(against)
+        ))
         .draw()
         .map_err(err)?;
     chart
