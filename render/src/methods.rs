@@ -461,6 +461,21 @@ impl Renderer for BvhF64Renderer {
         let (tris, bvh) = (&self.tris, &self.bvh);
         Ok(crate::cpu_cast::cast_rows(cam, |r| bvh.intersect(tris, r)))
     }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let (tris, bvh) = (&self.tris, &self.bvh);
+        Ok(crate::rays::trace_cpu(rays, query, |r| match query {
+            Query::Closest => bvh.intersect(tris, r),
+            Query::Any => {
+                let (t_min, t_max) = accel::oracle::range_f64(r);
+                if bvh.any_hit_in(tris, r, t_min, t_max) {
+                    // the closest hit, so the answer carries a triangle like brute-f64's
+                    bvh.intersect(tris, r)
+                } else {
+                    accel::Hit::NONE
+                }
+            }
+        }))
+    }
     fn build_info(&self) -> BuildInfo {
         let s = self.bvh.stats();
         BuildInfo {
