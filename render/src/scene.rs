@@ -1,5 +1,6 @@
-//! Scenes: triangles (positions and index triples), bounds and name, from OBJ files,
-//! from the shared assets folder by name, or built in (Cornell box, sphere, torus knot).
+//! Scenes: triangles (positions and index triples), bounds and name, from mesh files
+//! (OBJ, PLY, glTF: `crate::formats`), from the shared assets folder by name, or built
+//! in (Cornell box, sphere, torus knot).
 
 use accel::{Aabb, Triangles};
 use glam::Vec3;
@@ -9,8 +10,14 @@ use std::path::{Path, PathBuf};
 pub enum SceneError {
     #[error("{file}: cannot read the file: {msg}")]
     Missing { file: String, msg: String },
-    #[error("{file}: not a parsable OBJ file: {msg}")]
-    Parse { file: String, msg: String },
+    #[error("{file}: not a parsable {format} file: {msg}")]
+    Parse {
+        file: String,
+        format: &'static str,
+        msg: String,
+    },
+    #[error("{file}: {msg}")]
+    Unsupported { file: String, msg: String },
     #[error("{file}: face {face} uses vertex index {index}, but the file has {vertices} vertices")]
     IndexOutOfRange {
         file: String,
@@ -26,8 +33,8 @@ pub enum SceneError {
         y: f32,
         z: f32,
     },
-    #[error("{file}: the mesh has no triangles")]
-    Empty { file: String },
+    #[error("{file}: the mesh has no triangles{}", skipped_note(.skipped_faces))]
+    Empty { file: String, skipped_faces: usize },
     #[error("unknown scene '{0}': {1}")]
     Unknown(String, String),
 }
@@ -44,6 +51,8 @@ pub struct Scene {
     pub bounds: Aabb,
     /// Triangles of zero area (kept; they can never be hit by a ray).
     pub zero_area: usize,
+    /// Faces of the file with fewer than 3 vertices (edges, points), left out.
+    pub skipped_faces: usize,
     /// Whether the viewer is meant to see both sides of faces (true for all our
     /// scenes unless an analysis proves the mesh closed with consistent winding).
     pub two_sided: bool,
@@ -59,7 +68,10 @@ impl Scene {
         indices: Vec<[u32; 3]>,
     ) -> Result<Scene, SceneError> {
         if indices.is_empty() {
-            return Err(SceneError::Empty { file: file.into() });
+            return Err(SceneError::Empty {
+                file: file.into(),
+                skipped_faces: 0,
+            });
         }
         for (vi, p) in positions.iter().enumerate() {
             if !p.iter().all(|c| c.is_finite()) {
@@ -102,6 +114,7 @@ impl Scene {
             indices,
             bounds,
             zero_area,
+            skipped_faces: 0,
             two_sided: true,
         })
     }
@@ -126,14 +139,16 @@ impl Scene {
         )
     }
 
-    /// One line: name, triangles, vertices, zero-area triangles, bounds.
+    /// One line: name, triangles, vertices, zero-area triangles, skipped faces, bounds
+    /// (the same figures as [`Scene::info`]).
     pub fn summary(&self) -> String {
         format!(
-            "{}: {} triangles, {} vertices, {} zero-area, bounds ({:.4}, {:.4}, {:.4}) - ({:.4}, {:.4}, {:.4}), from {}",
+            "{}: {} triangles, {} vertices, {} zero-area, {} skipped faces (< 3 vertices), bounds ({:.4}, {:.4}, {:.4}) - ({:.4}, {:.4}, {:.4}), from {}",
             self.name,
             self.indices.len(),
             self.positions.len(),
             self.zero_area,
+            self.skipped_faces,
             self.bounds.min.x,
             self.bounds.min.y,
             self.bounds.min.z,
@@ -143,118 +158,52 @@ impl Scene {
             self.source
         )
     }
-}
 
-/// Loads an OBJ file: faces triangulated, positions in one index space, all models of
-/// the file merged.
-pub fn load_obj(path: &Path, name: &str) -> Result<Scene, SceneError> {
-    let file = path.display().to_string();
-    let text = std::fs::read(path).map_err(|e| SceneError::Missing {
-        file: file.clone(),
-        msg: e.to_string(),
-    })?;
-    check_obj_indices(&text, &file)?;
-    let mut reader = std::io::BufReader::new(&text[..]);
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    // tobj can panic on some malformed inputs; a bad file must be an error, not a crash.
-    let loaded = std::panic::catch_unwind(move || {
-        tobj::load_obj_buf(&mut reader, &opts, |_| Ok((Vec::new(), Default::default())))
-    })
-    .map_err(|_| SceneError::Parse {
-        file: file.clone(),
-        msg: "the OBJ reader failed on this input".into(),
-    })?;
-    let (models, _) = loaded.map_err(|e| SceneError::Parse {
-        file: file.clone(),
-        msg: e.to_string(),
-    })?;
-    let mut positions = Vec::new();
-    let mut indices = Vec::new();
-    for m in &models {
-        let base = positions.len() as u32;
-        let mesh = &m.mesh;
-        for p in mesh.positions.chunks_exact(3) {
-            positions.push([p[0], p[1], p[2]]);
-        }
-        for f in mesh.indices.chunks_exact(3) {
-            indices.push([base + f[0], base + f[1], base + f[2]]);
+    /// The figures of [`Scene::summary`] as a record (`bench scenes --json`).
+    pub fn info(&self) -> SceneInfo {
+        SceneInfo {
+            name: self.name.clone(),
+            source: self.source.clone(),
+            triangles: self.indices.len(),
+            vertices: self.positions.len(),
+            bounds_min: self.bounds.min.to_array(),
+            bounds_max: self.bounds.max.to_array(),
+            zero_area: self.zero_area,
+            skipped_faces: self.skipped_faces,
         }
     }
-    Scene::from_mesh(name, &file, positions, indices)
 }
 
-/// tobj silently accepts some out-of-range face indices; check `f` lines ourselves so
-/// the error names the face and the index.
-fn check_obj_indices(text: &[u8], file: &str) -> Result<(), SceneError> {
-    let s = String::from_utf8_lossy(text);
-    let mut vertices = 0usize;
-    let mut face = 0usize;
-    for line in s.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<&str> = it.collect();
-                if c.len() < 3 {
-                    return Err(SceneError::Parse {
-                        file: file.into(),
-                        msg: format!("vertex {vertices} has fewer than 3 coordinates: '{line}'"),
-                    });
-                }
-                let xyz: Vec<f32> = c[..3]
-                    .iter()
-                    .map(|t| t.parse::<f32>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| SceneError::Parse {
-                        file: file.into(),
-                        msg: format!("vertex {vertices}: cannot parse '{line}'"),
-                    })?;
-                if !xyz.iter().all(|v| v.is_finite()) {
-                    return Err(SceneError::NonFinite {
-                        file: file.into(),
-                        vertex: vertices,
-                        x: xyz[0],
-                        y: xyz[1],
-                        z: xyz[2],
-                    });
-                }
-                vertices += 1;
-            }
-            Some("f") => {
-                for tok in it {
-                    let first = tok.split('/').next().unwrap_or("");
-                    let idx: i64 = first.parse().map_err(|_| SceneError::Parse {
-                        file: file.into(),
-                        msg: format!("face {face}: cannot parse index '{tok}'"),
-                    })?;
-                    let resolved = if idx < 0 {
-                        vertices as i64 + idx
-                    } else {
-                        idx - 1
-                    };
-                    if idx == 0 || resolved < 0 || resolved as usize >= vertices {
-                        return Err(SceneError::IndexOutOfRange {
-                            file: file.into(),
-                            face,
-                            index: idx.unsigned_abs(),
-                            vertices,
-                        });
-                    }
-                }
-                face += 1;
-            }
-            _ => {}
-        }
+/// What a scene holds, in figures (see [`Scene::info`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SceneInfo {
+    pub name: String,
+    pub source: String,
+    pub triangles: usize,
+    pub vertices: usize,
+    pub bounds_min: [f32; 3],
+    pub bounds_max: [f32; 3],
+    pub zero_area: usize,
+    pub skipped_faces: usize,
+}
+
+fn skipped_note(n: &usize) -> String {
+    if *n == 0 {
+        String::new()
+    } else {
+        format!(" ({n} faces with fewer than 3 vertices were skipped)")
     }
-    Ok(())
+}
+
+pub use crate::formats::obj::load_obj;
+
+/// Loads a mesh file by its extension: `.obj`, `.ply`, `.gltf` or `.glb`.
+pub fn load_file(path: &Path, name: &str) -> Result<Scene, SceneError> {
+    crate::formats::load(path, name)
 }
 
 /// The real models of the shared assets folder, by the names users type.
-pub const ASSET_MODELS: [(&str, &str); 7] = [
+pub const ASSET_MODELS: [(&str, &str); 8] = [
     ("dragon", "dragon_100k.obj"),
     ("elephant", "elephant.obj"),
     ("bunny", "bunny.obj"),
@@ -262,6 +211,7 @@ pub const ASSET_MODELS: [(&str, &str); 7] = [
     ("teapot", "teapot.obj"),
     ("teapot_in_stadium", "teapot_in_stadium.obj"),
     ("cornell_box_32tri", "cornell_box_32tri.obj"),
+    ("samurai_monastry", "samurai_monastry.obj"),
 ];
 
 /// The assets folder: `explicit` (from `--assets`), else `$ACCEL_ASSETS`, else
@@ -288,7 +238,8 @@ pub fn find_assets(explicit: Option<&Path>) -> Option<PathBuf> {
 pub const BUILTIN_SCENES: [&str; 3] = ["cornell", "sphere:N", "knot:N"];
 
 /// Resolves a scene spec: a built-in (`cornell`, `sphere:N`, `knot:N`), an asset model
-/// name (`dragon`, ...), or a path to an OBJ file (`obj:PATH` or anything with `.obj`).
+/// name (`dragon`, ...), or a path to a mesh file (`obj:PATH`, or anything ending in
+/// `.obj`, `.ply`, `.gltf` or `.glb`).
 pub fn load_scene(spec: &str, assets: Option<&Path>) -> Result<Scene, SceneError> {
     if spec == "cornell" {
         return Ok(crate::builtin::cornell_box());
@@ -305,9 +256,9 @@ pub fn load_scene(spec: &str, assets: Option<&Path>) -> Result<Scene, SceneError
         let path = Path::new(p);
         return load_obj(path, &stem(path));
     }
-    if spec.ends_with(".obj") {
+    if crate::formats::Format::of(Path::new(spec)).is_some() {
         let path = Path::new(spec);
-        return load_obj(path, &stem(path));
+        return load_file(path, &stem(path));
     }
     if let Some((_, file)) = ASSET_MODELS.iter().find(|(n, _)| *n == spec) {
         let dir = find_assets(assets).ok_or_else(|| {
@@ -318,7 +269,7 @@ pub fn load_scene(spec: &str, assets: Option<&Path>) -> Result<Scene, SceneError
     Err(SceneError::Unknown(
         spec.into(),
         format!(
-            "expected cornell, sphere:N, knot:N, an asset name ({}), or a path to an .obj file",
+            "expected cornell, sphere:N, knot:N, an asset name ({}), or a path to an .obj, .ply, .gltf or .glb file",
             ASSET_MODELS
                 .iter()
                 .map(|m| m.0)
