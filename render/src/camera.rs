@@ -121,6 +121,36 @@ impl Camera {
         }
     }
 
+    /// A camera at `eye` looking at `target` with `up` as the world's up direction
+    /// (the caller checks that `up` is not parallel to the view direction:
+    /// `camera_spec::FreeCamera::new`). With `up = +y` it is [`Camera::look_at`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn look_at_up(
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_y_deg: f32,
+        width: u32,
+        height: u32,
+        near: f32,
+        far: f32,
+    ) -> Camera {
+        let forward = (target - eye).normalize();
+        let right = forward.cross(up).normalize();
+        let up = right.cross(forward);
+        Camera {
+            eye,
+            forward,
+            right,
+            up,
+            fov_y: fov_y_deg.to_radians(),
+            width,
+            height,
+            near,
+            far,
+        }
+    }
+
     /// The view of a scene: looking at its bounding-sphere centre from `dir_to_eye`,
     /// `BASE_DISTANCE_RADII` radii away (base) or half of that (zoom 50%).
     pub fn for_bounds(
