@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use render::{camera_for, compare, load_scene, Method, View};
+use render::{compare, load_scene, Method};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -23,15 +23,17 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct SceneArgs {
-    /// Scene: cornell, sphere:N, knot:N, an asset name (dragon, elephant, bunny, bunny_70k, teapot, teapot_in_stadium, cornell_box_32tri) or a path to an .obj file.
+    /// Scene: cornell, sphere:N, knot:N, an asset name (dragon, elephant, bunny, bunny_70k, teapot, teapot_in_stadium, cornell_box_32tri, samurai_monastry) or a path to an .obj, .ply, .gltf or .glb file.
     #[arg(long, default_value = "cornell")]
     scene: String,
-    /// An OBJ file to load instead of --scene.
+    /// A mesh file to load instead of --scene (an alias kept from when only OBJ was read).
     #[arg(long)]
     obj: Option<PathBuf>,
-    /// Camera view: base (frames the bounding sphere) or zoom50 (camera 50% closer).
-    #[arg(long, default_value = "base")]
-    view: String,
+    /// Camera view: base (frames the bounding sphere), zoom50 (camera 50% closer), or a view of the --cameras file or of the scene's shipped camera file (assets/cameras/SCENE.json). Default: base.
+    #[arg(long)]
+    view: Option<String>,
+    #[command(flatten)]
+    cam: crate::camera_flags::CameraFlags,
     /// Image size WxH.
     #[arg(long, default_value = "1920x1080")]
     size: String,
@@ -70,8 +72,15 @@ enum Cmd {
         #[arg(long)]
         diff: Option<PathBuf>,
     },
-    /// List built-in scenes and the asset models found, with triangle counts.
-    Scenes,
+    /// List built-in scenes and the asset models found, with triangle counts; with --scene, one scene's figures.
+    Scenes {
+        /// One scene (as for render): print its triangles, vertices, bounds, zero-area triangles and skipped faces.
+        #[arg(long)]
+        scene: Option<String>,
+        /// With --scene: print them as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// List every registered method name, one per line.
     Methods,
     /// The benchmark report: every scene x view x method timed and validated against Embree.
@@ -118,11 +127,16 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 fn scene_of(s: &SceneArgs, assets: Option<&std::path::Path>) -> Result<render::Scene> {
-    let spec = match &s.obj {
-        Some(p) => format!("obj:{}", p.display()),
-        None => s.scene.clone(),
-    };
-    Ok(load_scene(&spec, assets)?)
+    Ok(match &s.obj {
+        Some(p) => render::scene::load_file(p, &file_stem(p))?,
+        None => load_scene(&s.scene, assets)?,
+    })
+}
+
+fn file_stem(p: &std::path::Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mesh".into())
 }
 
 /// The stage plan of the scene and camera when `--plan on` (computed before any
@@ -138,8 +152,9 @@ fn plan_of(
     })
 }
 
-fn view_of(s: &SceneArgs) -> Result<View> {
-    View::parse(&s.view).with_context(|| format!("--view '{}': expected base or zoom50", s.view))
+/// The one view of `render` / `validate` (`render::camera_spec::CameraRequest::select`).
+fn view_of(s: &SceneArgs, scene: &render::Scene) -> Result<render::camera_spec::NamedView> {
+    Ok(s.cam.request(s.view.clone()).select(&scene.name)?)
 }
 
 pub fn run() -> Result<()> {
@@ -148,11 +163,10 @@ pub fn run() -> Result<()> {
     let assets = cli.assets.as_deref();
     match cli.cmd {
         Cmd::Build { scene, obj, json } => {
-            let spec = match &obj {
-                Some(p) => format!("obj:{}", p.display()),
-                None => scene,
+            let scene = match &obj {
+                Some(p) => render::scene::load_file(p, &file_stem(p))?,
+                None => load_scene(&scene, assets)?,
             };
-            let scene = load_scene(&spec, assets)?;
             eprintln!("{}", scene.summary());
             crate::build_table::print(&scene, json)?;
         }
@@ -183,7 +197,21 @@ pub fn run() -> Result<()> {
                 println!("{}", m.name());
             }
         }
-        Cmd::Scenes => {
+        Cmd::Scenes {
+            scene: Some(spec),
+            json,
+        } => {
+            let scene = load_scene(&spec, assets)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&scene.info())?);
+            } else {
+                println!("{}", scene.summary());
+            }
+        }
+        Cmd::Scenes { scene: None, json } => {
+            if json {
+                bail!("--json needs --scene S (one scene's figures)");
+            }
             println!("built-in:");
             for spec in ["cornell", "sphere:100000", "knot:100000"] {
                 let s = load_scene(spec, None)?;
@@ -197,7 +225,7 @@ pub fn run() -> Result<()> {
                 Some(dir) => {
                     println!("assets in {}:", dir.display());
                     for (name, file) in render::scene::ASSET_MODELS {
-                        match render::scene::load_obj(&dir.join(file), name) {
+                        match render::scene::load_file(&dir.join(file), name) {
                             Ok(s) => println!(
                                 "  {:<22} {:>9} triangles   {}",
                                 name,
@@ -214,7 +242,7 @@ pub fn run() -> Result<()> {
         Cmd::Render { s, method, out } => {
             let scene = scene_of(&s, assets)?;
             let (w, h) = parse_size(&s.size)?;
-            let cam = camera_for(&scene, view_of(&s)?, w, h);
+            let cam = view_of(&s, &scene)?.camera(&scene, w, h);
             let m = Method::parse(&method)?;
             eprintln!("{}", scene.summary());
             let plan = plan_of(&s, &scene, &cam)?;
@@ -241,8 +269,9 @@ pub fn run() -> Result<()> {
         } => {
             let scene = scene_of(&s, assets)?;
             let (w, h) = parse_size(&s.size)?;
-            let view = view_of(&s)?;
-            let cam = camera_for(&scene, view, w, h);
+            let view = view_of(&s, &scene)?;
+            let cam = view.camera(&scene, w, h);
+            eprintln!("{}", scene.summary());
             let m = Method::parse(&method)?;
             let r = Method::parse(&against)?;
             let plan = plan_of(&s, &scene, &cam)?;
@@ -256,7 +285,7 @@ pub fn run() -> Result<()> {
             }
             if json {
                 let v = serde_json::json!({
-                    "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name(),
+                    "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name,
                     "width": w, "height": h, "method": m.name(), "against": r.name(),
                     "plan": s.plan, "plan_use": prepared.plan_use(),
                     "non_finite": hb.non_finite(), "coverage": hb.coverage(),
@@ -267,7 +296,7 @@ pub fn run() -> Result<()> {
             } else {
                 println!(
                     "{} vs {} on {} ({}), {}x{}: {} pixels, {} same, {} ties ({} depth, {} edge), {} errors ({} hit/miss, {} at edges), max rel t err {:.3e}, rms {:.3e}",
-                    m.name(), r.name(), scene.name, view.name(), w, h, c.pixels, c.same, c.ties(), c.depth_ties, c.edge_ties,
+                    m.name(), r.name(), scene.name, view.name, w, h, c.pixels, c.same, c.ties(), c.depth_ties, c.edge_ties,
                     c.errors, c.errors_hit_vs_miss, c.errors_at_edges, c.max_rel_t_err, c.rms_rel_t_err
                 );
             }

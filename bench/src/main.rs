@@ -1,12 +1,16 @@
 //! `bench`: the command-line program of the workspace.
 
 mod build_table;
+mod camera_flags;
 mod cli;
 mod cost_model;
+mod progress;
 mod report;
+mod runtime_dir;
 mod stress;
 
 fn main() {
+    runtime_dir::ensure_xdg_runtime_dir();
     if let Err(e) = cli::run() {
         eprintln!("error: {e:#}");
         std::process::exit(2);

@@ -24,6 +24,12 @@ pub struct StressArgs {
     /// Output folder for stress.json and STRESS.md.
     #[arg(long, default_value = "reports/stress-latest")]
     pub out: PathBuf,
+    /// See every case from this one view instead of its own cameras: base, zoom50, or a view of --cameras.
+    #[arg(long)]
+    pub view: Option<String>,
+    /// A camera placed by hand replaces every case's own cameras (leaks are then not counted: the view may see the background).
+    #[command(flatten)]
+    pub cam: crate::camera_flags::CameraFlags,
 }
 
 fn opt(v: Option<usize>) -> String {
@@ -135,13 +141,28 @@ pub fn run(args: &StressArgs) -> Result<()> {
         }
         None => stress::case_names().into_iter().map(String::from).collect(),
     };
+    let req = args.cam.request(args.view.clone());
+    // The one camera that replaces each case's own, when one was asked for.
+    let replace = if args.view.is_some() || req.free_view()?.is_some() {
+        Some(req.select("stress")?)
+    } else {
+        None
+    };
     let mut rows = Vec::new();
     let mut notes = Vec::new();
     for name in &names {
-        let Some(case) = stress::build_case(name, w, h) else {
+        let Some(mut case) = stress::build_case(name, w, h) else {
             eprintln!("{name}: not available here (assets folder not found), skipped");
             continue;
         };
+        if let Some(v) = &replace {
+            case.cameras = vec![v.camera(&case.scene, w, h)];
+            case.closed_inside = false;
+            case.notes = format!(
+                "{} (seen from the view '{}' instead of its own cameras)",
+                case.notes, v.name
+            );
+        }
         eprintln!(
             "{}: {} triangles, {} camera(s){}",
             case.name,

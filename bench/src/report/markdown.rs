@@ -93,6 +93,15 @@ fn seed_table(out: &mut String, res: &Results, view: &str, idx: usize, title: &s
     let _ = writeln!(out);
 }
 
+/// The seed's two tables (base and zoom50 views), as in REPORT.md: what `bench report`
+/// prints when it ends.
+pub fn headline(res: &Results) -> String {
+    let mut o = String::new();
+    seed_table(&mut o, res, "base", 0, "Table II: base view (ms, FPS)");
+    seed_table(&mut o, res, "zoom50", 1, "Table III: zoom 50% (ms, FPS)");
+    o
+}
+
 /// The stage's short name: the text of a `PlanUse::skipped` / `settings` entry before its
 /// reason.
 fn short(entry: &str) -> &str {
@@ -223,6 +232,9 @@ pub fn report(res: &Results, plots: &[(String, String)]) -> String {
         o,
         "# Primary visibility: acceleration structures and rasterizers\n"
     );
+    if !res.scale_note.is_empty() {
+        let _ = writeln!(o, "**Size of this report:** {}.\n", res.scale_note);
+    }
     let _ = writeln!(o, "Produced by:\n\n```\n{}\n```\n", res.command);
     let _ = writeln!(o, "- date: {}", m.date_utc);
     let _ = writeln!(o, "- CPU: {} ({} threads), {}", m.cpu, m.cpu_threads, m.os);

@@ -15,9 +15,11 @@ pub mod machine;
 pub mod markdown;
 pub mod plots;
 pub mod results;
+pub mod scale;
+pub mod views;
 
+use crate::progress::Progress;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use render::{camera_for, compare, load_scene, Method, View};
 use results::{Results, Row, SweepPoint};
 use std::path::{Path, PathBuf};
@@ -35,9 +37,10 @@ pub struct ReportArgs {
     /// Comma-separated methods (default: every registered method).
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
-    /// Image size WxH.
-    #[arg(long, default_value = "1920x1080")]
-    pub size: String,
+    /// Image size WxH. Default: 1920x1080 on a real GPU; on a CPU-emulated adapter a
+    /// smaller report that finishes in about 10 minutes on 2 cores (its first line says so).
+    #[arg(long)]
+    pub size: Option<String>,
     /// Timed runs per row (after the warm-up runs).
     #[arg(long, default_value_t = 7)]
     pub reps: usize,
@@ -68,6 +71,9 @@ pub struct ReportArgs {
     /// off, and the two HitBuffers compared bit for bit).
     #[arg(long, default_value = "both")]
     pub plan: String,
+    /// More views for every scene, besides base, zoom50 and the scene's shipped camera file.
+    #[command(flatten)]
+    pub cam: crate::camera_flags::CameraFlags,
 }
 
 struct SceneSpec {
@@ -94,6 +100,9 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
                 "teapot in a stadium (12,970 triangles)",
             ),
         ]
+        .into_iter()
+        .chain(monastery_if_present(assets))
+        .collect()
     } else {
         vec![
             s("cornell", "Cornell box (32 triangles)"),
@@ -107,6 +116,18 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
             ),
         ]
     }
+}
+
+/// The monastery, an architectural scene seen from outside and from its courtyard
+/// (`assets/cameras/samurai_monastry.json`), when its file is in the assets folder.
+fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
+    let dir = render::scene::find_assets(assets)?;
+    dir.join("samurai_monastry.obj")
+        .is_file()
+        .then(|| SceneSpec {
+            spec: "samurai_monastry".into(),
+            label: "samurai monastery (124,789 triangles; outside and courtyard views)".into(),
+        })
 }
 
 fn family(m: &Method) -> &'static str {
@@ -132,13 +153,20 @@ fn is_brute(m: &Method) -> bool {
 
 pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<()> {
     let mut a = args.clone();
-    if a.quick {
-        a.size = "320x180".into();
-        a.reps = 2;
-        a.warmup = 1;
-        a.sweep_max = a.sweep_max.min(10_000);
+    let size = a.size.as_deref().map(crate::cli::parse_size).transpose()?;
+    let gpu_is_cpu = render::gpu::GpuContext::shared()
+        .map(|c| c.is_cpu_emulated())
+        .unwrap_or(true);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let sc = scale::choose(size, a.quick, gpu_is_cpu, threads);
+    if let Some((reps, warmup)) = sc.reps_warmup {
+        (a.reps, a.warmup) = (reps, warmup);
     }
-    let (w, h) = crate::cli::parse_size(&a.size)?;
+    if let Some(m) = sc.sweep_max {
+        a.sweep_max = a.sweep_max.min(m);
+    }
+    let (w, h) = (sc.width, sc.height);
+    eprintln!("report: {}", sc.note);
     let (plan_main, plan_both) = match a.plan.as_str() {
         "both" => (true, true),
         "on" => (true, false),
@@ -177,11 +205,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         "report: {w}x{h}, {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
         a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
     );
-    let gpu_is_cpu = render::gpu::GpuContext::shared()
-        .map(|c| c.is_cpu_emulated())
-        .unwrap_or(true);
-    if gpu_is_cpu && !a.quick {
-        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes a long time (use --quick or a smaller --size for a first look)");
+    if gpu_is_cpu && (w, h) == scale::FULL {
+        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes hours (leave out --size for the 10-minute report)");
     }
 
     let mut res = Results {
@@ -191,24 +216,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         height: h,
         reps: a.reps,
         warmup: a.warmup,
+        scale_note: sc.note.clone(),
         ..Default::default()
     };
-    let pb = ProgressBar::new((scenes.len() * methods.len()) as u64);
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-            .unwrap()
-            .progress_chars("=> "),
-    );
+    let pb = Progress::new(progress_steps(&a, scenes.len(), &methods));
     let img_dir = a.out.join("images");
     std::fs::create_dir_all(&img_dir)?;
 
     'scenes: for sc in &scenes {
         let scene = load_scene(&sc.spec, assets)?;
         pb.println(scene.summary());
-        let cams: Vec<(View, render::Camera)> = View::ALL
-            .iter()
-            .map(|&v| (v, camera_for(&scene, v, w, h)))
-            .collect();
+        let cams: Vec<(String, render::Camera)> = views::report_views(&scene, &a, w, h)?;
         // The analysis and plan of each view, once, before any method runs.
         let mut analyses = Vec::new();
         let mut plans = Vec::new();
@@ -219,7 +237,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
-                view: v.name().into(),
+                view: v.clone(),
                 analysis: an.summary(),
                 plan: plan.explain(),
                 stage_plan: Some(plan.clone()),
@@ -239,13 +257,13 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         drop(embree);
         let tris = scene.triangles();
         for (i, (v, c)) in cams.iter().enumerate() {
-            if *v == View::Base {
+            if v == "base" || !View::ALL.iter().any(|b| b.name() == v) {
                 render::hitbuffer::save_png(
                     &render::hitbuffer::shade(&refs[i], &tris, c.forward),
                     &img_dir.join(format!(
                         "{}_{}_embree.png",
                         file_safe(&scene.name),
-                        v.name()
+                        file_safe(v)
                     )),
                 )?;
             }
@@ -256,11 +274,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 break 'scenes;
             }
             pb.set_message(format!("{} / {}", scene.name, m.name()));
-            let base_row = |view: &View| Row {
+            let base_row = |view: &str| Row {
                 scene: scene.name.clone(),
                 scene_label: sc.label.clone(),
                 triangles: scene.triangle_count(),
-                view: view.name().into(),
+                view: view.into(),
                 width: w,
                 height: h,
                 method: m.name(),
@@ -323,11 +341,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.max_rel_t_err = c.max_rel_t_err;
                     r.rms_rel_t_err = c.rms_rel_t_err;
                     r.plan_use = Some(prepared.plan_use());
-                    if *v == View::Base && c.errors + c.ties() > 0 {
+                    if v == "base" && c.errors + c.ties() > 0 {
                         let p = img_dir.join(format!(
                             "{}_{}_{}_diff.png",
                             file_safe(&scene.name),
-                            v.name(),
+                            v,
                             file_safe(&m.name())
                         ));
                         render::hitbuffer::save_png(
@@ -366,11 +384,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             pb.inc(1);
         }
         for (i, (v, _)) in cams.iter().enumerate() {
-            let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
+            let autos = auto_picks(&res.rows, &scene.name, v, &analyses[i]);
             if let Some(p) = res
                 .plans
                 .iter_mut()
-                .find(|p| p.scene == scene.name && p.view == v.name())
+                .find(|p| p.scene == scene.name && p.view == *v)
             {
                 p.auto = autos;
             }
@@ -390,12 +408,39 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             }
             pb.set_message(format!("stress {}", case.name));
             res.stress.extend(render::stress::run_case(&case, &methods));
+            pb.inc(1);
         }
     }
     pb.finish_and_clear();
     write_all(&res, &a.out)?;
-    eprintln!("wrote {}", a.out.join("REPORT.md").display());
+    println!("{}", markdown::headline(&res));
+    eprintln!(
+        "wrote {} ({} elapsed)",
+        a.out.join("REPORT.md").display(),
+        crate::progress::fmt_duration(pb.elapsed())
+    );
     Ok(())
+}
+
+/// Steps of the progress display: one per scene and method, per sweep point, and per
+/// stress case.
+fn progress_steps(a: &ReportArgs, scenes: usize, methods: &[Method]) -> u64 {
+    let mut sweep_levels = 0;
+    let mut n = 1000usize;
+    while n <= a.sweep_max {
+        sweep_levels += 1;
+        n *= 10;
+    }
+    let sweep_methods = methods
+        .iter()
+        .filter(|m| SWEEP_METHODS.contains(&m.name().as_str()))
+        .count();
+    let stress = if a.no_stress {
+        0
+    } else {
+        render::stress::case_names().len()
+    };
+    (scenes * methods.len() + sweep_levels * sweep_methods + stress) as u64
 }
 
 /// Methods of the scaling sweep: the reference and the fastest-expected of each family.
@@ -415,7 +460,7 @@ fn sweep(
     methods: &[Method],
     w: u32,
     h: u32,
-    pb: &ProgressBar,
+    pb: &Progress,
     plan_on: bool,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::new();
@@ -439,6 +484,7 @@ fn sweep(
                 Ok(p) => p,
                 Err(e) => {
                     pb.println(format!("sweep: {} on {}: {e:#}", m.name(), scene.name));
+                    pb.inc(1);
                     continue;
                 }
             };
@@ -454,6 +500,7 @@ fn sweep(
                 build_ms,
                 errors,
             });
+            pb.inc(1);
         }
         n *= 10;
     }

@@ -112,6 +112,9 @@ pub struct Results {
     pub height: u32,
     pub reps: usize,
     pub warmup: usize,
+    /// How the image size and run length were chosen (`report::scale`).
+    #[serde(default)]
+    pub scale_note: String,
     /// True when the run was stopped (Ctrl-C) before it finished.
     pub interrupted: bool,
     pub rows: Vec<Row>,
