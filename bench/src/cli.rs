@@ -99,7 +99,7 @@ enum Cmd {
         /// Scene (as for render).
         #[arg(long, default_value = "cornell")]
         scene: String,
-        /// An OBJ file to load instead of --scene.
+        /// A mesh file (.obj, .ply, .gltf, .glb) to load instead of --scene.
         #[arg(long)]
         obj: Option<PathBuf>,
         /// Print JSON instead of a table.

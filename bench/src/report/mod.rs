@@ -166,7 +166,9 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         a.sweep_max = a.sweep_max.min(m);
     }
     let (w, h) = (sc.width, sc.height);
-    eprintln!("report: {}", sc.note);
+    // A bad --cameras file or --eye is refused before anything runs.
+    a.cam.request(None).file_views()?;
+    a.cam.request(None).free_view()?;
     let (plan_main, plan_both) = match a.plan.as_str() {
         "both" => (true, true),
         "on" => (true, false),
@@ -201,9 +203,14 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
     let machine = machine::describe();
+    // The first line of output: the size and how it was chosen, then the machine.
+    let runs = match sc.reps_warmup {
+        Some(_) => String::new(), // the note names them
+        None => format!("; {} runs after {} warm-up per row", a.reps, a.warmup),
+    };
     eprintln!(
-        "report: {w}x{h}, {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
-        a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
+        "report: {}{runs}; CPU {} ({} threads); GPU {}",
+        sc.note, machine.cpu, machine.cpu_threads, machine.gpu_adapter
     );
     if gpu_is_cpu && (w, h) == scale::FULL {
         eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes hours (leave out --size for the 10-minute report)");

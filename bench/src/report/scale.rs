@@ -22,7 +22,7 @@ pub const FULL: (u32, u32) = (1920, 1080);
 /// The size of a report on a CPU-emulated adapter with no `--size`.
 pub const CPU_DEFAULT: (u32, u32) = (320, 180);
 /// Its timed and warm-up runs per row, and its sweep's largest sphere.
-pub const CPU_REPS_WARMUP: (usize, usize) = (3, 1);
+pub const CPU_REPS_WARMUP: (usize, usize) = (2, 1);
 pub const CPU_SWEEP_MAX: usize = 10_000;
 
 /// The scale from the flags (`size`: `--size`, `quick`: `--quick`) and whether the
@@ -46,7 +46,7 @@ pub fn choose(
             s,
             Some((2, 1)),
             Some(CPU_SWEEP_MAX),
-            format!("{}x{}, 2 runs after 1 warm-up (--quick)", s.0, s.1),
+            format!("{}x{}, 2 runs after 1 warm-up per row (--quick)", s.0, s.1),
         );
     }
     match size {
@@ -56,7 +56,7 @@ pub fn choose(
             Some(CPU_REPS_WARMUP),
             Some(CPU_SWEEP_MAX),
             format!(
-                "{}x{}, {} runs after {} warm-up, sweep to {} triangles: chosen because the GPU adapter is CPU-emulated \
+                "{}x{}, {} runs after {} warm-up per row, sweep to {} triangles: chosen because the GPU adapter is CPU-emulated \
 (here {cpu_threads} CPU threads), so that the report finishes in about 10 minutes on 2 cores; \
 give --size 1920x1080 for the full size",
                 CPU_DEFAULT.0, CPU_DEFAULT.1, CPU_REPS_WARMUP.0, CPU_REPS_WARMUP.1, CPU_SWEEP_MAX
