@@ -247,7 +247,15 @@ fn read_accessor(a: &gltf::Accessor, buffers: &[Vec<u8>]) -> Result<Vec<u8>, Str
     }
     let elem = a.size();
     let Some(view) = a.view() else {
-        // No buffer view and not sparse: the glTF rule is all zeros.
+        // No buffer view and not sparse: the glTF rule is all zeros (bounded, since
+        // nothing in the file backs the count).
+        if a.count() > 1 << 24 {
+            return Err(format!(
+                "accessor {} has no buffer view and {} elements",
+                a.index(),
+                a.count()
+            ));
+        }
         return Ok(vec![0; elem * a.count()]);
     };
     let data = buffers.get(view.buffer().index()).ok_or_else(|| {
