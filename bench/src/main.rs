@@ -1,14 +1,18 @@
 //! `bench`: the command-line program of the workspace.
 
 mod build_table;
+mod camera_flags;
 mod cli;
 mod cost_model;
+mod progress;
 mod report;
 mod repro;
+mod runtime_dir;
 mod stress;
 mod workloads;
 
 fn main() {
+    runtime_dir::ensure_xdg_runtime_dir();
     if let Err(e) = cli::run() {
         eprintln!("error: {e:#}");
         std::process::exit(2);

@@ -20,11 +20,13 @@ pub mod plots;
 pub mod results;
 pub mod rounds;
 pub mod row_status;
+pub mod scale;
+pub mod views;
 pub mod workload_rows;
 pub mod workload_section;
 
+use crate::progress::Progress;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use render::{camera_for, compare, load_scene, Method, View};
 use results::{Results, Row, SweepPoint};
 use std::path::{Path, PathBuf};
@@ -42,9 +44,10 @@ pub struct ReportArgs {
     /// Comma-separated methods (default: every registered method).
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
-    /// Image size WxH.
-    #[arg(long, default_value = "1920x1080")]
-    pub size: String,
+    /// Image size WxH. Default: 1920x1080 on a real GPU; on a CPU-emulated adapter a
+    /// smaller report that finishes in about 10 minutes on 2 cores (its first line says so).
+    #[arg(long)]
+    pub size: Option<String>,
     /// Interleaved timing rounds per scene: each round times every method once, in an
     /// order rotated from round to round; a row's figure is the median of its round
     /// medians (see `report::rounds`).
@@ -98,6 +101,9 @@ pub struct ReportArgs {
     /// Seed of the workload rays (the same rays for every method and run).
     #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
     pub workload_seed: u64,
+    /// More views for every scene, besides base, zoom50 and the scene's shipped camera file.
+    #[command(flatten)]
+    pub cam: crate::camera_flags::CameraFlags,
 }
 
 struct SceneSpec {
@@ -124,6 +130,9 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
                 "teapot in a stadium (12,970 triangles)",
             ),
         ]
+        .into_iter()
+        .chain(monastery_if_present(assets))
+        .collect()
     } else {
         vec![
             s("cornell", "Cornell box (32 triangles)"),
@@ -137,6 +146,18 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
             ),
         ]
     }
+}
+
+/// The monastery, an architectural scene seen from outside and from its courtyard
+/// (`assets/cameras/samurai_monastry.json`), when its file is in the assets folder.
+fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
+    let dir = render::scene::find_assets(assets)?;
+    dir.join("samurai_monastry.obj")
+        .is_file()
+        .then(|| SceneSpec {
+            spec: "samurai_monastry".into(),
+            label: "samurai monastery (124,789 triangles; outside and courtyard views)".into(),
+        })
 }
 
 fn family(m: &Method) -> &'static str {
@@ -165,14 +186,24 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     if a.rounds == 0 {
         anyhow::bail!("--rounds must be at least 1");
     }
-    if a.quick {
-        a.size = "320x180".into();
-        a.reps = 2;
-        a.warmup = 1;
-        a.rounds = a.rounds.min(2);
-        a.sweep_max = a.sweep_max.min(10_000);
+    let size = a.size.as_deref().map(crate::cli::parse_size).transpose()?;
+    let gpu_is_cpu = render::gpu::GpuContext::shared()
+        .map(|c| c.is_cpu_emulated())
+        .unwrap_or(true);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let sc = scale::choose(size, a.quick, gpu_is_cpu, threads);
+    if let Some((reps, warmup)) = sc.reps_warmup {
+        (a.reps, a.warmup) = (reps, warmup);
+        a.rounds = a.rounds.min(sc.rounds_max.unwrap_or(usize::MAX));
     }
-    let (w, h) = crate::cli::parse_size(&a.size)?;
+    if let Some(m) = sc.sweep_max {
+        a.sweep_max = a.sweep_max.min(m);
+    }
+    let (w, h) = (sc.width, sc.height);
+    let scale_light = sc.light_workloads;
+    // A bad --cameras file or --eye is refused before anything runs.
+    a.cam.request(None).file_views()?;
+    a.cam.request(None).free_view()?;
     let (plan_main, plan_both) = match a.plan.as_str() {
         "both" => (true, true),
         "on" => (true, false),
@@ -212,7 +243,15 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     let wl_methods = if wl.is_empty() {
         Vec::new()
     } else {
-        workload_rows::parse_methods(&a.workload_methods, &methods)?
+        let names: Vec<String> = if a.workload_methods.is_empty() && sc.light_workloads {
+            scale::LIGHT_WORKLOAD_METHODS
+                .iter()
+                .map(|m| m.to_string())
+                .collect()
+        } else {
+            a.workload_methods.clone()
+        };
+        workload_rows::parse_methods(&names, &methods)?
     };
     let _ = ctrlc::set_handler(|| {
         if INTERRUPTED.swap(true, Ordering::SeqCst) {
@@ -223,15 +262,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
     let machine = machine::describe();
+    // The first line of output: the size and how it was chosen, then the machine.
+    let runs = match sc.reps_warmup {
+        Some(_) => String::new(), // the note names them
+        None => format!("; {} runs after {} warm-up per row", a.reps, a.warmup),
+    };
     eprintln!(
-        "report: {w}x{h}, {} rounds of {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
-        a.rounds, a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
+        "report: {}{runs}; {} timing rounds; CPU {} ({} threads); GPU {}",
+        sc.note, a.rounds, machine.cpu, machine.cpu_threads, machine.gpu_adapter
     );
-    let gpu_is_cpu = render::gpu::GpuContext::shared()
-        .map(|c| c.is_cpu_emulated())
-        .unwrap_or(true);
-    if gpu_is_cpu && !a.quick {
-        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes a long time (use --quick or a smaller --size for a first look)");
+    if gpu_is_cpu && (w, h) == scale::FULL {
+        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes hours (leave out --size for the 10-minute report)");
     }
 
     let mut res = Results {
@@ -242,24 +283,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         reps: a.reps,
         warmup: a.warmup,
         rounds: a.rounds,
+        scale_note: sc.note.clone(),
         ..Default::default()
     };
-    let pb = ProgressBar::new((scenes.len() * methods.len()) as u64);
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-            .unwrap()
-            .progress_chars("=> "),
-    );
+    let pb = Progress::new(progress_steps(&a, scenes.len(), &methods));
     let img_dir = a.out.join("images");
     std::fs::create_dir_all(&img_dir)?;
 
     'scenes: for sc in &scenes {
         let scene = load_scene(&sc.spec, assets)?;
         pb.println(scene.summary());
-        let cams: Vec<(View, render::Camera)> = View::ALL
-            .iter()
-            .map(|&v| (v, camera_for(&scene, v, w, h)))
-            .collect();
+        let cams: Vec<(String, render::Camera)> = views::report_views(&scene, &a, w, h)?;
         // The analysis and plan of each view, once, before any method runs.
         let mut analyses = Vec::new();
         let mut plans = Vec::new();
@@ -270,7 +304,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
-                view: v.name().into(),
+                view: v.clone(),
                 analysis: an.summary(),
                 plan: plan.explain(),
                 stage_plan: Some(plan.clone()),
@@ -292,13 +326,13 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             oracle::render_views(&scene, &cams, analyses[0].closed, a.max_brute_work, &pb)?;
         let tris = scene.triangles();
         for (i, (v, c)) in cams.iter().enumerate() {
-            if *v == View::Base {
+            if v == "base" || !View::ALL.iter().any(|b| b.name() == v) {
                 render::hitbuffer::save_png(
                     &render::hitbuffer::shade(&refs[i], &tris, c.forward),
                     &img_dir.join(format!(
                         "{}_{}_embree.png",
                         file_safe(&scene.name),
-                        v.name()
+                        file_safe(v)
                     )),
                 )?;
             }
@@ -313,11 +347,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 break 'scenes;
             }
             pb.set_message(format!("{} / {} (validate)", scene.name, m.name()));
-            let base_row = |view: &View| Row {
+            let base_row = |view: &str| Row {
                 scene: scene.name.clone(),
                 scene_label: sc.label.clone(),
                 triangles: scene.triangle_count(),
-                view: view.name().into(),
+                view: view.into(),
                 width: w,
                 height: h,
                 method: m.name(),
@@ -395,11 +429,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.max_rel_t_err = c.max_rel_t_err;
                     r.rms_rel_t_err = c.rms_rel_t_err;
                     r.plan_use = Some(prepared.plan_use());
-                    if *v == View::Base && c.errors + c.ties() > 0 {
+                    if v == "base" && c.errors + c.ties() > 0 {
                         let p = img_dir.join(format!(
                             "{}_{}_{}_diff.png",
                             file_safe(&scene.name),
-                            v.name(),
+                            v,
                             file_safe(&m.name())
                         ));
                         render::hitbuffer::save_png(
@@ -518,7 +552,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         // Phase 4: the secondary ray workloads of each view, on the prepared casters.
         if !INTERRUPTED.load(Ordering::SeqCst) && !wl_methods.is_empty() {
             for (i, (v, cam)) in cams.iter().enumerate() {
-                let view = v.name();
+                let view = v.as_str();
                 if wl.contains(&render::workload::Workload::Primary) {
                     res.workloads.extend(workload_rows::primary_rows(
                         &res.rows,
@@ -527,7 +561,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         view,
                     ));
                 }
-                if secondary.is_empty() {
+                if secondary.is_empty() || (scale_light && view != "base") {
                     continue;
                 }
                 let ws: Vec<render::workload::WorkloadRays> = secondary
@@ -567,7 +601,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 );
                 res.workloads.extend(rows);
                 // What the AO workload means, from Embree's trace, for the base view.
-                if *v == View::Base {
+                if view == "base" {
                     if let Some(ao) = ws
                         .iter()
                         .find(|w| w.workload == render::workload::Workload::Ao)
@@ -592,11 +626,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         }
         drop(slots);
         for (i, (v, _)) in cams.iter().enumerate() {
-            let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
+            let autos = auto_picks(&res.rows, &scene.name, v, &analyses[i]);
             if let Some(p) = res
                 .plans
                 .iter_mut()
-                .find(|p| p.scene == scene.name && p.view == v.name())
+                .find(|p| p.scene == scene.name && p.view == *v)
             {
                 p.auto = autos;
             }
@@ -616,12 +650,39 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             }
             pb.set_message(format!("stress {}", case.name));
             res.stress.extend(render::stress::run_case(&case, &methods));
+            pb.inc(1);
         }
     }
     pb.finish_and_clear();
     write_all(&res, &a.out)?;
-    eprintln!("wrote {}", a.out.join("REPORT.md").display());
+    println!("{}", markdown::headline(&res));
+    eprintln!(
+        "wrote {} ({} elapsed)",
+        a.out.join("REPORT.md").display(),
+        crate::progress::fmt_duration(pb.elapsed())
+    );
     Ok(())
+}
+
+/// Steps of the progress display: one per scene and method, per sweep point, and per
+/// stress case.
+fn progress_steps(a: &ReportArgs, scenes: usize, methods: &[Method]) -> u64 {
+    let mut sweep_levels = 0;
+    let mut n = 1000usize;
+    while n <= a.sweep_max {
+        sweep_levels += 1;
+        n *= 10;
+    }
+    let sweep_methods = methods
+        .iter()
+        .filter(|m| SWEEP_METHODS.contains(&m.name().as_str()))
+        .count();
+    let stress = if a.no_stress {
+        0
+    } else {
+        render::stress::case_names().len()
+    };
+    (scenes * methods.len() + sweep_levels * sweep_methods + stress) as u64
 }
 
 /// Methods of the scaling sweep: the reference and the fastest-expected of each family.
@@ -641,7 +702,7 @@ fn sweep(
     methods: &[Method],
     w: u32,
     h: u32,
-    pb: &ProgressBar,
+    pb: &Progress,
     plan_on: bool,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::new();
@@ -665,6 +726,7 @@ fn sweep(
                 Ok(p) => p,
                 Err(e) => {
                     pb.println(format!("sweep: {} on {}: {e:#}", m.name(), scene.name));
+                    pb.inc(1);
                     continue;
                 }
             };
@@ -693,6 +755,7 @@ fn sweep(
                 build_ms,
                 errors,
             });
+            pb.inc(1);
         }
         n *= 10;
     }

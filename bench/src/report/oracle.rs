@@ -5,9 +5,9 @@
 //! figures: how far the usual reference is from the truth.
 
 use super::results::{OracleFigures, Results, Row};
+use crate::progress::Progress;
 use anyhow::Result;
-use indicatif::ProgressBar;
-use render::{compare, Camera, HitBuffer, Method, Scene, View};
+use render::{compare, Camera, HitBuffer, Method, Scene};
 use std::fmt::Write;
 
 /// The oracle's HitBuffer of each view of one scene.
@@ -33,10 +33,10 @@ pub fn choose(triangles: usize, pixels: usize, max_brute_work: f64) -> Method {
 /// small CPU this takes a while).
 pub fn render_views(
     scene: &Scene,
-    cams: &[(View, Camera)],
+    cams: &[(String, Camera)],
     closed: bool,
     max_brute_work: f64,
-    pb: &ProgressBar,
+    pb: &Progress,
 ) -> Result<OracleRefs> {
     let pixels = cams
         .first()
@@ -46,12 +46,7 @@ pub fn render_views(
     let mut r = method.prepare(scene)?;
     let mut views = Vec::new();
     for (v, c) in cams {
-        pb.set_message(format!(
-            "{} / oracle {} ({})",
-            scene.name,
-            method.name(),
-            v.name()
-        ));
+        pb.set_message(format!("{} / oracle {} ({})", scene.name, method.name(), v));
         views.push(r.render(c)?);
     }
     let line = format!(
@@ -61,13 +56,8 @@ pub fn render_views(
         views.len(),
         t0.elapsed().as_secs_f64()
     );
-    // The bar hides its printed lines where stderr is no terminal; this one says why
-    // a scene takes a while, so it goes out either way.
-    if pb.is_hidden() {
-        eprintln!("{line}");
-    } else {
-        pb.println(line);
-    }
+    // Says why a scene takes a while (Progress prints it on a terminal and in a log).
+    pb.println(line);
     Ok(OracleRefs {
         method,
         views,

@@ -175,6 +175,9 @@ pub struct Results {
     /// Interleaved timing rounds per scene (`report::rounds`).
     #[serde(default)]
     pub rounds: usize,
+    /// How the image size and run length were chosen (`report::scale`).
+    #[serde(default)]
+    pub scale_note: String,
     /// True when the run was stopped (Ctrl-C) before it finished.
     pub interrupted: bool,
     pub rows: Vec<Row>,
