@@ -261,11 +261,19 @@ pub fn parse_vec3(flag: &str, s: &str) -> Result<Vec3, CameraError> {
 }
 
 /// The project's camera file for a scene, `assets/cameras/<scene>.json`, if it ships one.
+/// Looked for in `./assets/cameras/` (a binary run from a copy of the project root, as on
+/// the device machine), then in the project the binary was built from.
 pub fn shipped_camera_file(scene_name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../assets/cameras")
-        .join(format!("{scene_name}.json"));
-    p.is_file().then(|| p.canonicalize().unwrap_or(p))
+    let file = format!("{scene_name}.json");
+    [
+        Path::new("assets/cameras").join(&file),
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../assets/cameras")
+            .join(&file),
+    ]
+    .into_iter()
+    .find(|p| p.is_file())
+    .map(|p| p.canonicalize().unwrap_or(p))
 }
 
 /// What the command line asked for: `--view`, `--eye/--target/--up/--fov`, `--cameras`.

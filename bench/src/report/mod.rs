@@ -98,6 +98,9 @@ pub struct ReportArgs {
     /// kd-tree and octrees on CPU and GPU; see report::workload_rows::DEFAULT_METHODS).
     #[arg(long, value_delimiter = ',')]
     pub workload_methods: Vec<String>,
+    /// Views whose secondary workloads are traced (default: every view of the scene).
+    #[arg(long, value_delimiter = ',')]
+    pub workload_views: Vec<String>,
     /// Seed of the workload rays (the same rays for every method and run).
     #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
     pub workload_seed: u64,
@@ -561,7 +564,12 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         view,
                     ));
                 }
-                if secondary.is_empty() || (scale_light && view != "base") {
+                let view_wanted = if a.workload_views.is_empty() {
+                    !scale_light || view == "base"
+                } else {
+                    a.workload_views.iter().any(|x| x == view)
+                };
+                if secondary.is_empty() || !view_wanted {
                     continue;
                 }
                 let ws: Vec<render::workload::WorkloadRays> = secondary
