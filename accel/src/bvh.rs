@@ -54,16 +54,35 @@ pub const PROMISES: Promises = Promises {
     leaf_box_bounds_triangles: true,
 };
 
+/// The two documented build presets (`BvhParams::fast()`, `BvhParams::quality()`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BvhPreset {
+    /// PLOC with search distance 1 (obvhs's fast path), no reinsertion, SAH leaf
+    /// collapse: builds at or above Embree's rate (NOTES.md, "builds at scale").
+    Fast,
+    /// Today's tree: PLOC search distance 14, reinsertion before and after collapse.
+    /// Slower to build, cheaper to trace.
+    Quality,
+}
+
+impl BvhPreset {
+    pub const ALL: [BvhPreset; 2] = [BvhPreset::Fast, BvhPreset::Quality];
+    pub fn name(&self) -> &'static str {
+        match self {
+            BvhPreset::Fast => "fast",
+            BvhPreset::Quality => "quality",
+        }
+    }
+}
+
 /// Build parameters shared by [`Bvh`] and [`BvhObvhs`].
 #[derive(Clone, Copy, Debug)]
 pub struct BvhParams {
-    /// obvhs settings. Default: `BvhBuildParams::medium_build()` (PLOC search distance
-    /// 14, reinsertion 5% then 10% after collapse, 64-bit Morton sort; obvhs: "around
-    /// the same build time as Embree but faster traversal") with `max_prims_per_leaf`
-    /// lowered from 8 to 4: small leaves suit a one-thread-per-ray GPU traversal, and
-    /// the SAH collapse (traversal cost 3) still merges leaves where that pays.
-    /// `pre_split` is ignored: split references are clipped boxes, and an f32 hit point
-    /// can fall a rounding error outside its clipped leaf, which would break exactness.
+    /// obvhs settings. `pre_split` is ignored: split references are clipped boxes,
+    /// and an f32 hit point can fall a rounding error outside its clipped leaf, which
+    /// would break exactness. Both presets lower `max_prims_per_leaf` from obvhs's 8 to
+    /// 4: small leaves suit a one-thread-per-ray GPU traversal, and the SAH collapse
+    /// (traversal cost 3) still merges leaves where that pays.
     pub build: BvhBuildParams,
     /// Deepest leaf of the flat tree (root at depth 0), clamped to `1..=STACK_SIZE`.
     /// Deeper obvhs subtrees are rebuilt by median splits (module docs). If a balanced
@@ -72,15 +91,42 @@ pub struct BvhParams {
     pub max_depth: u32,
 }
 
-impl Default for BvhParams {
-    fn default() -> Self {
-        BvhParams {
-            build: BvhBuildParams {
+impl BvhParams {
+    pub fn preset(p: BvhPreset) -> BvhParams {
+        let build = match p {
+            // obvhs's `fastest_build` (search distance 1, no reinsertion) with the
+            // leaf collapse of its faster presets.
+            BvhPreset::Fast => BvhBuildParams {
+                max_prims_per_leaf: 4,
+                collapse_traversal_cost: 3.0,
+                ..BvhBuildParams::fastest_build()
+            },
+            // `medium_build` (obvhs: "around the same build time as Embree but
+            // faster traversal"; search distance 14, reinsertion 5% then 10%).
+            BvhPreset::Quality => BvhBuildParams {
                 max_prims_per_leaf: 4,
                 ..BvhBuildParams::medium_build()
             },
+        };
+        BvhParams {
+            build,
             max_depth: STACK_SIZE as u32,
         }
+    }
+    pub fn fast() -> BvhParams {
+        BvhParams::preset(BvhPreset::Fast)
+    }
+    pub fn quality() -> BvhParams {
+        BvhParams::preset(BvhPreset::Quality)
+    }
+}
+
+/// The preset `bvh` and `bvh-obvhs` (and so `cpu-cast:bvh`, `gpu-cast:bvh`) build.
+pub const DEFAULT_PRESET: BvhPreset = BvhPreset::Quality;
+
+impl Default for BvhParams {
+    fn default() -> Self {
+        BvhParams::preset(DEFAULT_PRESET)
     }
 }
 
@@ -118,7 +164,7 @@ impl ObvhsTree {
         }
     }
 
-    fn triangle_count(&self, prim: u32) -> u32 {
+    pub(crate) fn triangle_count(&self, prim: u32) -> u32 {
         match &self.groups {
             None => 1,
             Some(g) => g.start[prim as usize + 1] - g.start[prim as usize],
@@ -146,26 +192,50 @@ impl std::hash::Hasher for KeyHasher {
 
 /// One box per distinct triangle box, and the groups when any box repeats.
 fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
-    use std::collections::HashMap;
+    use rayon::prelude::*;
+    use std::hash::Hasher;
     let n = tris.len();
     let pack = |a: f32, b: f32| (a.to_bits() as u64) << 32 | b.to_bits() as u64;
-    let mut map: HashMap<(u64, u64, u64), u32, std::hash::BuildHasherDefault<KeyHasher>> =
-        HashMap::with_capacity_and_hasher(n, Default::default());
-    let mut boxes = Vec::with_capacity(n);
-    let mut group_of = Vec::with_capacity(n);
-    for i in 0..n {
-        let b = tris.bounds_of(i);
-        let key = (
+    let key = |b: &Aabb| {
+        (
             pack(b.min.x, b.min.y),
             pack(b.min.z, b.max.x),
             pack(b.max.y, b.max.z),
-        );
-        let g = *map.entry(key).or_insert_with(|| {
-            boxes.push(b);
-            boxes.len() as u32 - 1
+        )
+    };
+    let boxes: Vec<Aabb> = (0..n).into_par_iter().map(|i| tris.bounds_of(i)).collect();
+    // Fast path, in parallel: sorted 64-bit hashes of the keys without a repeat mean
+    // no box repeats (the usual mesh). A repeat (a true one or a collision) takes the
+    // exact hash-map grouping below.
+    let mut hashes: Vec<u64> = boxes
+        .par_iter()
+        .map(|b| {
+            let (x, y, z) = key(b);
+            let mut h = KeyHasher::default();
+            h.write_u64(x);
+            h.write_u64(y);
+            h.write_u64(z);
+            h.finish()
+        })
+        .collect();
+    hashes.par_sort_unstable();
+    if hashes.par_windows(2).all(|w| w[0] != w[1]) {
+        return (boxes, None);
+    }
+    drop(hashes);
+    use std::collections::HashMap;
+    let mut map: HashMap<(u64, u64, u64), u32, std::hash::BuildHasherDefault<KeyHasher>> =
+        HashMap::with_capacity_and_hasher(n, Default::default());
+    let mut distinct = Vec::with_capacity(n);
+    let mut group_of = Vec::with_capacity(n);
+    for b in &boxes {
+        let g = *map.entry(key(b)).or_insert_with(|| {
+            distinct.push(*b);
+            distinct.len() as u32 - 1
         });
         group_of.push(g);
     }
+    let boxes = distinct;
     if boxes.len() == n {
         return (boxes, None);
     }
@@ -186,26 +256,53 @@ fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
     (boxes, Some(BoxGroups { start, ids }))
 }
 
+/// Wall time of each build stage, appended to a list as `(stage, ms)`.
+struct StageClock<'a> {
+    out: &'a mut Vec<(&'static str, f64)>,
+    t: Instant,
+}
+
+impl StageClock<'_> {
+    fn lap(&mut self, stage: &'static str) {
+        let now = Instant::now();
+        self.out
+            .push((stage, now.duration_since(self.t).as_secs_f64() * 1e3));
+        self.t = now;
+    }
+}
+
 /// Builds obvhs's BVH2 over the distinct triangle boxes: PLOC, reinsertion, leaf
 /// collapse, reinsertion again (what `obvhs::bvh2::builder::build_bvh2_from_tris`
-/// does without pre-splits, minus its debug-build validation pass).
+/// does without pre-splits, minus its debug-build validation pass). obvhs runs with
+/// its `parallel` feature (rayon in PLOC and its radix sort).
 pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
+    build_obvhs_timed(tris, params, &mut Vec::new())
+}
+
+/// [`build_obvhs`], appending each stage's wall time to `stages`.
+pub fn build_obvhs_timed(
+    tris: &Triangles,
+    params: &BvhBuildParams,
+    stages: &mut Vec<(&'static str, f64)>,
+) -> ObvhsTree {
     if tris.is_empty() {
         return ObvhsTree {
             bvh: Bvh2::default(),
             groups: None,
         };
     }
+    let mut clock = StageClock {
+        out: stages,
+        t: Instant::now(),
+    };
     let (boxes, groups) = distinct_boxes(tris);
-    let mut scene = Aabb::EMPTY;
+    let scene = boxes.iter().fold(Aabb::EMPTY, |s, b| s.union(b));
     let aabbs: Vec<obvhs::aabb::Aabb> = boxes
         .iter()
-        .map(|b| {
-            scene = scene.union(b);
-            obvhs::aabb::Aabb::new(b.min.into(), b.max.into())
-        })
+        .map(|b| obvhs::aabb::Aabb::new(b.min.into(), b.max.into()))
         .collect();
     let indices: Vec<u32> = (0..aabbs.len() as u32).collect();
+    clock.lap("boxes");
     let mut bvh = PlocBuilder::with_capacity(aabbs.len()).build(
         params.ploc_search_distance,
         &aabbs,
@@ -213,6 +310,7 @@ pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
         params.sort_precision,
         params.search_depth_threshold,
     );
+    clock.lap("ploc");
     // Reinsertion sorts by area differences with `partial_cmp().unwrap()`: with areas
     // that overflow f32 (or non-finite input) that would panic, so skip it there.
     let areas_finite =
@@ -223,56 +321,22 @@ pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
         0.0
     };
     let mut reinsertion = ReinsertionOptimizer::default();
-    reinsertion.run(&mut bvh, ratio, None);
+    if ratio > 0.0 {
+        reinsertion.run(&mut bvh, ratio, None);
+        clock.lap("reinsertion");
+    }
     collapse(
         &mut bvh,
         params.max_prims_per_leaf.clamp(1, 255),
         params.collapse_traversal_cost,
     );
-    reinsertion.run(
-        &mut bvh,
-        ratio * params.post_collapse_reinsertion_batch_ratio_multiplier,
-        None,
-    );
+    clock.lap("collapse");
+    let ratio2 = ratio * params.post_collapse_reinsertion_batch_ratio_multiplier;
+    if ratio2 > 0.0 {
+        reinsertion.run(&mut bvh, ratio2, None);
+        clock.lap("reinsertion 2");
+    }
     ObvhsTree { bvh, groups }
-}
-
-/// Height (deepest leaf below, 0 for a leaf) and triangle count of every obvhs node
-/// reachable from the root, indexed by obvhs node index. Iterative.
-fn heights_and_counts(t: &ObvhsTree) -> (Vec<u32>, Vec<u32>) {
-    let nodes = &t.bvh.nodes;
-    let mut height = vec![0u32; nodes.len()];
-    let mut count = vec![0u32; nodes.len()];
-    if nodes.is_empty() {
-        return (height, count);
-    }
-    // Pre-order list (parents before children), then fill in reverse.
-    let mut order = Vec::with_capacity(nodes.len());
-    let mut stack = vec![0u32];
-    while let Some(i) = stack.pop() {
-        order.push(i);
-        let n = &nodes[i as usize];
-        if !n.is_leaf() {
-            stack.push(n.first_index);
-            stack.push(n.first_index + 1);
-        }
-    }
-    for &i in order.iter().rev() {
-        let n = &nodes[i as usize];
-        let i = i as usize;
-        if n.is_leaf() {
-            let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
-            count[i] = t.bvh.primitive_indices[slots]
-                .iter()
-                .map(|&p| t.triangle_count(p))
-                .sum();
-        } else {
-            let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
-            height[i] = 1 + height[a].max(height[b]);
-            count[i] = count[a] + count[b];
-        }
-    }
-    (height, count)
 }
 
 /// Levels a median-split tree over `k` triangles needs with leaves of at most `leaf`.
@@ -313,7 +377,8 @@ pub fn flatten(
         return (tree, 0);
     }
     let split_leaf = split_leaf.max(1);
-    let (height, count) = heights_and_counts(t);
+    let sizes = crate::bvh_flatten::sizes(t);
+    let (height, count) = (&sizes.height, &sizes.tris);
     // Feasible at the root by construction: a balanced tree always fits.
     let cap = depth_cap
         .map(|c| c.max(balanced_levels(count[0], split_leaf)))
@@ -473,17 +538,29 @@ impl Bvh {
 
     pub fn build_with(tris: &Triangles, params: &BvhParams) -> Bvh {
         let t0 = Instant::now();
-        let obvhs = build_obvhs(tris, &params.build);
+        let mut stages = Vec::new();
+        let obvhs = build_obvhs_timed(tris, &params.build, &mut stages);
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
-        let (tree, depth) = flatten(&obvhs, tris, Some(cap), split_leaf);
+        let t1 = Instant::now();
+        let sizes = crate::bvh_flatten::sizes(&obvhs);
+        // A tree within the cap is copied as it is, in parallel; a deeper one (from
+        // degenerate input) goes through the serial path that rebuilds subtrees.
+        let within_cap = sizes.height.first().is_none_or(|&h| h <= cap);
+        let (tree, depth) = if within_cap {
+            crate::bvh_flatten::flatten_parallel(&obvhs, tris, &sizes)
+        } else {
+            flatten(&obvhs, tris, Some(cap), split_leaf)
+        };
+        stages.push(("flatten", t1.elapsed().as_secs_f64() * 1e3));
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         // Holds by construction: median-split levels are at most 32 for u32 counts.
         debug_assert!(
             depth as usize <= STACK_SIZE,
             "flat BVH depth {depth} exceeds the traversal stack"
         );
-        let stats = BuildStats::from_tree(&tree, build_ms);
+        let mut stats = BuildStats::from_tree(&tree, build_ms);
+        stats.stages = stages;
         Bvh { tree, depth, stats }
     }
 
@@ -603,10 +680,12 @@ impl BvhObvhs {
     /// Stats are those of the tree copied into the flat layout (not timed).
     pub fn build_with(tris: &Triangles, params: &BvhParams) -> BvhObvhs {
         let t0 = Instant::now();
-        let tree = build_obvhs(tris, &params.build);
+        let mut stages = Vec::new();
+        let tree = build_obvhs_timed(tris, &params.build, &mut stages);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let (flat, depth) = flatten(&tree, tris, None, 1);
-        let stats = BuildStats::from_tree(&flat, build_ms);
+        let mut stats = BuildStats::from_tree(&flat, build_ms);
+        stats.stages = stages;
         BvhObvhs { tree, depth, stats }
     }
 
@@ -989,6 +1068,57 @@ mod tests {
             hits += want.is_hit() as usize;
         }
         hits
+    }
+
+    #[test]
+    fn parallel_flatten_is_the_serial_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40);
+        let copy = dup.v.clone();
+        dup.v.extend_from_slice(&copy);
+        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup] {
+            for preset in BvhPreset::ALL {
+                let t = build_obvhs(&tris, &BvhParams::preset(preset).build);
+                let (serial, d0) = flatten(&t, &tris, None, 1);
+                let sizes = crate::bvh_flatten::sizes(&t);
+                let (par, d1) = crate::bvh_flatten::flatten_parallel(&t, &tris, &sizes);
+                assert_eq!(d0, d1);
+                assert_eq!(serial.prims, par.prims);
+                assert!(
+                    bytemuck::cast_slice::<_, u8>(&serial.nodes)
+                        == bytemuck::cast_slice::<_, u8>(&par.nodes)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn fast_preset_matches_brute() {
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        assert!(check(&tris, &BvhParams::fast(), 4000, 31) > 1000);
+        let mut rng = ChaCha8Rng::seed_from_u64(32);
+        let small = soup(&mut rng, 3000, 1.0, 0.05);
+        assert!(check(&small, &BvhParams::fast(), 3000, 33) > 500);
+        let one = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]];
+        let many = Triangles::from_indexed(&one, &vec![[0, 1, 2]; 2000]);
+        assert!(check(&many, &BvhParams::fast(), 300, 34) > 10);
+    }
+
+    /// Reported stages add up to no more than the build time.
+    #[test]
+    fn stages_are_timed() {
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80);
+        for preset in BvhPreset::ALL {
+            let bvh = Bvh::build_with(&tris, &BvhParams::preset(preset));
+            let s = bvh.stats();
+            let names: Vec<_> = s.stages.iter().map(|x| x.0).collect();
+            assert_eq!(names.first(), Some(&"boxes"));
+            assert_eq!(names.last(), Some(&"flatten"));
+            assert_eq!(names.contains(&"reinsertion"), preset == BvhPreset::Quality);
+            let sum: f64 = s.stages.iter().map(|x| x.1).sum();
+            assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
+        }
     }
 
     #[test]

@@ -20,6 +20,21 @@
 //! with the lower cost. A node becomes a leaf when splitting is not cheaper, when it has
 //! `leaf_size` or fewer references, or at the depth limit.
 //!
+//! # Bounds
+//!
+//! Depth: at most `8 + 1.3 log2 n` (pbrt's limit; [`KdTreeParams::depth_limit`]).
+//! References: at most `(1 + dup_budget) n` (default `4 n`). Every node carries a
+//! budget of duplicates its subtree may still create; the root gets `dup_budget * n`.
+//! A candidate plane whose straddling references (counted exactly in the sweep)
+//! exceed the node's budget is not considered, so the SAH terminates the node when no
+//! affordable plane beats a leaf. A split that duplicates `d` references passes
+//! `budget - d` on, shared by the children's reference counts (rounded down). So the
+//! sum over the open nodes of `references + budget` never grows from its root value
+//! `n + dup_budget * n`, and every leaf's references are at most its part of it.
+//! With the depth bound, each level of the tree touches at most `4 n` references, so
+//! the build is O(n log n) whatever the input (a fan of triangles sharing a vertex,
+//! coincident copies, slivers).
+//!
 //! # Exactness
 //!
 //! The traversal tests every popped node's cell with [`ray_box`] against the current
@@ -115,6 +130,10 @@ pub struct KdTreeParams {
     pub max_depth_cap: u32,
     /// Nodes with this many references or fewer become leaves (default 1).
     pub leaf_size: usize,
+    /// Duplication budget: references beyond one per triangle that the whole tree may
+    /// hold, as a multiple of the triangle count (default 3.0, so at most `4 n`
+    /// references). See *Bounds* in the module docs.
+    pub dup_budget: f32,
 }
 
 impl Default for KdTreeParams {
@@ -126,6 +145,7 @@ impl Default for KdTreeParams {
             max_depth: None,
             max_depth_cap: 40,
             leaf_size: 1,
+            dup_budget: 3.0,
         }
     }
 }
@@ -334,6 +354,8 @@ struct Work {
     depth: u32,
     /// References in this node.
     n: usize,
+    /// Extra references (duplicates) this node's subtree may still create.
+    budget: usize,
     ev: Events,
 }
 
@@ -402,6 +424,7 @@ fn build_tree(tris: &Triangles, prm: &KdTreeParams) -> (FlatTree, u32) {
         cell: root,
         depth: 0,
         n,
+        budget: (prm.dup_budget.max(0.0) as f64 * n as f64) as usize,
         ev,
     }];
 
@@ -489,6 +512,11 @@ fn find_split(w: &Work, prm: &KdTreeParams) -> Option<Split> {
         // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
         // the plane (which go to the cheaper side).
         let mut eval = |p: f32, nl: usize, nr: usize, np: usize| {
+            // References on both sides (classified as `split_node` does): a split
+            // that would duplicate more than the node's budget is not a candidate.
+            if (nl + nr + np).saturating_sub(w.n) > w.budget {
+                return;
+            }
             let pl = (face + girth * (p - lo)) * inv_sa;
             let pr = (face + girth * (hi - p)) * inv_sa;
             let cl = sah(pl, pr, nl + np, nr);
@@ -633,12 +661,17 @@ fn split_node(tris: &Triangles, w: Work, s: &Split, first: u32, sc: &mut Scratch
         merge_into(r, &sc.new_r[a]);
     }
     let depth = w.depth + 1;
+    // What is left of the budget after this split's duplicates, shared by reference
+    // count (floors: the children's budgets never add up to more).
+    let left_over = w.budget.saturating_sub((nl + nr).saturating_sub(w.n));
+    let share = |k: usize| (left_over as u128 * k as u128 / (nl + nr).max(1) as u128) as usize;
     (
         Work {
             node: first,
             cell: lcell,
             depth,
             n: nl,
+            budget: share(nl),
             ev: lev,
         },
         Work {
@@ -646,6 +679,7 @@ fn split_node(tris: &Triangles, w: Work, s: &Split, first: u32, sc: &mut Scratch
             cell: rcell,
             depth,
             n: nr,
+            budget: share(nr),
             ev: rev,
         },
     )

@@ -5,6 +5,7 @@
 
 pub mod brute;
 pub mod bvh;
+mod bvh_flatten;
 pub mod geom;
 pub mod intersect;
 pub mod kdtree;

@@ -20,6 +20,9 @@ pub struct BuildStats {
     /// SAH cost relative to the root box: sum over nodes of area(node)/area(root) times
     /// `SAH_TRAVERSAL_COST` (internal) or `count * SAH_INTERSECT_COST` (leaf).
     pub sah_cost: f64,
+    /// Wall time of each build stage, in order, where the builder reports them
+    /// (`(stage, ms)`; empty otherwise).
+    pub stages: Vec<(&'static str, f64)>,
 }
 
 impl BuildStats {

@@ -1,12 +1,63 @@
-//! `bench build`: every structure built for one scene, with its statistics.
+//! `bench build`: Embree's build and every structure built for one scene, with its
+//! statistics and its build rate against Embree's.
 
-use accel::structure::{build, StructureKind};
+use accel::bvh::{Bvh, BvhParams, BvhPreset, DEFAULT_PRESET};
+use accel::structure::{build, Accel, StructureKind};
+use accel::BuildStats;
 use anyhow::Result;
 use std::time::Instant;
 
+/// One row of the table. Embree reports no tree statistics: `stats` is `None` there.
+struct Row {
+    structure: String,
+    build_ms: f64,
+    stats: Option<BuildStats>,
+    validate: String,
+}
+
+fn validate(a: &dyn Accel, tris: &accel::Triangles) -> String {
+    match a.flat() {
+        Some(tree) => {
+            let promises = accel::layout::Promises {
+                children_inside_parent: true,
+                leaf_box_bounds_triangles: false,
+            };
+            match tree.validate(tris.len(), |i| tris.bounds_of(i), promises) {
+                Ok(()) => "ok".to_string(),
+                Err(e) => format!("INVALID: {e}"),
+            }
+        }
+        None => "n/a".into(),
+    }
+}
+
+fn structure_row(name: String, a: &dyn Accel, wall_ms: f64, tris: &accel::Triangles) -> Row {
+    let s = a.stats().clone();
+    Row {
+        structure: name,
+        build_ms: if s.build_ms > 0.0 {
+            s.build_ms
+        } else {
+            wall_ms
+        },
+        validate: validate(a, tris),
+        stats: Some(s),
+    }
+}
+
 pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
     let tris = scene.triangles();
+    let n = tris.len();
     let mut rows = Vec::new();
+    // Embree first: `rtcCommitScene` alone, with the reference renderer's flags.
+    let embree = render::embree::EmbreeScene::new(scene, true)?;
+    rows.push(Row {
+        structure: "embree".into(),
+        build_ms: embree.commit_ms,
+        stats: None,
+        validate: "n/a".into(),
+    });
+    drop(embree);
     for kind in StructureKind::ALL {
         if kind == StructureKind::Brute {
             continue;
@@ -14,46 +65,69 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         let t0 = Instant::now();
         let a = build(kind, &tris);
         let wall = t0.elapsed().as_secs_f64() * 1e3;
-        let s = a.stats().clone();
-        let valid = match a.flat() {
-            Some(tree) => {
-                let promises = accel::layout::Promises {
-                    children_inside_parent: true,
-                    leaf_box_bounds_triangles: false,
-                };
-                match tree.validate(tris.len(), |i| tris.bounds_of(i), promises) {
-                    Ok(()) => "ok".to_string(),
-                    Err(e) => format!("INVALID: {e}"),
-                }
+        rows.push(structure_row(
+            kind.name().to_string(),
+            a.as_ref(),
+            wall,
+            &tris,
+        ));
+        // The BVH presets that `bvh` does not build, as rows of their own.
+        if kind == StructureKind::Bvh {
+            for p in BvhPreset::ALL.into_iter().filter(|&p| p != DEFAULT_PRESET) {
+                let t0 = Instant::now();
+                let b = Bvh::build_with(&tris, &BvhParams::preset(p));
+                let wall = t0.elapsed().as_secs_f64() * 1e3;
+                rows.push(structure_row(format!("bvh:{}", p.name()), &b, wall, &tris));
             }
-            None => "n/a".into(),
-        };
-        rows.push((kind, s, wall, valid));
+        }
     }
+    let embree_ms = rows[0].build_ms;
+    let mtris = |ms: f64| if ms > 0.0 { n as f64 / ms / 1e3 } else { 0.0 };
     if json {
         let v: Vec<_> = rows
             .iter()
-            .map(|(k, s, wall, valid)| {
+            .map(|r| {
+                let s = r.stats.as_ref();
+                let stages: serde_json::Map<String, serde_json::Value> = s
+                    .map(|s| {
+                        s.stages
+                            .iter()
+                            .map(|(k, ms)| (k.to_string(), (*ms).into()))
+                            .collect()
+                    })
+                    .unwrap_or_default();
                 serde_json::json!({
-                    "structure": k.name(), "build_ms": s.build_ms, "wall_ms": wall, "nodes": s.nodes, "leaves": s.leaves,
-                    "max_leaf_depth": s.max_leaf_depth, "mean_leaf_depth": s.mean_leaf_depth,
-                    "mean_prims_per_leaf": s.mean_prims_per_leaf, "references": s.references, "bytes": s.bytes,
-                    "sah_cost": s.sah_cost, "validate": valid,
+                    "structure": r.structure,
+                    "build_ms": r.build_ms,
+                    "mtris_per_s": mtris(r.build_ms),
+                    "rate_vs_embree": if r.build_ms > 0.0 { embree_ms / r.build_ms } else { 0.0 },
+                    "nodes": s.map(|s| s.nodes),
+                    "leaves": s.map(|s| s.leaves),
+                    "refs": s.map(|s| s.references),
+                    "bytes": s.map(|s| s.bytes),
+                    "depth": s.map(|s| s.max_leaf_depth),
+                    "mean_leaf_depth": s.map(|s| s.mean_leaf_depth),
+                    "mean_prims_per_leaf": s.map(|s| s.mean_prims_per_leaf),
+                    "sah": s.map(|s| s.sah_cost),
+                    "stages": stages,
+                    "validate": r.validate,
                 })
             })
             .collect();
         println!(
             "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({"scene": scene.name, "triangles": tris.len(), "structures": v})
-            )?
+            serde_json::to_string_pretty(&serde_json::json!({
+                "scene": scene.name, "triangles": n, "threads": rayon::current_num_threads(), "rows": v
+            }))?
         );
         return Ok(());
     }
     println!(
-        "{:<12} {:>10} {:>9} {:>9} {:>6} {:>7} {:>8} {:>10} {:>10} {:>9}  validate",
+        "{:<12} {:>10} {:>8} {:>7} {:>9} {:>9} {:>6} {:>7} {:>8} {:>10} {:>10} {:>9}  validate",
         "structure",
         "build ms",
+        "Mtris/s",
+        "x embr",
         "nodes",
         "leaves",
         "depth",
@@ -63,23 +137,51 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         "MiB",
         "SAH"
     );
-    for (k, s, wall, valid) in &rows {
-        let ms = if s.build_ms > 0.0 { s.build_ms } else { *wall };
-        println!(
-            "{:<12} {:>10.2} {:>9} {:>9} {:>6} {:>7.2} {:>8.2} {:>10} {:>10.2} {:>9.2}  {}",
-            k.name(),
-            ms,
-            s.nodes,
-            s.leaves,
-            s.max_leaf_depth,
-            s.mean_leaf_depth,
-            s.mean_prims_per_leaf,
-            s.references,
-            s.bytes as f64 / 1048576.0,
-            s.sah_cost,
-            valid
+    for r in &rows {
+        let ratio = if r.build_ms > 0.0 {
+            embree_ms / r.build_ms
+        } else {
+            0.0
+        };
+        let head = format!(
+            "{:<12} {:>10.2} {:>8.2} {:>7.3}",
+            r.structure,
+            r.build_ms,
+            mtris(r.build_ms),
+            ratio
         );
+        match &r.stats {
+            None => println!("{head}  (no tree statistics)"),
+            Some(s) => println!(
+                "{head} {:>9} {:>9} {:>6} {:>7.2} {:>8.2} {:>10} {:>10.2} {:>9.2}  {}",
+                s.nodes,
+                s.leaves,
+                s.max_leaf_depth,
+                s.mean_leaf_depth,
+                s.mean_prims_per_leaf,
+                s.references,
+                s.bytes as f64 / 1048576.0,
+                s.sah_cost,
+                r.validate
+            ),
+        }
     }
-    println!("(SAH cost relative to the root box, traversal 1, intersection 1; refs = primitive references in leaves)");
+    for r in &rows {
+        if let Some(s) = r.stats.as_ref().filter(|s| !s.stages.is_empty()) {
+            let st: Vec<String> = s
+                .stages
+                .iter()
+                .map(|(k, ms)| format!("{k} {ms:.1}"))
+                .collect();
+            println!("  {} stages (ms): {}", r.structure, st.join(", "));
+        }
+    }
+    println!(
+        "(x embr = Embree's build time over this one, i.e. the build rate relative to Embree's; embree = rtcCommitScene \
+         with the reference's robust flag; bvh = the {} preset; SAH cost relative to the root box, traversal 1, \
+         intersection 1; refs = primitive references in leaves; {} threads)",
+        DEFAULT_PRESET.name(),
+        rayon::current_num_threads()
+    );
     Ok(())
 }

@@ -12,7 +12,10 @@ use rayon::prelude::*;
 /// A committed Embree scene, ready for rays.
 pub struct EmbreeScene {
     scene: CommittedScene,
+    /// Device, geometry and commit: what the reference renderer pays.
     pub build_ms: f64,
+    /// `rtcCommitScene` alone (Embree's BVH build), for `bench build`.
+    pub commit_ms: f64,
 }
 
 impl EmbreeScene {
@@ -43,10 +46,12 @@ impl EmbreeScene {
             .context("Embree: cannot create the triangle mesh")?;
         es.attach_geometry(&geom)
             .context("Embree: cannot attach the mesh")?;
+        let t_commit = std::time::Instant::now();
         let committed = es.commit().context("Embree: cannot commit the scene")?;
         Ok(EmbreeScene {
             scene: committed,
             build_ms: t0.elapsed().as_secs_f64() * 1e3,
+            commit_ms: t_commit.elapsed().as_secs_f64() * 1e3,
         })
     }
 
