@@ -155,6 +155,24 @@ fn kdtree_bounds_on_adversarial_inputs() {
     }
 }
 
+/// Without the budget the fan is what it was: references far beyond `4 n` (so the
+/// bound above is the budget's doing, not the input's).
+#[test]
+fn kdtree_fan_without_budget_duplicates() {
+    let tris = fan(1000);
+    let p = KdTreeParams {
+        dup_budget: 1e6,
+        ..Default::default()
+    };
+    let kd = KdTree::build_with(&tris, &p);
+    let refs = kd.stats().references;
+    println!(
+        "kdtree fan 1000 without budget: {refs} refs, {} nodes",
+        kd.stats().nodes
+    );
+    assert!(refs > 8 * tris.len(), "{refs} refs");
+}
+
 #[test]
 fn octree_bounds_on_adversarial_inputs() {
     for (i, (name, tris)) in cases().into_iter().enumerate() {

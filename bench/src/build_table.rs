@@ -13,6 +13,30 @@ struct Row {
     build_ms: f64,
     stats: Option<BuildStats>,
     validate: String,
+    /// One thread tracing one 320x180 frame of primary rays (base view): Mrays/s.
+    trace_mrays: f64,
+}
+
+/// Primary rays of one 320x180 frame, base view (the criterion bench's rays).
+fn frame_rays(scene: &render::Scene) -> Vec<accel::Ray> {
+    let cam = render::camera_for(scene, render::View::Base, 320, 180);
+    let rg = cam.raygen();
+    (0..180)
+        .flat_map(|y| (0..320).map(move |x| (x, y)))
+        .map(|(x, y)| rg.ray(x, y))
+        .collect()
+}
+
+/// Mrays/s of `hit` over `rays` on this thread, the best of three passes.
+fn trace_rate(rays: &[accel::Ray], hit: impl Fn(&accel::Ray) -> bool) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t0 = Instant::now();
+        let hits = rays.iter().filter(|r| hit(r)).count();
+        std::hint::black_box(hits);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    rays.len() as f64 / best / 1e6
 }
 
 fn validate(a: &dyn Accel, tris: &accel::Triangles) -> String {
@@ -31,7 +55,13 @@ fn validate(a: &dyn Accel, tris: &accel::Triangles) -> String {
     }
 }
 
-fn structure_row(name: String, a: &dyn Accel, wall_ms: f64, tris: &accel::Triangles) -> Row {
+fn structure_row(
+    name: String,
+    a: &dyn Accel,
+    wall_ms: f64,
+    tris: &accel::Triangles,
+    rays: &[accel::Ray],
+) -> Row {
     let s = a.stats().clone();
     Row {
         structure: name,
@@ -42,12 +72,14 @@ fn structure_row(name: String, a: &dyn Accel, wall_ms: f64, tris: &accel::Triang
         },
         validate: validate(a, tris),
         stats: Some(s),
+        trace_mrays: trace_rate(rays, |r| a.intersect(tris, r).is_hit()),
     }
 }
 
 pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
     let tris = scene.triangles();
     let n = tris.len();
+    let rays = frame_rays(scene);
     let mut rows = Vec::new();
     // Embree first: `rtcCommitScene` alone, with the reference renderer's flags.
     let embree = render::embree::EmbreeScene::new(scene, true)?;
@@ -56,6 +88,7 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         build_ms: embree.commit_ms,
         stats: None,
         validate: "n/a".into(),
+        trace_mrays: trace_rate(&rays, |r| embree.intersect(r).is_hit()),
     });
     drop(embree);
     for kind in StructureKind::ALL {
@@ -70,6 +103,7 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
             a.as_ref(),
             wall,
             &tris,
+            &rays,
         ));
         // The BVH presets that `bvh` does not build, as rows of their own.
         if kind == StructureKind::Bvh {
@@ -77,7 +111,13 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
                 let t0 = Instant::now();
                 let b = Bvh::build_with(&tris, &BvhParams::preset(p));
                 let wall = t0.elapsed().as_secs_f64() * 1e3;
-                rows.push(structure_row(format!("bvh:{}", p.name()), &b, wall, &tris));
+                rows.push(structure_row(
+                    format!("bvh:{}", p.name()),
+                    &b,
+                    wall,
+                    &tris,
+                    &rays,
+                ));
             }
         }
     }
@@ -110,6 +150,7 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
                     "mean_prims_per_leaf": s.map(|s| s.mean_prims_per_leaf),
                     "sah": s.map(|s| s.sah_cost),
                     "stages": stages,
+                    "trace_mrays_per_s": r.trace_mrays,
                     "validate": r.validate,
                 })
             })
@@ -123,11 +164,12 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         return Ok(());
     }
     println!(
-        "{:<12} {:>10} {:>8} {:>7} {:>9} {:>9} {:>6} {:>7} {:>8} {:>10} {:>10} {:>9}  validate",
+        "{:<12} {:>10} {:>8} {:>7} {:>8} {:>9} {:>9} {:>6} {:>7} {:>8} {:>10} {:>10} {:>9}  validate",
         "structure",
         "build ms",
         "Mtris/s",
         "x embr",
+        "trace",
         "nodes",
         "leaves",
         "depth",
@@ -144,11 +186,12 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
             0.0
         };
         let head = format!(
-            "{:<12} {:>10.2} {:>8.2} {:>7.3}",
+            "{:<12} {:>10.2} {:>8.2} {:>7.3} {:>8.2}",
             r.structure,
             r.build_ms,
             mtris(r.build_ms),
-            ratio
+            ratio,
+            r.trace_mrays
         );
         match &r.stats {
             None => println!("{head}  (no tree statistics)"),
@@ -177,7 +220,8 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         }
     }
     println!(
-        "(x embr = Embree's build time over this one, i.e. the build rate relative to Embree's; embree = rtcCommitScene \
+        "(x embr = Embree's build time over this one, i.e. the build rate relative to Embree's; trace = Mrays/s of one thread over one 320x180 frame of \
+         primary rays, base view, best of 3; embree = rtcCommitScene \
          with the reference's robust flag; bvh = the {} preset; SAH cost relative to the root box, traversal 1, \
          intersection 1; refs = primitive references in leaves; {} threads)",
         DEFAULT_PRESET.name(),

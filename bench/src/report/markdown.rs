@@ -324,13 +324,20 @@ where the real models are absent, the columns are the built-in stand-ins named i
         let _ = writeln!(o, "## Scaling sweep (built-in sphere, base view)\n");
         let _ = writeln!(
             o,
-            "| method | triangles | render ms | build ms | errors |\n|---|---:|---:|---:|---:|"
+            "| method | triangles | render ms | build ms | build / Embree's | errors |\n|---|---:|---:|---:|---:|---:|"
         );
         for p in &res.sweep {
+            // Build time over Embree's at the same size (its row in the same sweep).
+            let ratio = res
+                .sweep
+                .iter()
+                .find(|e| e.method == "embree" && e.triangles == p.triangles && e.build_ms > 0.0)
+                .map(|e| format!("{:.2}x", p.build_ms / e.build_ms))
+                .unwrap_or_default();
             let _ = writeln!(
                 o,
-                "| `{}` | {} | {:.3} | {:.2} | {} |",
-                p.method, p.triangles, p.render_median_ms, p.build_ms, p.errors
+                "| `{}` | {} | {:.3} | {:.2} | {} | {} |",
+                p.method, p.triangles, p.render_median_ms, p.build_ms, ratio, p.errors
             );
         }
         let _ = writeln!(o);
