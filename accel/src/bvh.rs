@@ -204,56 +204,56 @@ fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
         )
     };
     let boxes: Vec<Aabb> = (0..n).into_par_iter().map(|i| tris.bounds_of(i)).collect();
-    // Fast path, in parallel: sorted 64-bit hashes of the keys without a repeat mean
-    // no box repeats (the usual mesh). A repeat (a true one or a collision) takes the
-    // exact hash-map grouping below.
-    let mut hashes: Vec<u64> = boxes
+    // Triangle ids sorted by a 64-bit hash of their box key, in parallel. No repeated
+    // hash means no repeated box (the usual mesh). Otherwise each run of one hash is
+    // split by the exact key (collisions), and every key is a group.
+    let mut order: Vec<(u64, u32)> = boxes
         .par_iter()
-        .map(|b| {
+        .enumerate()
+        .map(|(i, b)| {
             let (x, y, z) = key(b);
             let mut h = KeyHasher::default();
             h.write_u64(x);
             h.write_u64(y);
             h.write_u64(z);
-            h.finish()
+            (h.finish(), i as u32)
         })
         .collect();
-    hashes.par_sort_unstable();
-    if hashes.par_windows(2).all(|w| w[0] != w[1]) {
+    order.par_sort_unstable();
+    if order.par_windows(2).all(|w| w[0].0 != w[1].0) {
         return (boxes, None);
     }
-    drop(hashes);
-    use std::collections::HashMap;
-    let mut map: HashMap<(u64, u64, u64), u32, std::hash::BuildHasherDefault<KeyHasher>> =
-        HashMap::with_capacity_and_hasher(n, Default::default());
-    let mut distinct = Vec::with_capacity(n);
-    let mut group_of = Vec::with_capacity(n);
-    for b in &boxes {
-        let g = *map.entry(key(b)).or_insert_with(|| {
-            distinct.push(*b);
-            distinct.len() as u32 - 1
-        });
-        group_of.push(g);
+    let mut distinct = Vec::new();
+    let mut start = vec![0u32];
+    let mut ids = Vec::with_capacity(n);
+    let mut run = Vec::new();
+    let mut i = 0;
+    while i < n {
+        let mut j = i + 1;
+        while j < n && order[j].0 == order[i].0 {
+            j += 1;
+        }
+        // Ids ascend within a run; a stable sort by key keeps them ascending per key.
+        run.clear();
+        run.extend(
+            order[i..j]
+                .iter()
+                .map(|&(_, id)| (key(&boxes[id as usize]), id)),
+        );
+        run.sort_by_key(|&(k, _)| k);
+        for (r, &(k, id)) in run.iter().enumerate() {
+            if r > 0 && run[r - 1].0 != k {
+                start.push(ids.len() as u32);
+            }
+            if r == 0 || run[r - 1].0 != k {
+                distinct.push(boxes[id as usize]);
+            }
+            ids.push(id);
+        }
+        start.push(ids.len() as u32);
+        i = j;
     }
-    let boxes = distinct;
-    if boxes.len() == n {
-        return (boxes, None);
-    }
-    // Counting sort of triangle ids by group.
-    let mut start = vec![0u32; boxes.len() + 1];
-    for &g in &group_of {
-        start[g as usize + 1] += 1;
-    }
-    for g in 0..boxes.len() {
-        start[g + 1] += start[g];
-    }
-    let mut fill = start.clone();
-    let mut ids = vec![0u32; n];
-    for (i, &g) in group_of.iter().enumerate() {
-        ids[fill[g as usize] as usize] = i as u32;
-        fill[g as usize] += 1;
-    }
-    (boxes, Some(BoxGroups { start, ids }))
+    (distinct, Some(BoxGroups { start, ids }))
 }
 
 /// Wall time of each build stage, appended to a list as `(stage, ms)`.
@@ -325,12 +325,16 @@ pub fn build_obvhs_timed(
         reinsertion.run(&mut bvh, ratio, None);
         clock.lap("reinsertion");
     }
-    collapse(
-        &mut bvh,
-        params.max_prims_per_leaf.clamp(1, 255),
-        params.collapse_traversal_cost,
-    );
-    clock.lap("collapse");
+    // PLOC's leaves hold one primitive: with `max_prims_per_leaf` 1 there is
+    // nothing to collapse.
+    if params.max_prims_per_leaf > 1 {
+        collapse(
+            &mut bvh,
+            params.max_prims_per_leaf.min(255),
+            params.collapse_traversal_cost,
+        );
+        clock.lap("collapse");
+    }
     let ratio2 = ratio * params.post_collapse_reinsertion_batch_ratio_multiplier;
     if ratio2 > 0.0 {
         reinsertion.run(&mut bvh, ratio2, None);

@@ -367,6 +367,12 @@ struct Split {
 }
 
 fn build_tree(tris: &Triangles, prm: &KdTreeParams) -> (FlatTree, u32) {
+    build_tree_at(tris, prm, PARALLEL_ABOVE)
+}
+
+/// [`build_tree`], nodes of more than `parallel_above` references split on their own
+/// rayon task (`usize::MAX`: serial).
+fn build_tree_at(tris: &Triangles, prm: &KdTreeParams, parallel_above: usize) -> (FlatTree, u32) {
     let n = tris.len();
     assert!(
         n <= MAX_TRIANGLES,
@@ -412,59 +418,139 @@ fn build_tree(tris: &Triangles, prm: &KdTreeParams) -> (FlatTree, u32) {
     }
 
     let depth_limit = prm.depth_limit(n);
-    let mut nodes = vec![Node::default()];
-    let mut prims: Vec<u32> = Vec::new();
-    let mut scratch = Scratch {
-        side: vec![0u8; n],
-        ..Default::default()
-    };
-    let mut max_depth = 0u32;
-    let mut stack = vec![Work {
+    let root = Work {
         node: 0,
         cell: root,
         depth: 0,
         n,
         budget: (prm.dup_budget.max(0.0) as f64 * n as f64) as usize,
         ev,
-    }];
+    };
+    let b = Builder {
+        tris,
+        prm,
+        depth_limit,
+        parallel_above,
+    };
+    let (nodes, prims, max_depth) = b.subtree_parallel(root);
+    (FlatTree { nodes, prims }, max_depth)
+}
 
-    while let Some(w) = stack.pop() {
-        let split = if w.n > prm.leaf_size && w.depth < depth_limit {
-            find_split(&w, prm)
+/// Nodes with more references than this are split on their own rayon task.
+const PARALLEL_ABOVE: usize = 16_384;
+
+struct Builder<'a> {
+    tris: &'a Triangles,
+    prm: &'a KdTreeParams,
+    depth_limit: u32,
+    parallel_above: usize,
+}
+
+impl Builder<'_> {
+    fn split_of(&self, w: &Work) -> Option<Split> {
+        if w.n > self.prm.leaf_size && w.depth < self.depth_limit {
+            find_split(w, self.prm)
         } else {
             None
-        };
-        match split {
-            None => {
-                max_depth = max_depth.max(w.depth);
-                let first = prims.len() as u32;
-                prims.extend(
-                    w.ev[0]
-                        .iter()
-                        .filter(|&&e| ev_kind(e) != END)
-                        .map(|&e| ev_tri(e) as u32),
-                );
-                nodes[w.node as usize] =
-                    Node::new(&stored_box(&w.cell), NodeKind::Leaf, first, w.n as u32, 0);
-            }
-            Some(s) => {
-                let first = nodes.len() as u32;
-                nodes.push(Node::default());
-                nodes.push(Node::default());
-                nodes[w.node as usize] = Node::new(
-                    &stored_box(&w.cell),
-                    NodeKind::Internal,
-                    first,
-                    2,
-                    s.axis as u32,
-                );
-                let (left, right) = split_node(tris, w, &s, first, &mut scratch);
-                stack.push(right);
-                stack.push(left);
-            }
         }
     }
-    (FlatTree { nodes, prims }, max_depth)
+
+    fn scratch(&self) -> Scratch {
+        Scratch {
+            side: vec![0u8; self.tris.len()],
+            ..Default::default()
+        }
+    }
+
+    /// The subtree of `w` with its root at index 0, in the serial builder's
+    /// depth-first order (an internal node's two children at `first, first + 1`, then
+    /// the left child's descendants, then the right's): big nodes split here, their
+    /// two halves built by `rayon::join` and concatenated with their indices moved.
+    /// The result is the serial build's, bit for bit.
+    fn subtree_parallel(&self, mut w: Work) -> (Vec<Node>, Vec<u32>, u32) {
+        if w.n <= self.parallel_above {
+            return self.subtree(w, &mut self.scratch());
+        }
+        let Some(s) = self.split_of(&w) else {
+            return self.subtree(w, &mut self.scratch());
+        };
+        let cell = w.cell;
+        w.node = 0;
+        let (left, right) = split_node(self.tris, w, &s, 1, &mut self.scratch());
+        let ((ln, lp, ld), (rn, rp, rd)) = rayon::join(
+            || self.subtree_parallel(left),
+            || self.subtree_parallel(right),
+        );
+        // Local index k > 0 of the left subtree goes to 3 + (k - 1); of the right one
+        // to 3 + (left nodes - 1) + (k - 1); their roots to 1 and 2.
+        let mut nodes = Vec::with_capacity(1 + ln.len() + rn.len());
+        nodes.push(Node::new(
+            &stored_box(&cell),
+            NodeKind::Internal,
+            1,
+            2,
+            s.axis as u32,
+        ));
+        let moved = |n: &Node, node_shift: u32, prim_shift: u32| {
+            let mut n = *n;
+            match n.kind() {
+                NodeKind::Internal => n.first += node_shift,
+                _ => n.first += prim_shift,
+            }
+            n
+        };
+        let l_shift = 2u32; // local k -> k + 2 for k > 0
+        let r_shift = ln.len() as u32 + 1; // local k -> k + left - 1 + 2
+        let lp_len = lp.len() as u32;
+        nodes.push(moved(&ln[0], l_shift, 0));
+        nodes.push(moved(&rn[0], r_shift, lp_len));
+        nodes.extend(ln[1..].iter().map(|n| moved(n, l_shift, 0)));
+        nodes.extend(rn[1..].iter().map(|n| moved(n, r_shift, lp_len)));
+        let mut prims = lp;
+        prims.extend_from_slice(&rp);
+        (nodes, prims, ld.max(rd))
+    }
+
+    /// The subtree of `w` (whose `node` is ignored) built serially, root at index 0.
+    fn subtree(&self, mut w: Work, scratch: &mut Scratch) -> (Vec<Node>, Vec<u32>, u32) {
+        w.node = 0;
+        let mut nodes = vec![Node::default()];
+        let mut prims: Vec<u32> = Vec::new();
+        let mut max_depth = 0u32;
+        let mut stack = vec![w];
+        while let Some(w) = stack.pop() {
+            match self.split_of(&w) {
+                None => {
+                    max_depth = max_depth.max(w.depth);
+                    let first = prims.len() as u32;
+                    prims.extend(
+                        w.ev[0]
+                            .iter()
+                            .filter(|&&e| ev_kind(e) != END)
+                            .map(|&e| ev_tri(e) as u32),
+                    );
+                    nodes[w.node as usize] =
+                        Node::new(&stored_box(&w.cell), NodeKind::Leaf, first, w.n as u32, 0);
+                }
+                Some(s) => {
+                    let first = nodes.len() as u32;
+                    nodes.push(Node::default());
+                    nodes.push(Node::default());
+                    nodes[w.node as usize] = Node::new(
+                        &stored_box(&w.cell),
+                        NodeKind::Internal,
+                        first,
+                        2,
+                        s.axis as u32,
+                    );
+                    let (left, right) = split_node(self.tris, w, &s, first, scratch);
+                    stack.push(right);
+                    stack.push(left);
+                }
+            }
+        }
+        (nodes, prims, max_depth)
+    }
 }
 
 /// The box a node stores for its cell: the minimum `BOX_MIN_ULPS` ulps lower (module
@@ -1127,6 +1213,24 @@ mod tests {
             .validate(s.len(), |i| s.bounds_of(i), PROMISES)
             .is_ok());
         check(&s, &kd, &random_rays(&mut rng, &s.bounds(), 300));
+    }
+
+    #[test]
+    fn parallel_build_is_the_serial_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let sphere = uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0, 150, 200);
+        let s = soup(&mut rng, 40_000, 2.0, 0.05);
+        for tris in [sphere, s] {
+            let p = KdTreeParams::default();
+            let (a, da) = build_tree_at(&tris, &p, usize::MAX);
+            let (b, db) = build_tree_at(&tris, &p, 2_000);
+            assert!(a.nodes.len() > 1000);
+            assert_eq!(da, db);
+            assert_eq!(a.prims, b.prims);
+            assert!(
+                bytemuck::cast_slice::<_, u8>(&a.nodes) == bytemuck::cast_slice::<_, u8>(&b.nodes)
+            );
+        }
     }
 
     #[test]

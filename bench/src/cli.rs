@@ -195,7 +195,7 @@ pub fn run() -> Result<()> {
             for spec in ["cornell", "sphere:100000", "knot:100000"] {
                 let s = load_scene(spec, None)?;
                 println!(
-                    "  {:<22} {:>9} triangles   (sphere:N and knot:N take any N up to 2000000)",
+                    "  {:<22} {:>9} triangles   (sphere:N and knot:N take any N up to 10000000)",
                     spec,
                     s.triangle_count()
                 );

@@ -330,10 +330,10 @@ pub fn load_scene(spec: &str, assets: Option<&Path>) -> Result<Scene, SceneError
 
 fn parse_count(spec: &str, n: &str) -> Result<usize, SceneError> {
     match n.parse::<usize>() {
-        Ok(v) if (4..=2_000_000).contains(&v) => Ok(v),
+        Ok(v) if (4..=10_000_000).contains(&v) => Ok(v),
         _ => Err(SceneError::Unknown(
             spec.into(),
-            "the triangle count must be an integer from 4 to 2000000".into(),
+            "the triangle count must be an integer from 4 to 10000000".into(),
         )),
     }
 }
