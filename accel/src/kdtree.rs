@@ -455,11 +455,20 @@ impl Builder<'_> {
         }
     }
 
-    fn scratch(&self) -> Scratch {
-        Scratch {
-            side: vec![0u8; self.tris.len()],
-            ..Default::default()
+    /// Runs `f` with this thread's scratch buffers (one set per rayon worker, grown
+    /// to the triangle count; `side` needs no clearing: a split writes the side of
+    /// every triangle of its node before reading it).
+    fn with_scratch<R>(&self, f: impl FnOnce(&mut Scratch) -> R) -> R {
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
         }
+        SCRATCH.with(|c| {
+            let mut sc = c.borrow_mut();
+            if sc.side.len() < self.tris.len() {
+                sc.side.resize(self.tris.len(), 0);
+            }
+            f(&mut sc)
+        })
     }
 
     /// The subtree of `w` with its root at index 0, in the serial builder's
@@ -468,15 +477,18 @@ impl Builder<'_> {
     /// two halves built by `rayon::join` and concatenated with their indices moved.
     /// The result is the serial build's, bit for bit.
     fn subtree_parallel(&self, mut w: Work) -> (Vec<Node>, Vec<u32>, u32) {
-        if w.n <= self.parallel_above {
-            return self.subtree(w, &mut self.scratch());
-        }
-        let Some(s) = self.split_of(&w) else {
-            return self.subtree(w, &mut self.scratch());
+        let split = if w.n <= self.parallel_above {
+            None
+        } else {
+            self.split_of(&w)
+        };
+        let Some(s) = split else {
+            return self.with_scratch(|sc| self.subtree(w, sc));
         };
         let cell = w.cell;
         w.node = 0;
-        let (left, right) = split_node(self.tris, w, &s, 1, &mut self.scratch());
+        // The scratch is released before the join: this thread may run the halves.
+        let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc));
         let ((ln, lp, ld), (rn, rp, rd)) = rayon::join(
             || self.subtree_parallel(left),
             || self.subtree_parallel(right),
