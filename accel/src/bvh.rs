@@ -279,8 +279,27 @@ pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
     build_obvhs_timed(tris, params, &mut Vec::new())
 }
 
+/// Below this many triangles obvhs runs on a one-thread rayon pool: its parallel
+/// stages each wake the other workers, which on a loaded machine costs milliseconds
+/// per stage (12-27 ms for the 32-triangle Cornell box on the shared 2-core machine)
+/// for microseconds of work.
+const SERIAL_OBVHS_BELOW: usize = 16_384;
+
 /// [`build_obvhs`], appending each stage's wall time to `stages`.
 pub fn build_obvhs_timed(
+    tris: &Triangles,
+    params: &BvhBuildParams,
+    stages: &mut Vec<(&'static str, f64)>,
+) -> ObvhsTree {
+    if tris.len() < SERIAL_OBVHS_BELOW {
+        if let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+            return pool.install(|| build_obvhs_stages(tris, params, stages));
+        }
+    }
+    build_obvhs_stages(tris, params, stages)
+}
+
+fn build_obvhs_stages(
     tris: &Triangles,
     params: &BvhBuildParams,
     stages: &mut Vec<(&'static str, f64)>,

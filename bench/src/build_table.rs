@@ -128,11 +128,11 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
             .iter()
             .map(|r| {
                 let s = r.stats.as_ref();
-                let stages: serde_json::Map<String, serde_json::Value> = s
+                let stages: Vec<serde_json::Value> = s
                     .map(|s| {
                         s.stages
                             .iter()
-                            .map(|(k, ms)| (k.to_string(), (*ms).into()))
+                            .map(|(k, ms)| serde_json::json!({"stage": k, "ms": ms}))
                             .collect()
                     })
                     .unwrap_or_default();
