@@ -291,8 +291,18 @@ pub fn build_obvhs_timed(
     params: &BvhBuildParams,
     stages: &mut Vec<(&'static str, f64)>,
 ) -> ObvhsTree {
+    // One pool for the process: its thread is spawned once, and each build costs one
+    // hand-over instead of a wake-up per parallel stage.
+    static ONE_THREAD: std::sync::OnceLock<Option<rayon::ThreadPool>> = std::sync::OnceLock::new();
     if tris.len() < SERIAL_OBVHS_BELOW {
-        if let Ok(pool) = rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+        let pool = ONE_THREAD.get_or_init(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .thread_name(|_| "obvhs-small".into())
+                .build()
+                .ok()
+        });
+        if let Some(pool) = pool {
             return pool.install(|| build_obvhs_stages(tris, params, stages));
         }
     }
