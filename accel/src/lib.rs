@@ -6,6 +6,7 @@
 pub mod brute;
 pub mod bvh;
 pub mod bvh_f64;
+mod bvh_flatten;
 pub mod geom;
 pub mod intersect;
 pub mod kdtree;

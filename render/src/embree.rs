@@ -35,6 +35,8 @@ pub struct EmbreeScene {
     device: sys::RTCDevice,
     scene: sys::RTCScene,
     pub build_ms: f64,
+    /// `rtcCommitScene` alone (Embree's BVH build), for `bench build`.
+    pub commit_ms: f64,
 }
 
 // A committed scene is read-only; Embree's ray queries are thread-safe on it.
@@ -74,6 +76,7 @@ impl EmbreeScene {
             device,
             scene: null_mut(),
             build_ms: 0.0,
+            commit_ms: 0.0,
         };
         es.scene = unsafe { sys::rtcNewScene(device) };
         if es.scene.is_null() {
@@ -133,7 +136,9 @@ impl EmbreeScene {
         // The scene holds its own reference once attached.
         unsafe { sys::rtcReleaseGeometry(geom) };
         filled?;
+        let t_commit = std::time::Instant::now();
         unsafe { sys::rtcCommitScene(es.scene) };
+        es.commit_ms = t_commit.elapsed().as_secs_f64() * 1e3;
         check(device, "cannot commit the scene")?;
         es.build_ms = t0.elapsed().as_secs_f64() * 1e3;
         Ok(es)
