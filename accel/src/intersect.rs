@@ -267,6 +267,19 @@ impl Watertight {
         }
     }
 
+    /// The axes `[kx, ky, kz]` (`kz`: the largest direction component).
+    pub fn axes(&self) -> [usize; 3] {
+        self.k
+    }
+    /// The shear `(dir[kx] / dir[kz], dir[ky] / dir[kz], 1 / dir[kz])`.
+    pub fn shear(&self) -> Vec3 {
+        self.shear
+    }
+    /// False for a direction with no axis to shear onto: every test misses.
+    pub fn is_valid(&self) -> bool {
+        self.valid
+    }
+
     /// `(t, u, v)` for a hit with `t > 0` (`u`, `v` the weights of vertices 1 and 2).
     #[inline(always)]
     pub fn intersect(&self, ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {

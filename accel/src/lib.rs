@@ -14,6 +14,7 @@ pub mod octree_build;
 pub mod octree_seed;
 pub mod stats;
 pub mod structure;
+pub mod wide_bvh;
 
 pub use geom::{Aabb, Triangles};
 pub use intersect::{Hit, Ray};

@@ -14,16 +14,22 @@ pub enum StructureKind {
     KdTree,
     Bvh,
     BvhObvhs,
+    /// The BVH2 collapsed to 4-wide nodes, SIMD box and triangle tests (`wide_bvh`).
+    Bvh4,
+    /// The same with 8-wide nodes.
+    Bvh8,
 }
 
 impl StructureKind {
-    pub const ALL: [StructureKind; 6] = [
+    pub const ALL: [StructureKind; 8] = [
         StructureKind::Brute,
         StructureKind::OctreeSeed,
         StructureKind::Octree,
         StructureKind::KdTree,
         StructureKind::Bvh,
         StructureKind::BvhObvhs,
+        StructureKind::Bvh4,
+        StructureKind::Bvh8,
     ];
     pub fn name(&self) -> &'static str {
         match self {
@@ -33,6 +39,8 @@ impl StructureKind {
             StructureKind::KdTree => "kdtree",
             StructureKind::Bvh => "bvh",
             StructureKind::BvhObvhs => "bvh-obvhs",
+            StructureKind::Bvh4 => "bvh4",
+            StructureKind::Bvh8 => "bvh8",
         }
     }
     pub fn parse(s: &str) -> Option<StructureKind> {
@@ -40,7 +48,13 @@ impl StructureKind {
     }
     /// Structures stored in the shared flat layout (and so traversable on the GPU).
     pub fn has_flat_layout(&self) -> bool {
-        !matches!(self, StructureKind::Brute | StructureKind::BvhObvhs)
+        !matches!(
+            self,
+            StructureKind::Brute
+                | StructureKind::BvhObvhs
+                | StructureKind::Bvh4
+                | StructureKind::Bvh8
+        )
     }
 }
 
@@ -68,5 +82,7 @@ pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
         StructureKind::OctreeSeed => Box::new(crate::octree_seed::OctreeSeed::build(tris)),
         StructureKind::Octree => Box::new(crate::octree::Octree::build(tris)),
         StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
+        StructureKind::Bvh4 => Box::new(crate::wide_bvh::Bvh4::build(tris)),
+        StructureKind::Bvh8 => Box::new(crate::wide_bvh::Bvh8::build(tris)),
     }
 }

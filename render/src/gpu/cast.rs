@@ -71,7 +71,7 @@ pub fn kernel_source(kind: StructureKind) -> Option<&'static str> {
         StructureKind::Octree => include_str!("shaders/cast_octree.wgsl"),
         StructureKind::KdTree => include_str!("shaders/cast_kdtree.wgsl"),
         StructureKind::Bvh => include_str!("shaders/cast_bvh.wgsl"),
-        StructureKind::BvhObvhs => return None,
+        StructureKind::BvhObvhs | StructureKind::Bvh4 | StructureKind::Bvh8 => return None,
     })
 }
 
@@ -79,7 +79,10 @@ pub fn kernel_source(kind: StructureKind) -> Option<&'static str> {
 /// `depth` (root 0), by the bounds each CPU traversal documents; 0 for brute force.
 pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
     match kind {
-        StructureKind::Brute | StructureKind::BvhObvhs => 0,
+        StructureKind::Brute
+        | StructureKind::BvhObvhs
+        | StructureKind::Bvh4
+        | StructureKind::Bvh8 => 0,
         StructureKind::OctreeSeed => accel::octree_seed::seed_stack_size(depth),
         StructureKind::Octree => accel::octree::octree_stack_size(depth),
         // one far child per level plus the two children of the popped node

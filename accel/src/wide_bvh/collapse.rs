@@ -1,0 +1,295 @@
+//! Collapse of the binary BVH (the flat tree of [`crate::bvh::Bvh`]) into a tree of
+//! `N`-wide nodes with SoA child boxes, and of its leaves into triangle packets.
+//!
+//! Greedy, top down: a wide node starts from the two children of a BVH2 node, then
+//! repeatedly replaces the internal child of largest surface area by its own children
+//! while they fit in `N` slots. Every wide child box is the BVH2 box of that child
+//! (which contains its subtree: the BVH2 promises children inside parents and leaves
+//! bounding their triangles), so the traversal's box test stays the conservative
+//! scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
+//!
+//! Each wide level consumes at least one BVH2 level, so the wide tree is no deeper than
+//! the BVH2 (at most [`crate::bvh::STACK_SIZE`]), and a traversal holds at most
+//! `N - 1` stacked siblings per level.
+
+use super::lanes::Lanes;
+use super::packet::{TriPacket, PACKET};
+use crate::geom::{Aabb, Triangles};
+use crate::layout::{FlatTree, NodeKind};
+
+/// Child reference bit: set for a leaf (the rest is its first packet), clear for a
+/// wide node (the rest is its index).
+pub const LEAF: u32 = 1 << 31;
+
+/// One wide node: the boxes of up to `N` children, per axis, and their references.
+/// Slots past `count` hold the box `[+inf, +inf]` and are masked off by the traversal.
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub struct WideNode<L: Lanes> {
+    pub lo: [L::F; 3],
+    pub hi: [L::F; 3],
+    pub child: L::Idx,
+    pub count: u32,
+}
+
+impl<L: Lanes> WideNode<L> {
+    /// Box of child slot `i`.
+    pub fn child_box(&self, i: usize) -> Aabb {
+        let get = |v: &[L::F; 3]| {
+            glam::Vec3::new(L::lanes(&v[0])[i], L::lanes(&v[1])[i], L::lanes(&v[2])[i])
+        };
+        Aabb::new(get(&self.lo), get(&self.hi))
+    }
+}
+
+/// The collapsed tree. `root` is a child reference (`None` for no triangles).
+#[derive(Clone, Debug)]
+pub struct WideTree<L: Lanes> {
+    pub nodes: Vec<WideNode<L>>,
+    pub packets: Vec<TriPacket>,
+    pub root: Option<u32>,
+    pub root_box: Aabb,
+    /// Deepest leaf (a root leaf is at depth 0).
+    pub depth: u32,
+}
+
+/// A box with a NaN coordinate becomes the infinite box (always accepted): the SIMD
+/// box test is exact only without NaN (lanes.rs), and accepting more is conservative.
+fn sanitized(b: Aabb) -> Aabb {
+    if b.min.is_nan() || b.max.is_nan() {
+        Aabb::new(glam::Vec3::NEG_INFINITY, glam::Vec3::INFINITY)
+    } else {
+        b
+    }
+}
+
+/// Collapses `bvh2` (INTERNAL and LEAF nodes only, children after parents) over `tris`.
+pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
+    let mut out = WideTree {
+        nodes: Vec::new(),
+        packets: Vec::new(),
+        root: None,
+        root_box: Aabb::EMPTY,
+        depth: 0,
+    };
+    let nodes = &bvh2.nodes;
+    let Some(root) = nodes.first() else {
+        return out;
+    };
+    // Packets of a BVH2 leaf; `None` for an empty leaf (no child slot for it).
+    let emit_leaf = |packets: &mut Vec<TriPacket>, n: usize| -> Option<u32> {
+        let node = &nodes[n];
+        let ids = &bvh2.prims[node.first as usize..(node.first + node.count()) as usize];
+        if ids.is_empty() {
+            return None;
+        }
+        let first = packets.len() as u32;
+        assert!(first < LEAF, "too many packets");
+        let chunks = ids.len().div_ceil(PACKET);
+        for (k, c) in ids.chunks(PACKET).enumerate() {
+            packets.push(TriPacket::new(tris, c, k + 1 < chunks));
+        }
+        Some(LEAF | first)
+    };
+    out.root_box = sanitized(root.bounds());
+    match root.kind() {
+        NodeKind::Leaf => {
+            out.root = emit_leaf(&mut out.packets, 0);
+            return out;
+        }
+        NodeKind::Internal => {}
+        NodeKind::Triangle => panic!("collapse: TRIANGLE cells are not a BVH"),
+    }
+    let placeholder = WideNode::<L> {
+        lo: [L::pack(&[], f32::INFINITY); 3],
+        hi: [L::pack(&[], f32::INFINITY); 3],
+        child: L::idx(0),
+        count: 0,
+    };
+    out.nodes.push(placeholder);
+    out.root = Some(0);
+    // (BVH2 internal node, wide slot, depth of that wide node)
+    let mut stack = vec![(0usize, 0usize, 0u32)];
+    let mut kids: Vec<usize> = Vec::with_capacity(L::N);
+    while let Some((src, dst, depth)) = stack.pop() {
+        let children = |i: usize| {
+            let n = &nodes[i];
+            n.first as usize..(n.first + n.count()) as usize
+        };
+        kids.clear();
+        kids.extend(children(src));
+        assert!(
+            kids.len() <= L::N,
+            "BVH2 node with more than {} children",
+            L::N
+        );
+        loop {
+            let pick = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, &k)| {
+                    nodes[k].kind() == NodeKind::Internal
+                        && kids.len() - 1 + nodes[k].count() as usize <= L::N
+                })
+                .max_by(|(_, &a), (_, &b)| {
+                    nodes[a]
+                        .bounds()
+                        .area()
+                        .total_cmp(&nodes[b].bounds().area())
+                })
+                .map(|(i, _)| i);
+            let Some(i) = pick else { break };
+            let k = kids.swap_remove(i);
+            kids.extend(children(k));
+        }
+        let mut lo = [[f32::INFINITY; 8]; 3];
+        let mut hi = [[f32::INFINITY; 8]; 3];
+        let mut child = L::idx(0);
+        let mut count = 0usize;
+        for &k in &kids {
+            let r = match nodes[k].kind() {
+                NodeKind::Leaf => match emit_leaf(&mut out.packets, k) {
+                    Some(r) => {
+                        out.depth = out.depth.max(depth + 1);
+                        r
+                    }
+                    None => continue,
+                },
+                NodeKind::Internal => {
+                    let slot = out.nodes.len();
+                    assert!((slot as u32) < LEAF, "too many nodes");
+                    out.nodes.push(placeholder);
+                    stack.push((k, slot, depth + 1));
+                    slot as u32
+                }
+                NodeKind::Triangle => panic!("collapse: TRIANGLE cells are not a BVH"),
+            };
+            let b = sanitized(nodes[k].bounds());
+            for a in 0..3 {
+                lo[a][count] = b.min[a];
+                hi[a][count] = b.max[a];
+            }
+            child.as_mut()[count] = r;
+            count += 1;
+        }
+        out.nodes[dst] = WideNode {
+            lo: lo.map(|v| L::pack(&v[..L::N], f32::INFINITY)),
+            hi: hi.map(|v| L::pack(&v[..L::N], f32::INFINITY)),
+            child,
+            count: count as u32,
+        };
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::Bvh;
+    use crate::wide_bvh::lanes::{L4, L8};
+    use glam::Vec3;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn soup(seed: u64, n: usize) -> Triangles {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut v = Vec::new();
+        for _ in 0..n {
+            let c = Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 4.0;
+            for _ in 0..3 {
+                let p = c + Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.2;
+                v.push([p.x, p.y, p.z, 0.0]);
+            }
+        }
+        Triangles { v }
+    }
+
+    /// Every triangle in exactly one packet lane (below `count`), every child box
+    /// containing its subtree (wide children and leaf triangles), nodes full where the
+    /// BVH2 allowed, and the depth bound of the module docs.
+    fn check<L: Lanes>(tris: &Triangles) {
+        let bvh = Bvh::build(tris);
+        let w = collapse::<L>(bvh.tree(), tris);
+        assert!(
+            w.depth <= bvh.max_depth().max(1),
+            "{} > {}",
+            w.depth,
+            bvh.max_depth()
+        );
+        let mut seen = vec![0u32; tris.len()];
+        let tri_box = |p: usize, b: &Aabb, seen: &mut Vec<u32>| {
+            let mut p = p;
+            loop {
+                let pk = &w.packets[p];
+                assert!((1..=PACKET as u32).contains(&pk.count));
+                for i in 0..pk.count as usize {
+                    let id = pk.ids[i] as usize;
+                    seen[id] += 1;
+                    assert!(b.contains_box(&tris.bounds_of(id)), "triangle {id}");
+                    assert_eq!(pk.verts(i), tris.verts(id));
+                }
+                if pk.more == 0 {
+                    break;
+                }
+                p += 1;
+            }
+        };
+        let Some(root) = w.root else {
+            assert!(tris.is_empty());
+            return;
+        };
+        let mut stack = vec![(root, w.root_box)];
+        let mut visited_nodes = 0;
+        while let Some((r, b)) = stack.pop() {
+            if r & LEAF != 0 {
+                tri_box((r & !LEAF) as usize, &b, &mut seen);
+                continue;
+            }
+            visited_nodes += 1;
+            let n = &w.nodes[r as usize];
+            assert!(n.count >= 2 && n.count as usize <= L::N);
+            for i in 0..n.count as usize {
+                let cb = n.child_box(i);
+                assert!(b.contains_box(&cb), "child {i} of node {r}");
+                stack.push((n.child.as_ref()[i], cb));
+            }
+            for i in n.count as usize..L::N {
+                assert_eq!(n.child_box(i).min, Vec3::INFINITY);
+            }
+        }
+        assert_eq!(visited_nodes, w.nodes.len(), "unreachable nodes");
+        assert!(
+            seen.iter().all(|&c| c == 1),
+            "triangles not referenced exactly once"
+        );
+        // Fewer nodes than the BVH2's internal nodes: the collapse really widens.
+        let internal2 = bvh
+            .tree()
+            .nodes
+            .iter()
+            .filter(|n| n.kind() == NodeKind::Internal)
+            .count();
+        if internal2 > 8 {
+            assert!(
+                w.nodes.len() * 3 <= internal2 * 2,
+                "{} wide nodes for {internal2}",
+                w.nodes.len()
+            );
+        }
+    }
+
+    #[test]
+    fn collapse_references_every_triangle_once() {
+        for (seed, n) in [(1, 1), (2, 3), (3, 9), (4, 500), (5, 20_000)] {
+            let tris = soup(seed, n);
+            check::<L4>(&tris);
+            check::<L8>(&tris);
+        }
+        check::<L4>(&Triangles::default());
+        // Coincident triangles: one leaf holding many (several packets).
+        let one = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]];
+        let tris = Triangles::from_indexed(&one, &vec![[0, 1, 2]; 37]);
+        check::<L4>(&tris);
+        check::<L8>(&tris);
+    }
+}

@@ -1,0 +1,270 @@
+//! Wide BVHs for the CPU (`bvh4`, `bvh8`): the obvhs BVH2 of [`crate::bvh::Bvh`]
+//! collapsed into 4- or 8-wide nodes ([`collapse`]), every child box of a node tested in
+//! one SIMD operation per slab ([`lanes`], the `wide` crate), children visited nearest
+//! first ([`traverse`]), and leaf triangles tested four at a time from SoA packets
+//! ([`packet`]), Möller–Trumbore or watertight.
+//!
+//! Every SIMD test computes, lane by lane, the same f32 operations as the scalar test
+//! it replaces (`ray_box`, `ray_triangle`, `Watertight`), so the wide BVHs return the
+//! same bits as `cpu-cast:brute` on every ray. No flat layout (no GPU kernel): the wide
+//! nodes are a CPU format.
+
+pub mod collapse;
+pub mod lanes;
+pub mod packet;
+pub mod traverse;
+
+use crate::bvh::Bvh;
+use crate::geom::Triangles;
+use crate::intersect::{Hit, Isect, Ray};
+use crate::layout::FlatTree;
+use crate::stats::{BuildStats, SAH_INTERSECT_COST, SAH_TRAVERSAL_COST};
+use crate::structure::{Accel, StructureKind};
+use collapse::{WideTree, LEAF};
+use lanes::{Lanes, L4, L8};
+use packet::{MollerTrumbore4, Watertight4};
+use std::time::Instant;
+
+/// A BVH2 collapsed to `L::N`-wide nodes.
+pub struct WideBvh<L: Lanes> {
+    tree: WideTree<L>,
+    kind: StructureKind,
+    stats: BuildStats,
+}
+
+/// 4-wide nodes (`cpu-cast:bvh4`).
+pub type Bvh4 = WideBvh<L4>;
+/// 8-wide nodes (`cpu-cast:bvh8`).
+pub type Bvh8 = WideBvh<L8>;
+
+impl Bvh4 {
+    pub fn build(tris: &Triangles) -> Bvh4 {
+        WideBvh::build_as(tris, StructureKind::Bvh4)
+    }
+}
+
+impl Bvh8 {
+    pub fn build(tris: &Triangles) -> Bvh8 {
+        WideBvh::build_as(tris, StructureKind::Bvh8)
+    }
+}
+
+impl<L: Lanes> WideBvh<L> {
+    /// Builds the BVH2 with its default parameters and collapses it; the build time
+    /// covers both.
+    fn build_as(tris: &Triangles, kind: StructureKind) -> WideBvh<L> {
+        let t0 = Instant::now();
+        let bvh2 = Bvh::build(tris);
+        let tree = collapse::collapse::<L>(bvh2.tree(), tris);
+        let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let stats = stats(&tree, build_ms);
+        WideBvh { tree, kind, stats }
+    }
+
+    pub fn tree(&self) -> &WideTree<L> {
+        &self.tree
+    }
+
+    /// The per-ray traversal with the chosen triangle test.
+    pub fn intersect_ray(&self, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.tree.intersect::<MollerTrumbore4>(ray),
+            Isect::Watertight => self.tree.intersect::<Watertight4>(ray),
+        }
+    }
+}
+
+/// Build statistics of the wide tree, as [`BuildStats::from_tree`] counts them for the
+/// flat layout: nodes are wide nodes plus leaves, bytes are nodes plus packets.
+fn stats<L: Lanes>(t: &WideTree<L>, build_ms: f64) -> BuildStats {
+    let mut s = BuildStats {
+        build_ms,
+        bytes: t.nodes.len() * std::mem::size_of::<collapse::WideNode<L>>()
+            + t.packets.len() * std::mem::size_of::<packet::TriPacket>(),
+        ..Default::default()
+    };
+    let Some(root) = t.root else {
+        return s;
+    };
+    let root_area = t.root_box.area().max(f32::MIN_POSITIVE) as f64;
+    let mut depth_sum = 0u64;
+    let mut stack = vec![(root, t.root_box, 0u32)];
+    while let Some((r, b, d)) = stack.pop() {
+        s.nodes += 1;
+        let rel = b.area() as f64 / root_area;
+        if r & LEAF != 0 {
+            let mut p = (r & !LEAF) as usize;
+            let mut count = 0;
+            loop {
+                count += t.packets[p].count as usize;
+                if t.packets[p].more == 0 {
+                    break;
+                }
+                p += 1;
+            }
+            s.leaves += 1;
+            s.references += count;
+            s.max_leaf_depth = s.max_leaf_depth.max(d);
+            depth_sum += d as u64;
+            s.sah_cost += rel * count as f64 * SAH_INTERSECT_COST as f64;
+        } else {
+            s.sah_cost += rel * SAH_TRAVERSAL_COST as f64;
+            let n = &t.nodes[r as usize];
+            for i in 0..n.count as usize {
+                stack.push((n.child.as_ref()[i], n.child_box(i), d + 1));
+            }
+        }
+    }
+    if s.leaves > 0 {
+        s.mean_leaf_depth = depth_sum as f64 / s.leaves as f64;
+        s.mean_prims_per_leaf = s.references as f64 / s.leaves as f64;
+    }
+    s
+}
+
+impl<L: Lanes> Accel for WideBvh<L> {
+    fn kind(&self) -> StructureKind {
+        self.kind
+    }
+    /// `tris` is not read: the packets hold copies of the vertices.
+    fn intersect_with(&self, _tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        self.intersect_ray(ray, isect)
+    }
+    fn flat(&self) -> Option<&FlatTree> {
+        None
+    }
+    fn stats(&self) -> &BuildStats {
+        &self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::brute::intersect_all_with;
+    use crate::intersect::{MollerTrumbore, Watertight};
+    use glam::Vec3;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn same(a: &Hit, b: &Hit) -> bool {
+        a.prim == b.prim
+            && a.t.to_bits() == b.t.to_bits()
+            && a.u.to_bits() == b.u.to_bits()
+            && a.v.to_bits() == b.v.to_bits()
+    }
+
+    /// A jittered grid of quads (shared edges and vertices, exact zeros in the
+    /// watertight edge functions for axis-aligned rays) plus a random soup.
+    fn scene(rng: &mut ChaCha8Rng, offset: f32) -> Triangles {
+        let mut pos = Vec::new();
+        let mut idx = Vec::new();
+        let n = 24u32;
+        for j in 0..=n {
+            for i in 0..=n {
+                let z = if rng.gen_bool(0.5) {
+                    0.0
+                } else {
+                    rng.gen_range(-0.05..0.05)
+                };
+                pos.push([i as f32 * 0.125 + offset, j as f32 * 0.125, z + offset]);
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let a = j * (n + 1) + i;
+                idx.push([a, a + 1, a + n + 2]);
+                idx.push([a, a + n + 2, a + n + 1]);
+            }
+        }
+        for _ in 0..2000 {
+            let c = Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 3.0 + Vec3::splat(offset);
+            let base = pos.len() as u32;
+            for _ in 0..3 {
+                let p = c + Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 0.3;
+                pos.push(p.to_array());
+            }
+            idx.push([base, base + 1, base + 2]);
+        }
+        Triangles::from_indexed(&pos, &idx)
+    }
+
+    /// Random rays, some aimed at grid vertices along axes (zero direction components,
+    /// origins on box planes), compared with brute force bit for bit, both tests.
+    fn check<L: Lanes>(w: &WideBvh<L>, tris: &Triangles, rng: &mut ChaCha8Rng, n: usize) -> usize {
+        let b = tris.bounds();
+        let mut hits = 0;
+        for k in 0..n {
+            let ray = if k % 4 == 0 {
+                // straight down a grid line: origin on vertex coordinates
+                let i = rng.gen_range(0..=24) as f32 * 0.125 + b.min.x;
+                let j = rng.gen_range(0..=24) as f32 * 0.125;
+                let o = Vec3::new(i, j + b.min.y, b.max.z + 1.0);
+                let d = if rng.gen_bool(0.5) {
+                    Vec3::new(0.0, 0.0, -1.0)
+                } else {
+                    Vec3::new(-0.0, 0.0, -1.0)
+                };
+                Ray::new(o, d)
+            } else {
+                let o = b.center()
+                    + (Vec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5) * b.extent() * 2.0;
+                let t =
+                    b.center() + (Vec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5) * b.extent();
+                Ray::new(o, t - o)
+            };
+            let want = intersect_all_with::<MollerTrumbore>(tris, &ray);
+            let got = w.intersect_ray(&ray, Isect::MollerTrumbore);
+            assert!(
+                same(&got, &want),
+                "MT ray {k} {ray:?}: {got:?} != brute {want:?}"
+            );
+            let want_wt = intersect_all_with::<Watertight>(tris, &ray);
+            let got = w.intersect_ray(&ray, Isect::Watertight);
+            assert!(
+                same(&got, &want_wt),
+                "WT ray {k} {ray:?}: {got:?} != brute {want_wt:?}"
+            );
+            hits += want.is_hit() as usize;
+        }
+        hits
+    }
+
+    #[test]
+    fn wide_bvhs_equal_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for offset in [0.0, 1.0e6] {
+            let tris = scene(&mut rng, offset);
+            let hits = check(&Bvh4::build(&tris), &tris, &mut rng, 3000)
+                + check(&Bvh8::build(&tris), &tris, &mut rng, 3000);
+            assert!(hits > 1500, "only {hits} hits (offset {offset})");
+        }
+        // tiny and empty scenes: root leaf, no root
+        let one = Triangles::from_indexed(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            &[[0, 1, 2]],
+        );
+        assert!(check(&Bvh4::build(&one), &one, &mut rng, 500) > 0);
+        let empty = Triangles::default();
+        let ray = Ray::new(Vec3::ZERO, Vec3::ONE);
+        assert_eq!(
+            Bvh8::build(&empty).intersect_ray(&ray, Isect::Watertight),
+            Hit::NONE
+        );
+        // non-finite rays take the scalar box test
+        let tris = scene(&mut rng, 0.0);
+        let w = Bvh4::build(&tris);
+        for ray in [
+            Ray::new(Vec3::new(f32::INFINITY, 0.5, 0.5), Vec3::X),
+            Ray::new(Vec3::new(0.5, 0.5, 5.0), Vec3::new(0.0, f32::NAN, -1.0)),
+        ] {
+            for isect in Isect::ALL {
+                let want = match isect {
+                    Isect::MollerTrumbore => intersect_all_with::<MollerTrumbore>(&tris, &ray),
+                    Isect::Watertight => intersect_all_with::<Watertight>(&tris, &ray),
+                };
+                assert!(same(&w.intersect_ray(&ray, isect), &want));
+            }
+        }
+    }
+}

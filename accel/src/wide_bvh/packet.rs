@@ -1,0 +1,237 @@
+//! Leaf triangles four at a time, stored SoA per leaf, and the two ray/triangle tests
+//! (Möller–Trumbore and watertight) on all four lanes at once.
+//!
+//! Each lane computes exactly the f32 operations of the scalar test in
+//! `intersect.rs`, in the same order (products are commutative in IEEE arithmetic,
+//! sums are kept left to right; Rust never contracts `a * b + c` into an FMA), so a lane
+//! accepts exactly when the scalar test accepts and returns the same `t`, `u`, `v` bits.
+//! The acceptance conditions are the scalar ones written as masks, NaN behaviour
+//! included (e.g. `!(v < 0) & !(u + v > 1)`, not `v >= 0 & u + v <= 1`). The
+//! watertight test's f64 recomputation of exactly-zero edge functions is not done in
+//! lanes: a lane with a zero edge value takes the scalar test (on the same f32
+//! vertices) instead.
+
+use crate::geom::Triangles;
+use crate::intersect::{Hit, Ray, Watertight};
+use ::wide::f32x4;
+use glam::Vec3;
+
+/// Triangles per packet.
+pub const PACKET: usize = 4;
+
+/// Up to four triangles of one leaf. Lanes past `count` repeat the last triangle (same
+/// id), so they can never change a result; the tests mask them off anyway.
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub struct TriPacket {
+    /// Vertex 0 and the edges `v1 - v0`, `v2 - v0` (Möller–Trumbore), per axis.
+    pub v0: [f32x4; 3],
+    pub e1: [f32x4; 3],
+    pub e2: [f32x4; 3],
+    /// Vertices 1 and 2 (watertight), per axis.
+    pub v1: [f32x4; 3],
+    pub v2: [f32x4; 3],
+    pub ids: [u32; PACKET],
+    /// Valid lanes, 1 to 4.
+    pub count: u32,
+    /// 1 when the next packet belongs to the same leaf, else 0.
+    pub more: u32,
+}
+
+impl TriPacket {
+    /// The packet of triangles `ids` (1 to 4 of them).
+    pub fn new(tris: &Triangles, ids: &[u32], more: bool) -> TriPacket {
+        assert!(!ids.is_empty() && ids.len() <= PACKET);
+        let lane = |i: usize| ids[i.min(ids.len() - 1)];
+        let col = |f: &dyn Fn(u32) -> Vec3| -> [f32x4; 3] {
+            let p: [Vec3; PACKET] = std::array::from_fn(|i| f(lane(i)));
+            [
+                f32x4::from_array(p.map(|v| v.x)),
+                f32x4::from_array(p.map(|v| v.y)),
+                f32x4::from_array(p.map(|v| v.z)),
+            ]
+        };
+        let vtx = |k: usize| move |id: u32| tris.vertex(id as usize, k);
+        TriPacket {
+            v0: col(&vtx(0)),
+            // the same subtraction the scalar test does per call
+            e1: col(&|id| tris.vertex(id as usize, 1) - tris.vertex(id as usize, 0)),
+            e2: col(&|id| tris.vertex(id as usize, 2) - tris.vertex(id as usize, 0)),
+            v1: col(&vtx(1)),
+            v2: col(&vtx(2)),
+            ids: std::array::from_fn(lane),
+            count: ids.len() as u32,
+            more: more as u32,
+        }
+    }
+
+    /// Vertices of lane `i` (the f32 values the packet holds).
+    pub fn verts(&self, i: usize) -> [Vec3; 3] {
+        let get =
+            |v: &[f32x4; 3]| Vec3::new(v[0].as_array()[i], v[1].as_array()[i], v[2].as_array()[i]);
+        [get(&self.v0), get(&self.v1), get(&self.v2)]
+    }
+
+    #[inline(always)]
+    fn valid_mask(&self) -> u32 {
+        (1u32 << self.count) - 1
+    }
+}
+
+/// A ray/triangle test over packets, with its per-ray set-up.
+pub trait PacketTest {
+    fn for_ray(ray: &Ray) -> Self;
+    /// Tests every triangle of `p` and keeps the best in `best` by the hit order.
+    fn test(&self, p: &TriPacket, ray: &Ray, best: &mut Hit);
+}
+
+#[inline(always)]
+fn splat3(v: Vec3) -> [f32x4; 3] {
+    [f32x4::splat(v.x), f32x4::splat(v.y), f32x4::splat(v.z)]
+}
+
+/// `|x| < inf`: `x.is_finite()` per lane.
+#[inline(always)]
+fn finite(x: f32x4) -> f32x4 {
+    x.abs().simd_lt(f32x4::INFINITY)
+}
+
+/// Keeps the lanes of `mask` in `best` by the hit order (any order of lanes gives the
+/// same result: the order is total).
+#[inline(always)]
+fn keep(mut mask: u32, p: &TriPacket, t: f32x4, u: f32x4, v: f32x4, best: &mut Hit) {
+    let (t, u, v) = (t.as_array(), u.as_array(), v.as_array());
+    while mask != 0 {
+        let i = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        if best.better_than(t[i], p.ids[i]) {
+            *best = Hit {
+                t: t[i],
+                u: u[i],
+                v: v[i],
+                prim: p.ids[i],
+            };
+        }
+    }
+}
+
+/// [`crate::intersect::ray_triangle`] on four lanes.
+pub struct MollerTrumbore4 {
+    o: [f32x4; 3],
+    d: [f32x4; 3],
+}
+
+impl PacketTest for MollerTrumbore4 {
+    #[inline(always)]
+    fn for_ray(ray: &Ray) -> Self {
+        MollerTrumbore4 {
+            o: splat3(ray.origin),
+            d: splat3(ray.dir),
+        }
+    }
+
+    #[inline(always)]
+    fn test(&self, p: &TriPacket, _ray: &Ray, best: &mut Hit) {
+        let [dx, dy, dz] = self.d;
+        let [e1x, e1y, e1z] = p.e1;
+        let [e2x, e2y, e2z] = p.e2;
+        // p = cross(dir, e2)
+        let px = dy * e2z - dz * e2y;
+        let py = dz * e2x - dx * e2z;
+        let pz = dx * e2y - dy * e2x;
+        let det = e1x * px + e1y * py + e1z * pz;
+        let ok_det = det.simd_ne(f32x4::ZERO) & finite(det);
+        let inv = f32x4::ONE / det;
+        let sx = self.o[0] - p.v0[0];
+        let sy = self.o[1] - p.v0[1];
+        let sz = self.o[2] - p.v0[2];
+        let u = (sx * px + sy * py + sz * pz) * inv;
+        let ok = ok_det & u.simd_ge(f32x4::ZERO) & u.simd_le(f32x4::ONE);
+        if ok.to_bitmask() as u32 & p.valid_mask() == 0 {
+            return;
+        }
+        // q = cross(s, e1)
+        let qx = sy * e1z - sz * e1y;
+        let qy = sz * e1x - sx * e1z;
+        let qz = sx * e1y - sy * e1x;
+        let v = (dx * qx + dy * qy + dz * qz) * inv;
+        let ok = ok & !v.simd_lt(f32x4::ZERO) & !(u + v).simd_gt(f32x4::ONE);
+        let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
+        let ok = ok & t.simd_gt(f32x4::ZERO) & finite(t);
+        keep(ok.to_bitmask() as u32 & p.valid_mask(), p, t, u, v, best);
+    }
+}
+
+/// [`Watertight`] on four lanes.
+pub struct Watertight4 {
+    scalar: Watertight,
+    o: [f32x4; 3],
+    k: [usize; 3],
+    shear: [f32x4; 3],
+}
+
+impl PacketTest for Watertight4 {
+    #[inline(always)]
+    fn for_ray(ray: &Ray) -> Self {
+        let scalar = Watertight::new(ray);
+        Watertight4 {
+            o: splat3(ray.origin),
+            k: scalar.axes(),
+            shear: splat3(scalar.shear()),
+            scalar,
+        }
+    }
+
+    #[inline(always)]
+    fn test(&self, p: &TriPacket, ray: &Ray, best: &mut Hit) {
+        if !self.scalar.is_valid() {
+            return;
+        }
+        let [kx, ky, kz] = self.k;
+        let [sx, sy, sz] = self.shear;
+        let rel = |v: &[f32x4; 3]| [v[0] - self.o[0], v[1] - self.o[1], v[2] - self.o[2]];
+        let (a, b, c) = (rel(&p.v0), rel(&p.v1), rel(&p.v2));
+        let ax = a[kx] - sx * a[kz];
+        let ay = a[ky] - sy * a[kz];
+        let bx = b[kx] - sx * b[kz];
+        let by = b[ky] - sy * b[kz];
+        let cx = c[kx] - sx * c[kz];
+        let cy = c[ky] - sy * c[kz];
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let z = f32x4::ZERO;
+        let valid = p.valid_mask();
+        // Lanes with an exactly-zero edge value: the scalar test (f64 recomputation).
+        let zero = (u.simd_eq(z) | v.simd_eq(z) | w.simd_eq(z)).to_bitmask() as u32 & valid;
+        let neg = u.simd_lt(z) | v.simd_lt(z) | w.simd_lt(z);
+        let pos = u.simd_gt(z) | v.simd_gt(z) | w.simd_gt(z);
+        let det = u + v + w;
+        let ok = !(neg & pos) & det.simd_ne(z) & finite(det);
+        let lanes = ok.to_bitmask() as u32 & valid & !zero;
+        if lanes != 0 {
+            let t_scaled = u * (sz * a[kz]) + v * (sz * b[kz]) + w * (sz * c[kz]);
+            let rcp = f32x4::ONE / det;
+            let t = t_scaled * rcp;
+            let (bu, bv) = (v * rcp, w * rcp);
+            let ok = t.simd_gt(z) & finite(t) & finite(bu) & finite(bv);
+            keep(ok.to_bitmask() as u32 & lanes, p, t, bu, bv, best);
+        }
+        let mut zero = zero;
+        while zero != 0 {
+            let i = zero.trailing_zeros() as usize;
+            zero &= zero - 1;
+            let [v0, v1, v2] = p.verts(i);
+            if let Some((t, u, v)) = self.scalar.intersect(ray, v0, v1, v2) {
+                if best.better_than(t, p.ids[i]) {
+                    *best = Hit {
+                        t,
+                        u,
+                        v,
+                        prim: p.ids[i],
+                    };
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,120 @@
+//! Closest-hit traversal of the wide tree: all child boxes of a node in one SIMD test,
+//! the accepted children visited nearest first (sorted by entry distance, the others
+//! stacked with their entry distances), leaves tested a packet at a time.
+//!
+//! Pruning is the scalar BVH's ([`crate::bvh::Bvh::intersect_flat`]): a child is
+//! skipped only when `ray_box(.., prune_t(best.t))` rejects it (the lane test is that
+//! test), and a stacked child only when its entry distance is past
+//! `pop_limit(best.t)`. So the result is the same bits as brute force.
+
+use super::collapse::{WideTree, LEAF};
+use super::lanes::Lanes;
+use super::packet::PacketTest;
+use crate::bvh::STACK_SIZE;
+use crate::intersect::{pop_limit, prune_t, ray_box, Hit, Ray};
+use std::mem::MaybeUninit;
+
+/// Stack entries: `N - 1` siblings per level of a tree at most `STACK_SIZE` deep
+/// (collapse.rs), for `N` up to 8.
+const WIDE_STACK: usize = STACK_SIZE * 7 + 1;
+
+/// Fixed stack of (child reference, entry distance), left uninitialised: zeroing 3.6 KB
+/// per ray would cost about as much as a few node visits.
+struct Stack {
+    a: [MaybeUninit<(u32, f32)>; WIDE_STACK],
+    n: usize,
+}
+
+impl Stack {
+    #[inline(always)]
+    fn new() -> Stack {
+        Stack {
+            a: [const { MaybeUninit::uninit() }; WIDE_STACK],
+            n: 0,
+        }
+    }
+    #[inline(always)]
+    fn push(&mut self, e: (u32, f32)) {
+        self.a[self.n].write(e);
+        self.n += 1;
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, f32)> {
+        self.n = self.n.checked_sub(1)?;
+        // SAFETY: every slot below the old `n` was written by `push`.
+        Some(unsafe { self.a[self.n].assume_init() })
+    }
+}
+
+impl<L: Lanes> WideTree<L> {
+    /// Closest hit along `ray` in `(0, inf)` with the packet test `T`.
+    #[inline(never)]
+    pub fn intersect<T: PacketTest>(&self, ray: &Ray) -> Hit {
+        let mut best = Hit::NONE;
+        let Some(root) = self.root else {
+            return best;
+        };
+        let rb = &self.root_box;
+        if ray_box(ray, rb.min, rb.max, prune_t(best.t)).is_none() {
+            return best;
+        }
+        let test = T::for_ray(ray);
+        let lanes = L::splat_ray(ray);
+        let mut stack = Stack::new();
+        let mut cur = root;
+        loop {
+            if cur & LEAF == 0 {
+                let n = &self.nodes[cur as usize];
+                let (hit, dist) = L::hit(&lanes, ray, &n.lo, &n.hi, prune_t(best.t));
+                let mut mask = hit & ((1u32 << n.count) - 1);
+                let child = n.child.as_ref();
+                if mask != 0 {
+                    if mask & (mask - 1) == 0 {
+                        cur = child[mask.trailing_zeros() as usize];
+                        continue;
+                    }
+                    let d = L::lanes(&dist);
+                    let mut e = [(0.0f32, 0u32); 8];
+                    let mut k = 0;
+                    while mask != 0 {
+                        let i = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        // insertion, nearest first
+                        let mut j = k;
+                        while j > 0 && e[j - 1].0 > d[i] {
+                            e[j] = e[j - 1];
+                            j -= 1;
+                        }
+                        e[j] = (d[i], child[i]);
+                        k += 1;
+                    }
+                    for &(t, c) in e[1..k].iter().rev() {
+                        stack.push((c, t));
+                    }
+                    cur = e[0].1;
+                    continue;
+                }
+            } else {
+                let mut p = (cur & !LEAF) as usize;
+                loop {
+                    let pk = &self.packets[p];
+                    test.test(pk, ray, &mut best);
+                    if pk.more == 0 {
+                        break;
+                    }
+                    p += 1;
+                }
+            }
+            let limit = pop_limit(best.t);
+            loop {
+                let Some((c, entry)) = stack.pop() else {
+                    return best;
+                };
+                if entry <= limit {
+                    cur = c;
+                    break;
+                }
+            }
+        }
+    }
+}
