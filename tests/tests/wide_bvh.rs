@@ -41,7 +41,13 @@ fn check_cams(
             for ((view, cam), reference) in cams.iter().zip(&refs) {
                 let hb = r.render(cam).unwrap();
                 let d = differing(&hb, reference);
-                assert_eq!(d, 0, "{} {view} {}: {d} pixels differ", scene.name, m.name());
+                assert_eq!(
+                    d,
+                    0,
+                    "{} {view} {}: {d} pixels differ",
+                    scene.name,
+                    m.name()
+                );
                 assert_eq!(hb.non_finite(), 0);
                 hbs.push(hb);
             }
@@ -142,7 +148,10 @@ fn wide_bvhs_equal_brute_force_on_stress_cases() {
         let rows = check_cams(&case.scene, &cams, reference);
         if case.closed_inside {
             closed += 1;
-            for (m, hbs) in rows.iter().filter(|(m, _)| m.name().ends_with("+watertight")) {
+            for (m, hbs) in rows
+                .iter()
+                .filter(|(m, _)| m.name().ends_with("+watertight"))
+            {
                 let leaks: usize = hbs
                     .iter()
                     .map(|h| h.prim.iter().filter(|&&p| p == HitBuffer::NONE).count())
