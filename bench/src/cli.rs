@@ -2,7 +2,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use render::{camera_for, compare, load_scene, Method, View};
+use render::workload::Workload;
+use render::{compare, load_scene, Method};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -23,15 +24,17 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct SceneArgs {
-    /// Scene: cornell, sphere:N, knot:N, an asset name (dragon, elephant, bunny, bunny_70k, teapot, teapot_in_stadium, cornell_box_32tri) or a path to an .obj file.
+    /// Scene: cornell, sphere:N, knot:N, an asset name (dragon, elephant, bunny, bunny_70k, teapot, teapot_in_stadium, cornell_box_32tri, samurai_monastry) or a path to an .obj, .ply, .gltf or .glb file.
     #[arg(long, default_value = "cornell")]
     scene: String,
-    /// An OBJ file to load instead of --scene.
+    /// A mesh file to load instead of --scene (an alias kept from when only OBJ was read).
     #[arg(long)]
     obj: Option<PathBuf>,
-    /// Camera view: base (frames the bounding sphere) or zoom50 (camera 50% closer).
-    #[arg(long, default_value = "base")]
-    view: String,
+    /// Camera view: base (frames the bounding sphere), zoom50 (camera 50% closer), or a view of the --cameras file or of the scene's shipped camera file (assets/cameras/SCENE.json). Default: base.
+    #[arg(long)]
+    view: Option<String>,
+    #[command(flatten)]
+    cam: crate::camera_flags::CameraFlags,
     /// Image size WxH.
     #[arg(long, default_value = "1920x1080")]
     size: String,
@@ -39,6 +42,13 @@ struct SceneArgs {
     /// see render::plan) or off (every stage).
     #[arg(long, default_value = "on")]
     plan: String,
+    /// Rays: primary (the camera's), or shadow, ao, diffuse, random (a ray buffer
+    /// generated from Embree's primary hits; ray casters and embree only).
+    #[arg(long, default_value = "primary")]
+    workload: String,
+    /// Seed of the ray generation of --workload.
+    #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
+    seed: u64,
 }
 
 #[derive(Subcommand)]
@@ -70,8 +80,15 @@ enum Cmd {
         #[arg(long)]
         diff: Option<PathBuf>,
     },
-    /// List built-in scenes and the asset models found, with triangle counts.
-    Scenes,
+    /// List built-in scenes and the asset models found, with triangle counts; with --scene, one scene's figures.
+    Scenes {
+        /// One scene (as for render): print its triangles, vertices, bounds, zero-area triangles and skipped faces.
+        #[arg(long)]
+        scene: Option<String>,
+        /// With --scene: print them as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// List every registered method name, one per line.
     Methods,
     /// The benchmark report: every scene x view x method timed and validated against Embree.
@@ -87,12 +104,14 @@ enum Cmd {
     },
     /// Fit the cost model of the `auto` method from a report's results.json (per method ms = a + b*triangles + c*covered_pixels) and print its quality.
     FitCostModel(crate::cost_model::FitArgs),
+    /// For one scene and view, every workload (primary, shadow, ao, diffuse, random) x method: rays traced, Mrays/s, errors per ray against the reference.
+    Workloads(crate::workloads::WorkloadArgs),
     /// Build every acceleration structure for a scene and print its statistics table.
     Build {
         /// Scene (as for render).
         #[arg(long, default_value = "cornell")]
         scene: String,
-        /// An OBJ file to load instead of --scene.
+        /// A mesh file (.obj, .ply, .gltf, .glb) to load instead of --scene.
         #[arg(long)]
         obj: Option<PathBuf>,
         /// Print JSON instead of a table.
@@ -120,11 +139,16 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 fn scene_of(s: &SceneArgs, assets: Option<&std::path::Path>) -> Result<render::Scene> {
-    let spec = match &s.obj {
-        Some(p) => format!("obj:{}", p.display()),
-        None => s.scene.clone(),
-    };
-    Ok(load_scene(&spec, assets)?)
+    Ok(match &s.obj {
+        Some(p) => render::scene::load_file(p, &file_stem(p))?,
+        None => load_scene(&s.scene, assets)?,
+    })
+}
+
+fn file_stem(p: &std::path::Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mesh".into())
 }
 
 /// The stage plan of the scene and camera when `--plan on` (computed before any
@@ -140,8 +164,9 @@ fn plan_of(
     })
 }
 
-fn view_of(s: &SceneArgs) -> Result<View> {
-    View::parse(&s.view).with_context(|| format!("--view '{}': expected base or zoom50", s.view))
+/// The one view of `render` / `validate` (`render::camera_spec::CameraRequest::select`).
+fn view_of(s: &SceneArgs, scene: &render::Scene) -> Result<render::camera_spec::NamedView> {
+    Ok(s.cam.request(s.view.clone()).select(&scene.name)?)
 }
 
 pub fn run() -> Result<()> {
@@ -150,11 +175,10 @@ pub fn run() -> Result<()> {
     let assets = cli.assets.as_deref();
     match cli.cmd {
         Cmd::Build { scene, obj, json } => {
-            let spec = match &obj {
-                Some(p) => format!("obj:{}", p.display()),
-                None => scene,
+            let scene = match &obj {
+                Some(p) => render::scene::load_file(p, &file_stem(p))?,
+                None => load_scene(&scene, assets)?,
             };
-            let scene = load_scene(&spec, assets)?;
             eprintln!("{}", scene.summary());
             crate::build_table::print(&scene, json)?;
         }
@@ -171,6 +195,7 @@ pub fn run() -> Result<()> {
                 std::process::exit(1);
             }
         }
+        Cmd::Workloads(args) => crate::workloads::run(&args, assets)?,
         Cmd::FitCostModel(args) => crate::cost_model::run(&args)?,
         Cmd::Replot { dir } => {
             let path = dir.join("results.json");
@@ -190,7 +215,21 @@ pub fn run() -> Result<()> {
                 println!("{}", m.name());
             }
         }
-        Cmd::Scenes => {
+        Cmd::Scenes {
+            scene: Some(spec),
+            json,
+        } => {
+            let scene = load_scene(&spec, assets)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&scene.info())?);
+            } else {
+                println!("{}", scene.summary());
+            }
+        }
+        Cmd::Scenes { scene: None, json } => {
+            if json {
+                bail!("--json needs --scene S (one scene's figures)");
+            }
             println!("built-in:");
             for spec in ["cornell", "sphere:100000", "knot:100000"] {
                 let s = load_scene(spec, None)?;
@@ -204,7 +243,7 @@ pub fn run() -> Result<()> {
                 Some(dir) => {
                     println!("assets in {}:", dir.display());
                     for (name, file) in render::scene::ASSET_MODELS {
-                        match render::scene::load_obj(&dir.join(file), name) {
+                        match render::scene::load_file(&dir.join(file), name) {
                             Ok(s) => println!(
                                 "  {:<22} {:>9} triangles   {}",
                                 name,
@@ -221,9 +260,13 @@ pub fn run() -> Result<()> {
         Cmd::Render { s, method, out } => {
             let scene = scene_of(&s, assets)?;
             let (w, h) = parse_size(&s.size)?;
-            let cam = camera_for(&scene, view_of(&s)?, w, h);
+            let cam = view_of(&s, &scene)?.camera(&scene, w, h);
             let m = Method::parse(&method)?;
             eprintln!("{}", scene.summary());
+            let workload = Workload::parse(&s.workload)?;
+            if workload != Workload::Primary {
+                return render_workload(&scene, &cam, m, workload, s.seed, &out);
+            }
             let plan = plan_of(&s, &scene, &cam)?;
             let mut r = m.prepare_with(&scene, plan.as_ref())?;
             let t0 = std::time::Instant::now();
@@ -248,10 +291,15 @@ pub fn run() -> Result<()> {
         } => {
             let scene = scene_of(&s, assets)?;
             let (w, h) = parse_size(&s.size)?;
-            let view = view_of(&s)?;
-            let cam = camera_for(&scene, view, w, h);
+            let view = view_of(&s, &scene)?;
+            let cam = view.camera(&scene, w, h);
+            eprintln!("{}", scene.summary());
             let m = Method::parse(&method)?;
             let r = Method::parse(&against)?;
+            let workload = Workload::parse(&s.workload)?;
+            if workload != Workload::Primary {
+                return validate_workload(&scene, &cam, (m, r), workload, s.seed, json);
+            }
             let plan = plan_of(&s, &scene, &cam)?;
             let mut prepared = m.prepare_with(&scene, plan.as_ref())?;
             let hb = prepared.render(&cam)?;
@@ -263,7 +311,7 @@ pub fn run() -> Result<()> {
             }
             if json {
                 let v = serde_json::json!({
-                    "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name(),
+                    "scene": scene.name, "triangles": scene.triangle_count(), "view": view.name,
                     "width": w, "height": h, "method": m.name(), "against": r.name(),
                     "plan": s.plan, "plan_use": prepared.plan_use(),
                     "non_finite": hb.non_finite(), "coverage": hb.coverage(),
@@ -274,7 +322,7 @@ pub fn run() -> Result<()> {
             } else {
                 println!(
                     "{} vs {} on {} ({}), {}x{}: {} pixels, {} same, {} ties ({} depth, {} edge), {} errors ({} hit/miss, {} at edges), max rel t err {:.3e}, rms {:.3e}",
-                    m.name(), r.name(), scene.name, view.name(), w, h, c.pixels, c.same, c.ties(), c.depth_ties, c.edge_ties,
+                    m.name(), r.name(), scene.name, view.name, w, h, c.pixels, c.same, c.ties(), c.depth_ties, c.edge_ties,
                     c.errors, c.errors_hit_vs_miss, c.errors_at_edges, c.max_rel_t_err, c.rms_rel_t_err
                 );
             }
@@ -282,6 +330,83 @@ pub fn run() -> Result<()> {
                 std::process::exit(1);
             }
         }
+    }
+    Ok(())
+}
+
+fn ray_caster(m: Method, workload: Workload) -> Result<Method> {
+    if m.serves_primary_only() {
+        bail!(
+            "{} serves primary rays only; --workload {} needs a ray caster (cpu-cast:*, gpu-cast:*) or embree",
+            m.name(),
+            workload.name()
+        );
+    }
+    Ok(m)
+}
+
+/// `render --workload W` (not primary): the image of what the workload means.
+fn render_workload(
+    scene: &render::Scene,
+    cam: &render::Camera,
+    m: Method,
+    workload: Workload,
+    seed: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    let m = ray_caster(m, workload)?;
+    let w = render::workload::generate(scene, cam, workload, seed)?;
+    let mut r = m.prepare(scene)?;
+    let t0 = std::time::Instant::now();
+    let traced = r.trace(&w.rays, w.query)?;
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    let hits = (0..traced.len()).filter(|&i| traced.is_hit(i)).count();
+    eprintln!(
+        "{}: {} {} rays ({} query) from {} hit points in {ms:.2} ms, {hits} hit",
+        m.name(),
+        w.len(),
+        workload.name(),
+        w.query.name(),
+        w.hit_points
+    );
+    render::hitbuffer::save_png(&render::workload_image::workload_image(&w, &traced), out)?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `validate --workload W` (not primary): per ray against the reference; exits 1 on errors.
+fn validate_workload(
+    scene: &render::Scene,
+    cam: &render::Camera,
+    (m, against): (Method, Method),
+    workload: Workload,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    let (m, against) = (ray_caster(m, workload)?, ray_caster(against, workload)?);
+    let w = render::workload::generate(scene, cam, workload, seed)?;
+    let mut a = m.prepare(scene)?;
+    let mut r = against.prepare(scene)?;
+    let (c, _) = render::ray_compare::validate(a.as_mut(), r.as_mut(), &w)?;
+    if json {
+        let v = serde_json::json!({
+            "scene": scene.name, "triangles": scene.triangle_count(), "width": cam.width,
+            "height": cam.height, "method": m.name(), "against": against.name(),
+            "workload": workload.name(), "seed": seed, "hit_points": w.hit_points,
+            "comparison": c,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{} vs {} on {}: {}",
+            m.name(),
+            against.name(),
+            scene.name,
+            c.summary()
+        );
+    }
+    if c.errors() > 0 {
+        std::process::exit(1);
     }
     Ok(())
 }

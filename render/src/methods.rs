@@ -4,8 +4,9 @@
 
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
+use crate::rays::{RayBuffer, Traced};
 use crate::scene::Scene;
-use accel::intersect::Isect;
+use accel::intersect::{Isect, Query};
 use accel::{BuildStats, StructureKind};
 use anyhow::Result;
 use std::time::Instant;
@@ -19,6 +20,10 @@ pub enum Method {
     CpuCast(StructureKind, Isect),
     /// CPU brute force in f64 throughout: the independent oracle.
     CpuCastBruteF64,
+    /// The same oracle over a BVH with a conservative f64 traversal
+    /// (`accel::bvh_f64`): the same bits as `CpuCastBruteF64`, fast enough for
+    /// full-size images of large meshes.
+    CpuCastBvhF64,
     /// CPU software rasterizer (tiles over rayon), `raster::cpu`.
     CpuRaster,
     /// GPU rasterizer, one invocation per triangle, exact via atomics, `raster::gpu_triangle`.
@@ -38,7 +43,11 @@ pub enum Method {
 impl Method {
     /// Every registered method, in report order.
     pub fn all() -> Vec<Method> {
-        let mut v = vec![Method::Embree, Method::CpuCastBruteF64];
+        let mut v = vec![
+            Method::Embree,
+            Method::CpuCastBruteF64,
+            Method::CpuCastBvhF64,
+        ];
         for isect in Isect::ALL {
             v.extend(
                 StructureKind::ALL
@@ -66,6 +75,7 @@ impl Method {
             Method::Embree => "embree".into(),
             Method::CpuCast(k, i) => format!("cpu-cast:{}{}", k.name(), i.suffix()),
             Method::CpuCastBruteF64 => "cpu-cast:brute-f64".into(),
+            Method::CpuCastBvhF64 => "cpu-cast:bvh-f64".into(),
             Method::CpuRaster => "cpu-raster".into(),
             Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
             Method::GpuCast(k, i) => format!("gpu-cast:{}{}", k.name(), i.suffix()),
@@ -91,6 +101,15 @@ impl Method {
             })
     }
 
+    /// The references: Embree and the two forms of the f64 oracle. They run every
+    /// stage (no plan), and `auto` never picks them.
+    pub fn is_reference(&self) -> bool {
+        matches!(
+            self,
+            Method::Embree | Method::CpuCastBruteF64 | Method::CpuCastBvhF64
+        )
+    }
+
     /// Whether the method runs on the GPU (and so needs an adapter). `auto` runs on
     /// the GPU exactly when it picks among GPU methods: when a non-CPU-emulated adapter
     /// exists (`auto::uses_gpu`, which opens the shared GPU context).
@@ -105,6 +124,20 @@ impl Method {
                     | Method::GpuRasterTiled
             ),
         }
+    }
+
+    /// Whether the method draws the camera's view only and cannot trace a ray buffer:
+    /// the rasterizers, and `auto` (which picks among them by a primary-ray cost model).
+    /// [`Renderer::trace`] of such a method is an error.
+    pub fn serves_primary_only(&self) -> bool {
+        matches!(
+            self,
+            Method::CpuRaster
+                | Method::GpuRasterTriangle
+                | Method::HwRaster
+                | Method::GpuRasterTiled
+                | Method::Auto
+        )
     }
 
     /// Builds what the method needs for `scene` (structure, GPU buffers).
@@ -126,6 +159,11 @@ impl Method {
             Method::CpuCastBruteF64 => Box::new(BruteF64Renderer {
                 tris: scene.triangles(),
             }),
+            Method::CpuCastBvhF64 => {
+                let tris = scene.triangles();
+                let bvh = accel::bvh_f64::BvhF64::build(&tris);
+                Box::new(BvhF64Renderer { tris, bvh })
+            }
             Method::CpuRaster => Box::new(crate::raster::cpu::CpuRasterRenderer::new(scene)),
             Method::GpuRasterTriangle => Box::new(
                 crate::raster::gpu_triangle::GpuTriangleRenderer::new(scene)?,
@@ -151,7 +189,7 @@ impl Method {
         let name = self.name();
         let mut r: Box<dyn Renderer> = if let Some(fallback) = crate::plan::brute_fallback(*self) {
             Box::new(crate::plan::PlannedCast::new(scene, *self, fallback, plan)?)
-        } else if matches!(self, Method::Embree | Method::CpuCastBruteF64) {
+        } else if self.is_reference() {
             Box::new(crate::plan::NoPlan::new(
                 self.prepare(scene)?,
                 "a reference runs every stage",
@@ -270,6 +308,36 @@ pub trait Renderer {
         }
         Ok(Timings::cpu_wall(ms))
     }
+    /// Traces a ray buffer: closest hit (a HitBuffer of `rays x 1`) or any hit (a bit
+    /// per ray). Rays that are not [`valid`](crate::rays::RayEntry::is_valid) are misses.
+    /// Ray casters and Embree implement it; the default is the error of a method that
+    /// serves primary rays only ([`Method::serves_primary_only`]).
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let _ = (rays, query);
+        anyhow::bail!(
+            "this method serves primary rays only (it rasterizes the camera's view); trace ray buffers with a ray caster or embree"
+        )
+    }
+    /// Times `reps` traces of `rays` after `warmup` untimed ones, with the contract of
+    /// [`Renderer::time`] (GPU methods: timestamps, no read-back).
+    fn time_trace(
+        &mut self,
+        rays: &RayBuffer,
+        query: Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        for _ in 0..warmup {
+            self.trace(rays, query)?;
+        }
+        let mut ms = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            std::hint::black_box(self.trace(rays, query)?);
+            ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(Timings::cpu_wall(ms))
+    }
     fn build_info(&self) -> BuildInfo;
     /// Takes the stage plan for the frames that follow (`None`: plan off, every stage).
     /// Called outside timing, once per view; it may build pipelines or a structure. The
@@ -300,10 +368,13 @@ impl Renderer for EmbreeRenderer {
     fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
         Ok(self.scene.render(cam))
     }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        Ok(self.scene.trace(rays, query))
+    }
     fn build_info(&self) -> BuildInfo {
         BuildInfo {
             build_ms: self.scene.build_ms,
-            notes: "Embree 4 BVH, RTC_SCENE_FLAG_ROBUST, rtcIntersect1 per pixel".into(),
+            notes: "Embree 4 BVH, RTC_SCENE_FLAG_ROBUST, rtcIntersect1 per pixel (rtcOccluded1 for any-hit rays)".into(),
             ..Default::default()
         }
     }
@@ -324,6 +395,12 @@ impl Renderer for CpuCastRenderer {
             &self.tris,
             self.isect,
         ))
+    }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let (accel, tris, isect) = (self.accel.as_ref(), &self.tris, self.isect);
+        Ok(crate::rays::trace_cpu(rays, query, |r| {
+            accel.trace(tris, r, isect, query)
+        }))
     }
     fn build_info(&self) -> BuildInfo {
         let s = self.accel.stats();
@@ -359,9 +436,53 @@ impl Renderer for BruteF64Renderer {
             crate::cpu_cast::brute_f64(tris, r)
         }))
     }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let tris = &self.tris;
+        Ok(crate::rays::trace_cpu(rays, query, |r| match query {
+            Query::Closest => crate::cpu_cast::brute_f64(tris, r),
+            Query::Any => crate::cpu_cast::brute_f64_any(tris, r),
+        }))
+    }
     fn build_info(&self) -> BuildInfo {
         BuildInfo {
             notes: "every triangle tested per ray in f64".into(),
+            ..Default::default()
+        }
+    }
+}
+
+struct BvhF64Renderer {
+    tris: accel::Triangles,
+    bvh: accel::bvh_f64::BvhF64,
+}
+
+impl Renderer for BvhF64Renderer {
+    fn render(&mut self, cam: &Camera) -> Result<HitBuffer> {
+        let (tris, bvh) = (&self.tris, &self.bvh);
+        Ok(crate::cpu_cast::cast_rows(cam, |r| bvh.intersect(tris, r)))
+    }
+    fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
+        let (tris, bvh) = (&self.tris, &self.bvh);
+        Ok(crate::rays::trace_cpu(rays, query, |r| match query {
+            Query::Closest => bvh.intersect(tris, r),
+            Query::Any => {
+                let (t_min, t_max) = accel::oracle::range_f64(r);
+                if bvh.any_hit_in(tris, r, t_min, t_max) {
+                    // the closest hit, so the answer carries a triangle like brute-f64's
+                    bvh.intersect(tris, r)
+                } else {
+                    accel::Hit::NONE
+                }
+            }
+        }))
+    }
+    fn build_info(&self) -> BuildInfo {
+        let s = self.bvh.stats();
+        BuildInfo {
+            build_ms: s.build_ms,
+            structure_bytes: s.bytes,
+            stats: Some(s.into()),
+            notes: "obvhs PLOC BVH2, boxes recomputed and padded in f64, conservative f64 traversal; the f64 test of brute-f64 (same bits)".into(),
             ..Default::default()
         }
     }

@@ -72,6 +72,14 @@ impl<L: Lanes> WideBvh<L> {
             Isect::Watertight => self.tree.intersect::<Watertight4>(ray),
         }
     }
+
+    /// The per-ray any-hit traversal (early exit at the first hit in the ray's range).
+    pub fn any_hit_ray(&self, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.tree.any_hit::<MollerTrumbore4>(ray),
+            Isect::Watertight => self.tree.any_hit::<Watertight4>(ray),
+        }
+    }
 }
 
 /// Build statistics of the wide tree, as [`BuildStats::from_tree`] counts them for the
@@ -129,6 +137,10 @@ impl<L: Lanes> Accel for WideBvh<L> {
     /// `tris` is not read: the packets hold copies of the vertices.
     fn intersect_with(&self, _tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
         self.intersect_ray(ray, isect)
+    }
+    /// `tris` is not read, as for [`Accel::intersect_with`].
+    fn any_hit_with(&self, _tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        self.any_hit_ray(ray, isect)
     }
     fn flat(&self) -> Option<&FlatTree> {
         None

@@ -119,6 +119,7 @@ fn keep(mut mask: u32, p: &TriPacket, t: f32x4, u: f32x4, v: f32x4, best: &mut H
 pub struct MollerTrumbore4 {
     o: [f32x4; 3],
     d: [f32x4; 3],
+    t_min: f32x4,
 }
 
 impl PacketTest for MollerTrumbore4 {
@@ -127,6 +128,7 @@ impl PacketTest for MollerTrumbore4 {
         MollerTrumbore4 {
             o: splat3(ray.origin),
             d: splat3(ray.dir),
+            t_min: f32x4::splat(ray.t_min),
         }
     }
 
@@ -157,7 +159,8 @@ impl PacketTest for MollerTrumbore4 {
         let v = (dx * qx + dy * qy + dz * qz) * inv;
         let ok = ok & !v.simd_lt(f32x4::ZERO) & !(u + v).simd_gt(f32x4::ONE);
         let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
-        let ok = ok & t.simd_gt(f32x4::ZERO) & finite(t);
+        // the scalar `t > 0.0 && t > ray.t_min && t.is_finite()` (NaN `t_min`: no lane)
+        let ok = ok & t.simd_gt(f32x4::ZERO) & t.simd_gt(self.t_min) & finite(t);
         keep(ok.to_bitmask() as u32 & p.valid_mask(), p, t, u, v, best);
     }
 }
@@ -168,6 +171,7 @@ pub struct Watertight4 {
     o: [f32x4; 3],
     k: [usize; 3],
     shear: [f32x4; 3],
+    t_min: f32x4,
 }
 
 impl PacketTest for Watertight4 {
@@ -178,6 +182,7 @@ impl PacketTest for Watertight4 {
             o: splat3(ray.origin),
             k: scalar.axes(),
             shear: splat3(scalar.shear()),
+            t_min: f32x4::splat(ray.t_min),
             scalar,
         }
     }
@@ -214,7 +219,8 @@ impl PacketTest for Watertight4 {
             let rcp = f32x4::ONE / det;
             let t = t_scaled * rcp;
             let (bu, bv) = (v * rcp, w * rcp);
-            let ok = t.simd_gt(z) & finite(t) & finite(bu) & finite(bv);
+            // the scalar `t > 0.0 && t > ray.t_min && t.is_finite()`, then finite weights
+            let ok = t.simd_gt(z) & t.simd_gt(self.t_min) & finite(t) & finite(bu) & finite(bv);
             keep(ok.to_bitmask() as u32 & lanes, p, t, bu, bv, best);
         }
         let mut zero = zero;

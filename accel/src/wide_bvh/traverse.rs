@@ -1,6 +1,9 @@
-//! Closest-hit traversal of the wide tree: all child boxes of a node in one SIMD test,
-//! the accepted children visited nearest first (sorted by entry distance, the others
-//! stacked with their entry distances), leaves tested a packet at a time.
+//! Closest-hit (and any-hit) traversal of the wide tree: all child boxes of a node in
+//! one SIMD test, the accepted children visited nearest first (sorted by entry
+//! distance, the others stacked with their entry distances), leaves tested a packet at
+//! a time. The search starts at [`Hit::start`] (the ray's `t_max`), so boxes beyond
+//! `t_max` are pruned and a hit is kept only when `t <= t_max`; the packet tests reject
+//! `t <= max(0, t_min)` as the scalar tests do.
 //!
 //! Pruning is the scalar BVH's ([`crate::bvh::Bvh::intersect_flat`]): a child is
 //! skipped only when `ray_box(.., prune_t(best.t))` rejects it (the lane test is that
@@ -47,16 +50,31 @@ impl Stack {
 }
 
 impl<L: Lanes> WideTree<L> {
-    /// Closest hit along `ray` in `(0, inf)` with the packet test `T`.
+    /// Closest hit along `ray` in its range `(max(0, t_min), t_max]` with the packet
+    /// test `T`.
     #[inline(never)]
     pub fn intersect<T: PacketTest>(&self, ray: &Ray) -> Hit {
-        let mut best = Hit::NONE;
+        self.trace::<T, false>(ray)
+    }
+
+    /// Any hit along `ray` in its range (occlusion): the traversal of
+    /// [`WideTree::intersect`] returning after the first packet that holds a hit.
+    #[inline(never)]
+    pub fn any_hit<T: PacketTest>(&self, ray: &Ray) -> Hit {
+        self.trace::<T, true>(ray)
+    }
+
+    /// The traversal of [`WideTree::intersect`]; with `ANY`, it returns at the first
+    /// hit in the ray's range.
+    #[inline(always)]
+    pub fn trace<T: PacketTest, const ANY: bool>(&self, ray: &Ray) -> Hit {
+        let mut best = Hit::start(ray);
         let Some(root) = self.root else {
-            return best;
+            return Hit::NONE;
         };
         let rb = &self.root_box;
         if ray_box(ray, rb.min, rb.max, prune_t(best.t)).is_none() {
-            return best;
+            return Hit::NONE;
         }
         let test = T::for_ray(ray);
         let lanes = L::splat_ray(ray);
@@ -99,6 +117,9 @@ impl<L: Lanes> WideTree<L> {
                 loop {
                     let pk = &self.packets[p];
                     test.test(pk, ray, &mut best);
+                    if ANY && best.is_hit() {
+                        return best;
+                    }
                     if pk.more == 0 {
                         break;
                     }
@@ -108,7 +129,7 @@ impl<L: Lanes> WideTree<L> {
             let limit = pop_limit(best.t);
             loop {
                 let Some((c, entry)) = stack.pop() else {
-                    return best;
+                    return best.or_none();
                 };
                 if entry <= limit {
                     cur = c;

@@ -50,6 +50,7 @@ fn ms(r: Option<&Row>) -> String {
     match r {
         Some(r) if r.ok() => format!("{:.3}", r.render_median_ms),
         Some(r) if r.status.starts_with("skipped") => "skipped".into(),
+        Some(r) if super::row_status::is_not_run(&r.status) => "not run".into(),
         Some(_) => "failed".into(),
         None => "not run".into(),
     }
@@ -91,6 +92,15 @@ fn seed_table(out: &mut String, res: &Results, view: &str, idx: usize, title: &s
         let _ = writeln!(out, "{line}");
     }
     let _ = writeln!(out);
+}
+
+/// The seed's two tables (base and zoom50 views), as in REPORT.md: what `bench report`
+/// prints when it ends.
+pub fn headline(res: &Results) -> String {
+    let mut o = String::new();
+    seed_table(&mut o, res, "base", 0, "Table II: base view (ms, FPS)");
+    seed_table(&mut o, res, "zoom50", 1, "Table III: zoom 50% (ms, FPS)");
+    o
 }
 
 /// The stage's short name: the text of a `PlanUse::skipped` / `settings` entry before its
@@ -140,8 +150,7 @@ left out here. The stress rows further down run with the plan off.\n",
             .filter(|r| {
                 r.scene == p.scene
                     && r.view == p.view
-                    && r.method != "embree"
-                    && r.method != "cpu-cast:brute-f64"
+                    && render::Method::parse(&r.method).map_or(true, |m| !m.is_reference())
             })
             .collect();
         if rows.iter().any(|r| r.ok()) {
@@ -223,6 +232,9 @@ pub fn report(res: &Results, plots: &[(String, String)]) -> String {
         o,
         "# Primary visibility: acceleration structures and rasterizers\n"
     );
+    if !res.scale_note.is_empty() {
+        let _ = writeln!(o, "**Size of this report:** {}.\n", res.scale_note);
+    }
     let _ = writeln!(o, "Produced by:\n\n```\n{}\n```\n", res.command);
     let _ = writeln!(o, "- date: {}", m.date_utc);
     let _ = writeln!(o, "- CPU: {} ({} threads), {}", m.cpu, m.cpu_threads, m.os);
@@ -320,6 +332,7 @@ where the real models are absent, the columns are the built-in stand-ins named i
         let _ = writeln!(o);
     }
     timing_quality(&mut o, res);
+    super::workload_section::section(&mut o, res);
     if !res.sweep.is_empty() {
         let _ = writeln!(o, "## Scaling sweep (built-in sphere, base view)\n");
         let _ = writeln!(
@@ -372,6 +385,7 @@ the f64 oracle.\n\n{}",
             crate::stress::table(&res.stress)
         );
     }
+    o.push_str(&super::oracle::section(res));
     if !plots.is_empty() {
         let _ = writeln!(o, "## Plots\n");
         for (file, caption) in plots {
@@ -433,8 +447,11 @@ fn timing_quality(o: &mut String, res: &Results) {
     if timed.is_empty() {
         return;
     }
-    let _ = writeln!(o, "## Timing quality
-");
+    let _ = writeln!(
+        o,
+        "## Timing quality
+"
+    );
     let gpu: Vec<&&Row> = timed.iter().filter(|r| r.gpu).collect();
     let flagged: Vec<&&Row> = timed
         .iter()
@@ -468,7 +485,10 @@ fn timing_quality(o: &mut String, res: &Results) {
         );
     }
     if !flagged.is_empty() {
-        let _ = writeln!(o, "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|");
+        let _ = writeln!(
+            o,
+            "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|"
+        );
         for r in &flagged {
             let _ = writeln!(
                 o,

@@ -15,7 +15,8 @@ pub struct Row {
     /// "reference", "ray caster" or "rasterizer".
     pub family: String,
     pub gpu: bool,
-    /// "ok", or why the row has no figures ("skipped: ...", "failed: ...").
+    /// "ok", or why the row has no figures ("skipped: ...", "not run: ..." where a GPU
+    /// kernel stopped early, "failed: ...").
     pub status: String,
     /// How `render_*` was timed: wall, gpu-timestamp, wall-submit-wait.
     pub clock: String,
@@ -77,6 +78,38 @@ pub struct Row {
     /// CPU rows: the worker threads the method ran on (rayon's pool); 0 for GPU rows.
     #[serde(default)]
     pub threads: usize,
+    /// The row's HitBuffer against the f64 oracle (`report::oracle`); `None` in
+    /// results from before the oracle figures.
+    #[serde(default)]
+    pub oracle: Option<OracleFigures>,
+}
+
+/// A row's error figures against the f64 oracle (`render::hitbuffer::compare` with the
+/// oracle's HitBuffer as the reference).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct OracleFigures {
+    /// The oracle that rendered the reference: `cpu-cast:brute-f64` where triangles x
+    /// pixels is within `--max-brute-work`, else `cpu-cast:bvh-f64` (the same bits).
+    pub oracle: String,
+    pub rays: usize,
+    /// A different triangle at a different distance, or a hit against a miss.
+    pub errors: usize,
+    /// The part of `errors` where the oracle's hit grazes an edge: cracks.
+    pub errors_at_edges: usize,
+    pub errors_hit_vs_miss: usize,
+    pub depth_ties: usize,
+    pub edge_ties: usize,
+    pub max_rel_t_err: f64,
+    pub rms_rel_t_err: f64,
+    /// Closed meshes only: rays the method misses where the oracle hits.
+    pub leaks: Option<usize>,
+}
+
+impl OracleFigures {
+    /// Errors per million rays.
+    pub fn errors_per_million(&self) -> f64 {
+        self.errors as f64 * 1e6 / self.rays.max(1) as f64
+    }
 }
 
 /// A row's second run, with the plan off: every stage, no culling, structure built,
@@ -142,6 +175,9 @@ pub struct Results {
     /// Interleaved timing rounds per scene (`report::rounds`).
     #[serde(default)]
     pub rounds: usize,
+    /// How the image size and run length were chosen (`report::scale`).
+    #[serde(default)]
+    pub scale_note: String,
     /// True when the run was stopped (Ctrl-C) before it finished.
     pub interrupted: bool,
     pub rows: Vec<Row>,
@@ -155,6 +191,9 @@ pub struct Results {
     /// `auto`'s picks against the fastest measured method.
     #[serde(default)]
     pub plans: Vec<PlanRow>,
+    /// The ray workloads: per scene, view, workload and method (`report::workload_rows`).
+    #[serde(default)]
+    pub workloads: Vec<super::workload_rows::WorkloadRow>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -203,7 +242,7 @@ pub struct AutoPick {
     pub measured: usize,
 }
 
-pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels,round_medians_ms,round_spread,gpu_clock_mhz,discarded_samples,threads";
+pub const CSV_HEADER: &str = "scene,scene_label,triangles,view,width,height,method,family,gpu,status,clock,reps,render_median_ms,render_min_ms,render_max_ms,render_iqr_ms,wall_median_ms,fps,mrays_per_s,mtris_per_s,build_ms,upload_ms,structure_bytes,nodes,max_leaf_depth,sah_cost,coverage,errors,errors_hit_vs_miss,errors_at_edges,depth_ties,edge_ties,max_rel_t_err,rms_rel_t_err,non_finite,notes,plan,plan_off_median_ms,plan_off_differing_pixels,round_medians_ms,round_spread,gpu_clock_mhz,discarded_samples,threads,oracle,oracle_errors,oracle_errors_at_edges,oracle_depth_ties,oracle_edge_ties,oracle_max_rel_t_err,oracle_rms_rel_t_err,oracle_leaks";
 
 fn q(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\""))
@@ -228,8 +267,29 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.discarded_samples,
             r.threads,
         ));
+        out.pop();
+        out.push_str(&oracle_csv(r.oracle.as_ref()));
+        out.push('\n');
     }
     out
+}
+
+/// The oracle columns of a CSV line (empty fields where the row has none).
+fn oracle_csv(o: Option<&OracleFigures>) -> String {
+    match o {
+        None => ",,,,,,,,".into(),
+        Some(o) => format!(
+            ",{},{},{},{},{},{},{},{}",
+            q(&o.oracle),
+            o.errors,
+            o.errors_at_edges,
+            o.depth_ties,
+            o.edge_ties,
+            o.max_rel_t_err,
+            o.rms_rel_t_err,
+            o.leaks.map(|l| l.to_string()).unwrap_or_default()
+        ),
+    }
 }
 
 /// Median, min, max and interquartile range of a sample.

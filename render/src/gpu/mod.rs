@@ -9,6 +9,7 @@ pub mod cast;
 pub mod clock;
 pub mod context;
 pub mod shader;
+pub mod status;
 pub mod timing;
 
 pub use context::GpuContext;

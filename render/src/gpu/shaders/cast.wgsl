@@ -1,7 +1,12 @@
 // Ray casting, one thread per pixel: bindings, the leaf triangle test and the entry
 // point shared by the gpu-cast kernels. Each kernel file (cast_<structure>.wgsl)
 // appended after this one defines `fn trace(ray: Ray) -> Hit`, which sets
-// `overflowed` and returns early when its fixed stack is full.
+// `overflowed` and returns early when its fixed stack is full, and sets `loop_cut` and
+// returns early when one of its loops ended while the loop's own condition still held.
+// That happens only where the adapter stops loops from outside: llvmpipe (lavapipe)
+// ends every loop of an invocation once it has run 65535 iterations in all (see
+// gpu::status). Every data-dependent loop is therefore followed by a test of its
+// condition.
 
 @group(0) @binding(0) var<uniform> params: CastParams;
 // accel::Triangles.v: triangle i is tris[3i], tris[3i + 1], tris[3i + 2] (w unused)
@@ -10,23 +15,35 @@
 @group(0) @binding(3) var<storage, read> prims: array<u32>;
 // per pixel (prim, t bits, u bits, v bits)
 @group(0) @binding(4) var<storage, read_write> hits: array<vec4u>;
-// [0]: pixels whose traversal overflowed its stack
+// pixels that stopped early, per way of stopping (slots below)
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
 
-// The prim written for a pixel whose traversal overflowed (never a triangle id the
-// renderer accepts: it reports the count as an error).
+// Replaced at pipeline creation from gpu::status (the one list of the ways a kernel
+// stops early): the counter slots, and the prims written for such pixels (never a
+// triangle id the renderer accepts: it reports the counts as errors).
+const SLOT_STACK_OVERFLOW: u32 = 0u;
+const SLOT_LOOP_CUT: u32 = 1u;
 const OVERFLOW_ID: u32 = 0xfffffffeu;
+const CUT_ID: u32 = 0xfffffffdu;
 
 override WG_X: u32 = 8u;
 override WG_Y: u32 = 8u;
 
 var<private> overflowed: bool = false;
+var<private> loop_cut: bool = false;
 
 // Replaced at pipeline creation: 1 for the watertight triangle test (`+watertight`),
 // 0 for Möller–Trumbore.
 const WATERTIGHT: u32 = 0u;
 // The watertight test's per-ray set-up, made once per ray in `main`.
 var<private> WT_RAY: WtRay;
+
+// Replaced at pipeline creation: 1 for an any-hit (occlusion) query, where every
+// traversal returns at its first hit (cast_rays.wgsl), 0 for the closest hit.
+const ANY_HIT: u32 = 0u;
+// The ray's range (t_min, t_max]: (0, inf) for camera rays, set per ray by main_rays.
+var<private> RAY_T_MIN: f32 = 0.0;
+var<private> RAY_T_MAX: f32;
 
 // Replaced at pipeline creation with accel::intersect::T_MAX_SLACK (CPU bits).
 const T_MAX_SLACK: f32 = 1.0;
@@ -51,13 +68,33 @@ fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
     } else {
         h = ray_triangle(ray, tris[b].xyz, tris[b + 1u].xyz, tris[b + 2u].xyz);
     }
-    if h.x > 0.0 && better_than(*best, h.x, id) {
+    if h.x > RAY_T_MIN && better_than(*best, h.x, id) {
         *best = Hit(h.x, h.y, h.z, id);
     }
 }
 
+// Tests prims[first .. first + count] (a leaf); false when the adapter cut the loop.
+// An any-hit query stops at the first hit (the caller then returns, see `found_any`).
+fn test_leaf(first: u32, count: u32, ray: Ray, best: ptr<function, Hit>) -> bool {
+    let end = first + count;
+    var k = first;
+    for (; k < end; k++) {
+        test_triangle(prims[k], ray, best);
+        if ANY_HIT == 1u && (*best).prim != NONE_ID {
+            return true;
+        }
+    }
+    return k >= end;
+}
+
+// An any-hit query is answered once a hit is found: every traversal returns then.
+fn found_any(best: Hit) -> bool {
+    return ANY_HIT == 1u && best.prim != NONE_ID;
+}
+
+// Where every traversal starts: no hit yet, at the ray's t_max (accel's Hit::start).
 fn no_hit() -> Hit {
-    return Hit(params.inf, 0.0, 0.0, NONE_ID);
+    return Hit(RAY_T_MAX, 0.0, 0.0, NONE_ID);
 }
 
 @compute @workgroup_size(WG_X, WG_Y)
@@ -65,6 +102,7 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
     let rg = params.rg;
     F32_INF = params.inf;
     SLAB_PAD = params.slab_pad;
+    RAY_T_MAX = params.inf;
     if gid.x >= rg.width || gid.y >= rg.height {
         return;
     }
@@ -75,8 +113,11 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
     }
     let h = trace(ray);
     if overflowed {
-        atomicAdd(&counters[0], 1u);
+        atomicAdd(&counters[SLOT_STACK_OVERFLOW], 1u);
         hits[i] = vec4u(OVERFLOW_ID, 0u, 0u, 0u);
+    } else if loop_cut {
+        atomicAdd(&counters[SLOT_LOOP_CUT], 1u);
+        hits[i] = vec4u(CUT_ID, 0u, 0u, 0u);
     } else if h.prim == NONE_ID {
         hits[i] = vec4u(NONE_ID, 0u, 0u, 0u);
     } else {
