@@ -17,6 +17,7 @@ pub mod octree_seed;
 pub mod oracle;
 pub mod stats;
 pub mod structure;
+pub mod wide_bvh;
 
 pub use geom::{Aabb, Triangles};
 pub use intersect::{Hit, Ray};
