@@ -5,6 +5,7 @@
 
 pub mod brute;
 pub mod bvh;
+pub mod cwbvh;
 pub mod geom;
 pub mod intersect;
 pub mod kdtree;

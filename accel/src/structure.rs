@@ -14,16 +14,18 @@ pub enum StructureKind {
     KdTree,
     Bvh,
     BvhObvhs,
+    Cwbvh,
 }
 
 impl StructureKind {
-    pub const ALL: [StructureKind; 6] = [
+    pub const ALL: [StructureKind; 7] = [
         StructureKind::Brute,
         StructureKind::OctreeSeed,
         StructureKind::Octree,
         StructureKind::KdTree,
         StructureKind::Bvh,
         StructureKind::BvhObvhs,
+        StructureKind::Cwbvh,
     ];
     pub fn name(&self) -> &'static str {
         match self {
@@ -33,14 +35,18 @@ impl StructureKind {
             StructureKind::KdTree => "kdtree",
             StructureKind::Bvh => "bvh",
             StructureKind::BvhObvhs => "bvh-obvhs",
+            StructureKind::Cwbvh => "cwbvh",
         }
     }
     pub fn parse(s: &str) -> Option<StructureKind> {
         Self::ALL.into_iter().find(|k| k.name() == s)
     }
-    /// Structures stored in the shared flat layout (and so traversable on the GPU).
+    /// Structures stored in the shared flat layout (`cwbvh` has its own wide layout).
     pub fn has_flat_layout(&self) -> bool {
-        !matches!(self, StructureKind::Brute | StructureKind::BvhObvhs)
+        !matches!(
+            self,
+            StructureKind::Brute | StructureKind::BvhObvhs | StructureKind::Cwbvh
+        )
     }
 }
 
@@ -56,6 +62,10 @@ pub trait Accel: Send + Sync {
     fn intersect_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit;
     /// The shared flat layout, where the structure has one.
     fn flat(&self) -> Option<&FlatTree>;
+    /// The compressed wide layout (`cwbvh` only, [`crate::cwbvh`]).
+    fn wide(&self) -> Option<&crate::cwbvh::CwTree> {
+        None
+    }
     fn stats(&self) -> &BuildStats;
 }
 
@@ -68,5 +78,6 @@ pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
         StructureKind::OctreeSeed => Box::new(crate::octree_seed::OctreeSeed::build(tris)),
         StructureKind::Octree => Box::new(crate::octree::Octree::build(tris)),
         StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
+        StructureKind::Cwbvh => Box::new(crate::cwbvh::Cwbvh::build(tris)),
     }
 }

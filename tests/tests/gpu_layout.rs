@@ -55,6 +55,55 @@ fn wgsl_node_matches_accel_node() {
     );
 }
 
+/// The second layout: `cwbvh`'s 80-byte wide node, declared in cast_cwbvh.wgsl with
+/// the byte fields packed into words (e and imask in one u32, each [u8; 8] a vec2u).
+#[test]
+fn wgsl_wide_node_matches_accel_cwnode() {
+    use render::accel::cwbvh::CwNode;
+    let src = kernel_wgsl(StructureKind::Cwbvh, 4, Isect::MollerTrumbore).unwrap();
+    let module = naga::front::wgsl::parse_str(&src).unwrap();
+    let (size, members) = wgsl_struct(&module, "CwNode");
+    assert_eq!(size, size_of::<CwNode>());
+    assert_eq!(size, 80);
+    assert_eq!(offset_of!(CwNode, imask), offset_of!(CwNode, e) + 3);
+    assert_eq!(
+        members,
+        expect(&[
+            ("p", offset_of!(CwNode, p)),
+            ("e_imask", offset_of!(CwNode, e)),
+            ("child_base", offset_of!(CwNode, child_base)),
+            ("prim_base", offset_of!(CwNode, prim_base)),
+            ("child_meta", offset_of!(CwNode, child_meta)),
+            ("qlo_x", offset_of!(CwNode, qlo_x)),
+            ("qhi_x", offset_of!(CwNode, qhi_x)),
+            ("qlo_y", offset_of!(CwNode, qlo_y)),
+            ("qhi_y", offset_of!(CwNode, qhi_y)),
+            ("qlo_z", offset_of!(CwNode, qlo_z)),
+            ("qhi_z", offset_of!(CwNode, qhi_z)),
+        ])
+    );
+    // the nodes binding reads this struct in the cwbvh kernel, the flat Node elsewhere
+    assert!(src.contains("alias TreeNode = CwNode;"));
+    let bvh = kernel_wgsl(StructureKind::Bvh, 4, Isect::MollerTrumbore).unwrap();
+    assert!(bvh.contains("alias TreeNode = Node;"));
+}
+
+/// The debug-counter mode compiles in every kernel that offers it.
+#[test]
+fn counting_kernels_are_valid_wgsl() {
+    for k in [StructureKind::Bvh, StructureKind::Cwbvh] {
+        let src = render::gpu::cast::kernel_wgsl_with(k, 8, Isect::Watertight, true).unwrap();
+        assert!(src.contains("const COUNT_VISITS: u32 = 1u;"));
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("gpu-cast:{} counting: {e:?}", k.name()));
+    }
+}
+
 #[test]
 fn wgsl_raygen_matches_camera_raygen() {
     let (size, members) = wgsl_struct(&common(), "RayGen");

@@ -513,11 +513,12 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
 }
 
 /// Methods of the scaling sweep: the reference and the fastest-expected of each family.
-const SWEEP_METHODS: [&str; 8] = [
+const SWEEP_METHODS: [&str; 9] = [
     "embree",
     "cpu-cast:bvh",
     "cpu-raster",
     "gpu-cast:bvh",
+    "gpu-cast:cwbvh",
     "gpu-cast:kdtree",
     "gpu-cast:octree",
     "gpu-raster-tiled",

@@ -2,6 +2,10 @@
 //! layout uploaded byte for byte (triangles as `array<vec4f>`, `accel::Node` as the
 //! WGSL `Node`, `prims` as `array<u32>`).
 //!
+//! `cwbvh` has its own 80-byte wide node (`accel::cwbvh::CwNode`, mirrored as `CwNode`
+//! in `shaders/cast_cwbvh.wgsl`); `cast.wgsl` reads the nodes as `array<TreeNode>`, and
+//! [`kernel_wgsl`] writes in which struct `TreeNode` is.
+//!
 //! Each structure has its own kernel (`shaders/cast_<structure>.wgsl`), a transcription
 //! of its CPU traversal in `accel`, built from `common.wgsl` (ray generation, ray/box,
 //! ray/triangle, node decoding, hit order) and `cast.wgsl` (bindings, leaf test, entry
@@ -36,13 +40,14 @@ use accel::{StructureKind, Triangles};
 use anyhow::{bail, Context, Result};
 use std::time::Instant;
 
-/// The structures with a GPU kernel, in report order (`bvh-obvhs` has no flat layout).
-pub const STRUCTURES: [StructureKind; 5] = [
+/// The structures with a GPU kernel, in report order (`bvh-obvhs` has no layout of ours).
+pub const STRUCTURES: [StructureKind; 6] = [
     StructureKind::Brute,
     StructureKind::OctreeSeed,
     StructureKind::Octree,
     StructureKind::KdTree,
     StructureKind::Bvh,
+    StructureKind::Cwbvh,
 ];
 
 pub use super::status::{CUT_ID, OVERFLOW_ID};
@@ -75,6 +80,7 @@ pub fn kernel_source(kind: StructureKind) -> Option<&'static str> {
         StructureKind::Octree => include_str!("shaders/cast_octree.wgsl"),
         StructureKind::KdTree => include_str!("shaders/cast_kdtree.wgsl"),
         StructureKind::Bvh => include_str!("shaders/cast_bvh.wgsl"),
+        StructureKind::Cwbvh => include_str!("shaders/cast_cwbvh.wgsl"),
         StructureKind::BvhObvhs => return None,
     })
 }
@@ -90,18 +96,53 @@ pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
         StructureKind::KdTree => depth + 1,
         // one far child per internal level
         StructureKind::Bvh => depth.max(1),
+        // one node group per level above the deepest node (`depth`: that node's depth)
+        StructureKind::Cwbvh => depth.max(1),
     }
 }
 
 /// The full WGSL of a kernel with its stack size, triangle test and the traversal's
 /// `t_max` slack (`accel::intersect::T_MAX_SLACK`, with the CPU's bits) written in.
 pub fn kernel_wgsl(kind: StructureKind, stack_size: u32, isect: Isect) -> Result<String> {
+    kernel_wgsl_with(kind, stack_size, isect, false)
+}
+
+/// The counter slots of the visit counts ([`CastOptions::count_visits`]): node loads
+/// and triangle tests, each a 64-bit total (low word at the slot, high word after it),
+/// after the [`status::CAST_SLOTS`].
+pub const VISIT_SLOTS: [(&str, u32); 2] = [("SLOT_VISIT_NODES", 2), ("SLOT_VISIT_TRIS", 4)];
+/// u32 words of the `counters` buffer.
+const COUNTER_WORDS: u64 = 6;
+
+/// Bytes of one node record of `kind`'s layout (what a counted node load reads).
+pub fn node_record_bytes(kind: StructureKind) -> usize {
+    match kind {
+        StructureKind::Cwbvh => std::mem::size_of::<accel::cwbvh::CwNode>(),
+        _ => std::mem::size_of::<accel::Node>(),
+    }
+}
+
+/// [`kernel_wgsl`], with the visit counters compiled in when `count_visits`.
+pub fn kernel_wgsl_with(
+    kind: StructureKind,
+    stack_size: u32,
+    isect: Isect,
+    count_visits: bool,
+) -> Result<String> {
     let k = kernel_source(kind)
-        .with_context(|| format!("{} has no GPU kernel (no flat layout)", kind.name()))?;
-    let src = shader_source(&[COMMON, CAST, k]);
+        .with_context(|| format!("{} has no GPU kernel (no layout of ours)", kind.name()))?;
+    let alias = match kind {
+        StructureKind::Cwbvh => "alias TreeNode = CwNode;",
+        _ => "alias TreeNode = Node;",
+    };
+    let src = shader_source(&[COMMON, CAST, alias, k]);
     let src = set_f32_const(&src, "T_MAX_SLACK", accel::intersect::T_MAX_SLACK)?;
     let src = set_u32_const(&src, "WATERTIGHT", (isect == Isect::Watertight) as u32)?;
-    let src = status::inject_cast(&src)?;
+    let src = set_u32_const(&src, "COUNT_VISITS", count_visits as u32)?;
+    let mut src = status::inject_cast(&src)?;
+    for (name, slot) in VISIT_SLOTS {
+        src = set_u32_const(&src, name, slot)?;
+    }
     match kind {
         StructureKind::Brute => Ok(src),
         _ => set_u32_const(&src, "STACK_SIZE", stack_size.max(1)),
@@ -118,6 +159,9 @@ pub struct CastOptions {
     pub workgroup: (u32, u32),
     /// The ray/triangle test (the method-name suffix `+watertight`).
     pub isect: Isect,
+    /// Debug mode, not for timing: count node loads and triangle tests per pixel and
+    /// read the totals back ([`GpuCastRenderer::last_visits`]); `bvh` and `cwbvh` only.
+    pub count_visits: bool,
 }
 
 impl Default for CastOptions {
@@ -126,6 +170,7 @@ impl Default for CastOptions {
             stack_size: None,
             workgroup: (8, 8),
             isect: Isect::MollerTrumbore,
+            count_visits: false,
         }
     }
 }
@@ -160,6 +205,28 @@ pub struct GpuCastRenderer {
     stats: accel::BuildStats,
     last_overflows: u32,
     last_cuts: u32,
+    last_visits: Visits,
+}
+
+/// Totals of the last frame in the visit-counting mode ([`CastOptions::count_visits`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Visits {
+    /// Node records loaded (bvh: the node and, for an inner node, its two children;
+    /// cwbvh: one wide node per visit).
+    pub node_loads: u64,
+    /// Ray/triangle tests.
+    pub tri_tests: u64,
+    /// Bytes of one node record ([`node_record_bytes`]).
+    pub node_bytes: usize,
+}
+
+impl Visits {
+    /// Bytes per ray over `rays` rays: node records plus, per triangle test, its index
+    /// (4 bytes) and its three vertices (48 bytes, `vec4f` each with w unused).
+    pub fn bytes_per_ray(&self, rays: u64) -> f64 {
+        (self.node_loads as f64 * self.node_bytes as f64 + self.tri_tests as f64 * 52.0)
+            / rays.max(1) as f64
+    }
 }
 
 impl GpuCastRenderer {
@@ -180,7 +247,13 @@ impl GpuCastRenderer {
         let ctx = GpuContext::shared()?;
         if kernel_source(kind).is_none() {
             bail!(
-                "gpu-cast: structure {} has no flat layout to run on the GPU",
+                "gpu-cast: structure {} has no layout of ours to run on the GPU",
+                kind.name()
+            );
+        }
+        if opts.count_visits && !matches!(kind, StructureKind::Bvh | StructureKind::Cwbvh) {
+            bail!(
+                "gpu-cast: visit counting is compiled into the bvh and cwbvh kernels only, not {}",
                 kind.name()
             );
         }
@@ -194,7 +267,8 @@ impl GpuCastRenderer {
             wall_build_ms
         };
         let flat = accel.flat();
-        let tree_depth = if flat.is_some() {
+        let wide = accel.wide();
+        let tree_depth = if flat.is_some() || wide.is_some() {
             stats.max_leaf_depth
         } else {
             0
@@ -218,7 +292,7 @@ impl GpuCastRenderer {
         }
 
         let device = &ctx.device;
-        let src = kernel_wgsl(kind, stack_size, opts.isect)?;
+        let src = kernel_wgsl_with(kind, stack_size, opts.isect, opts.count_visits)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&format!("gpu-cast:{}", kind.name())),
@@ -260,16 +334,20 @@ impl GpuCastRenderer {
             bytemuck::cast_slice(&tris.v),
             wgpu::BufferUsages::empty(),
         )?;
-        let nodes_buf = buffers::storage_init(
-            ctx,
-            "nodes",
-            bytemuck::cast_slice(&tree.nodes),
-            wgpu::BufferUsages::empty(),
-        )?;
+        let (node_bytes, prims, n_nodes): (&[u8], &[u32], usize) = match wide {
+            Some(w) => (bytemuck::cast_slice(&w.nodes), &w.prims, w.nodes.len()),
+            None => (
+                bytemuck::cast_slice(&tree.nodes),
+                &tree.prims,
+                tree.nodes.len(),
+            ),
+        };
+        let nodes_buf =
+            buffers::storage_init(ctx, "nodes", node_bytes, wgpu::BufferUsages::empty())?;
         let prims_buf = buffers::storage_init(
             ctx,
             "prims",
-            bytemuck::cast_slice(&tree.prims),
+            bytemuck::cast_slice(prims),
             wgpu::BufferUsages::empty(),
         )?;
         ctx.queue.submit([]);
@@ -280,7 +358,7 @@ impl GpuCastRenderer {
         let counters = buffers::storage(
             ctx,
             "gpu-cast counters",
-            16,
+            4 * COUNTER_WORDS,
             wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
         )?;
         Ok(GpuCastRenderer {
@@ -290,7 +368,7 @@ impl GpuCastRenderer {
             stack_size,
             tree_depth,
             n_tris: tris.len() as u32,
-            n_nodes: tree.nodes.len() as u32,
+            n_nodes: n_nodes as u32,
             pipeline,
             layout,
             params,
@@ -305,6 +383,7 @@ impl GpuCastRenderer {
             stats,
             last_overflows: 0,
             last_cuts: 0,
+            last_visits: Visits::default(),
         })
     }
 
@@ -329,6 +408,12 @@ impl GpuCastRenderer {
     /// Pixels whose loops the adapter cut short in the last render or timing run.
     pub fn last_cuts(&self) -> u32 {
         self.last_cuts
+    }
+
+    /// Node loads and triangle tests of the last frame, where the renderer was made with
+    /// [`CastOptions::count_visits`]; `None` otherwise.
+    pub fn last_visits(&self) -> Option<Visits> {
+        self.opts.count_visits.then_some(self.last_visits)
     }
 
     /// Writes the uniform and makes sure the hit buffer fits the camera's image.
@@ -442,11 +527,16 @@ impl GpuCastRenderer {
 
     /// Reads the counters of the last frame; returns the pixels that stopped early.
     fn read_counters(&mut self) -> Result<u32> {
-        let n = status::CAST_SLOTS.len() as u64;
-        let c = buffers::read_back(self.ctx, &self.counters, 4 * n)?;
+        let c = buffers::read_back(self.ctx, &self.counters, 4 * COUNTER_WORDS)?;
         let c: &[u32] = bytemuck::cast_slice(&c);
         self.last_overflows = c[status::CAST_STACK_OVERFLOW.index as usize];
         self.last_cuts = c[status::CAST_LOOP_CUT.index as usize];
+        let wide = |slot: u32| c[slot as usize] as u64 | (c[slot as usize + 1] as u64) << 32;
+        self.last_visits = Visits {
+            node_loads: wide(VISIT_SLOTS[0].1),
+            tri_tests: wide(VISIT_SLOTS[1].1),
+            node_bytes: node_record_bytes(self.kind),
+        };
         Ok(self.last_overflows + self.last_cuts)
     }
 

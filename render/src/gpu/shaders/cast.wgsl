@@ -11,11 +11,14 @@
 @group(0) @binding(0) var<uniform> params: CastParams;
 // accel::Triangles.v: triangle i is tris[3i], tris[3i + 1], tris[3i + 2] (w unused)
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
-@group(0) @binding(2) var<storage, read> nodes: array<Node>;
+// The structure's nodes: `TreeNode` is an alias written in by gpu::cast::kernel_wgsl,
+// `Node` (the flat layout) for every kernel but cast_cwbvh.wgsl's `CwNode`.
+@group(0) @binding(2) var<storage, read> nodes: array<TreeNode>;
 @group(0) @binding(3) var<storage, read> prims: array<u32>;
 // per pixel (prim, t bits, u bits, v bits)
 @group(0) @binding(4) var<storage, read_write> hits: array<vec4u>;
-// pixels that stopped early, per way of stopping (slots below)
+// pixels that stopped early, per way of stopping (slots below); with COUNT_VISITS, the
+// 64-bit totals of node loads and triangle tests (low word, then high word)
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
 
 // Replaced at pipeline creation from gpu::status (the one list of the ways a kernel
@@ -25,6 +28,25 @@ const SLOT_STACK_OVERFLOW: u32 = 0u;
 const SLOT_LOOP_CUT: u32 = 1u;
 const OVERFLOW_ID: u32 = 0xfffffffeu;
 const CUT_ID: u32 = 0xfffffffdu;
+
+// Replaced at pipeline creation (gpu::cast::CastOptions::count_visits): 1 counts the
+// node records each invocation loads (the bvh and cwbvh kernels) and the triangles it
+// tests, summed over the frame into counters[SLOT_VISIT_NODES..+2] and
+// counters[SLOT_VISIT_TRIS..+2]. 0 (the default) compiles the counting out.
+const COUNT_VISITS: u32 = 0u;
+const SLOT_VISIT_NODES: u32 = 2u;
+const SLOT_VISIT_TRIS: u32 = 4u;
+var<private> visit_nodes: u32 = 0u;
+var<private> visit_tris: u32 = 0u;
+
+// Adds v to the 64-bit counter at counters[slot] (low) and counters[slot + 1] (high):
+// the carry is exact, as atomicAdd returns the value it added to.
+fn add_wide(slot: u32, v: u32) {
+    let old = atomicAdd(&counters[slot], v);
+    if old + v < old {
+        atomicAdd(&counters[slot + 1u], 1u);
+    }
+}
 
 override WG_X: u32 = 8u;
 override WG_Y: u32 = 8u;
@@ -54,6 +76,9 @@ fn pop_limit(best_t: f32) -> f32 {
 
 // accel::intersect::TriangleTest::test
 fn test_triangle(id: u32, ray: Ray, best: ptr<function, Hit>) {
+    if COUNT_VISITS == 1u {
+        visit_tris += 1u;
+    }
     let b = 3u * id;
     var h: vec3f;
     if WATERTIGHT == 1u {
@@ -94,6 +119,10 @@ fn main(@builtin(global_invocation_id) gid: vec3u) {
         WT_RAY = wt_setup(ray);
     }
     let h = trace(ray);
+    if COUNT_VISITS == 1u {
+        add_wide(SLOT_VISIT_NODES, visit_nodes);
+        add_wide(SLOT_VISIT_TRIS, visit_tris);
+    }
     if overflowed {
         atomicAdd(&counters[SLOT_STACK_OVERFLOW], 1u);
         hits[i] = vec4u(OVERFLOW_ID, 0u, 0u, 0u);

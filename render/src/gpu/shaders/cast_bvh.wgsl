@@ -12,6 +12,9 @@ fn trace(ray: Ray) -> Hit {
         return best;
     }
     let root = nodes[0];
+    if COUNT_VISITS == 1u {
+        visit_nodes += 1u;
+    }
     if ray_box(ray, root.min, root.max, prune_t(best.t)) < 0.0 {
         return best;
     }
@@ -25,9 +28,15 @@ fn trace(ray: Ray) -> Hit {
     while live {
         let n = nodes[cur];
         let first = n.first;
+        if COUNT_VISITS == 1u {
+            visit_nodes += 1u;
+        }
         if node_kind(n.packed) == KIND_INTERNAL {
             let a = nodes[first];
             let b = nodes[first + 1u];
+            if COUNT_VISITS == 1u {
+                visit_nodes += 2u;
+            }
             let ta = ray_box(ray, a.min, a.max, prune_t(best.t));
             let tb = ray_box(ray, b.min, b.max, prune_t(best.t));
             if ta >= 0.0 && tb >= 0.0 {
