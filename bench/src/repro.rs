@@ -79,7 +79,11 @@ fn timed(r: &Row) -> bool {
 pub fn compare(a: &Results, b: &Results) -> Comparison {
     let mut c = Comparison::default();
     for ra in a.rows.iter().filter(|r| timed(r)) {
-        let Some(rb) = b.rows.iter().find(|r| timed(r) && key(r) == key(ra)) else {
+        let Some(rb) = b
+            .rows
+            .iter()
+            .find(|r| timed(r) && key(r) == key(ra))
+        else {
             c.only_a.push(key(ra));
             continue;
         };
@@ -184,8 +188,8 @@ fn load(p: &Path) -> Result<Results> {
     } else {
         p.to_path_buf()
     };
-    let text = std::fs::read_to_string(&file)
-        .with_context(|| format!("{}: cannot read", file.display()))?;
+    let text =
+        std::fs::read_to_string(&file).with_context(|| format!("{}: cannot read", file.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{}: not a results file", file.display()))
 }
 
@@ -207,9 +211,7 @@ pub fn run(args: &ReproArgs) -> Result<bool> {
         b.machine.date_utc
     );
     if a.machine.gpu_adapter != b.machine.gpu_adapter {
-        text.push_str(
-            "**The two runs used different GPUs: their GPU rows are not comparable.**\n\n",
-        );
+        text.push_str("**The two runs used different GPUs: their GPU rows are not comparable.**\n\n");
     }
     text.push_str(&table(&c, args.tolerance));
     let failing = c.failing(args.tolerance);
@@ -287,10 +289,7 @@ mod tests {
         assert_eq!(compare(&a, &slow).failing(0.05).len(), 1);
         assert_eq!(compare(&slow, &a).failing(0.05).len(), 1);
         let t = table(&c, 0.05);
-        assert!(
-            t.contains("| dragon | base | `gpu-cast:bvh` | yes |"),
-            "{t}"
-        );
+        assert!(t.contains("| dragon | base | `gpu-cast:bvh` | yes |"), "{t}");
         assert!(t.contains("2 GPU rows: 2 within 5%"), "{t}");
     }
 
@@ -305,10 +304,7 @@ mod tests {
         let b = results(vec![row("gpu-cast:bvh", true, &[0.3]), failed]);
         let c = compare(&a, &b);
         assert_eq!(c.pairs.len(), 1);
-        assert_eq!(
-            c.only_a,
-            vec!["dragon / base / gpu-cast:kdtree".to_string()]
-        );
+        assert_eq!(c.only_a, vec!["dragon / base / gpu-cast:kdtree".to_string()]);
         assert!(c.only_b.is_empty());
     }
 }

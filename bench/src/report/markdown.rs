@@ -434,11 +434,8 @@ fn timing_quality(o: &mut String, res: &Results) {
     if timed.is_empty() {
         return;
     }
-    let _ = writeln!(
-        o,
-        "## Timing quality
-"
-    );
+    let _ = writeln!(o, "## Timing quality
+");
     let gpu: Vec<&&Row> = timed.iter().filter(|r| r.gpu).collect();
     let flagged: Vec<&&Row> = timed
         .iter()
@@ -472,10 +469,7 @@ fn timing_quality(o: &mut String, res: &Results) {
         );
     }
     if !flagged.is_empty() {
-        let _ = writeln!(
-            o,
-            "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|"
-        );
+        let _ = writeln!(o, "\n| scene | view | method | round medians ms | spread |\n|---|---|---|---|---:|");
         for r in &flagged {
             let _ = writeln!(
                 o,

@@ -89,15 +89,9 @@ mod tests {
 
     #[test]
     fn names_match_up_to_case_and_spaces() {
-        assert!(names_match(
-            "NVIDIA H100 80GB HBM3",
-            "NVIDIA H100 80GB HBM3"
-        ));
+        assert!(names_match("NVIDIA H100 80GB HBM3", "NVIDIA H100 80GB HBM3"));
         assert!(names_match("NVIDIA H200", "nvidia h200"));
-        assert!(!names_match(
-            "NVIDIA H100 80GB HBM3",
-            "llvmpipe (LLVM 15.0.6, 256 bits)"
-        ));
+        assert!(!names_match("NVIDIA H100 80GB HBM3", "llvmpipe (LLVM 15.0.6, 256 bits)"));
         assert!(!names_match("", "llvmpipe"));
     }
 }
