@@ -225,3 +225,61 @@ fn counting_mode_gives_the_same_image() {
     )
     .is_err());
 }
+
+/// Every stress case (offsets to 10^7, slivers, degenerate and coincident triangles,
+/// camera inside closed meshes, axis rays, extreme near/far): `gpu-cast:cwbvh` returns
+/// the bits of `gpu-cast:bvh` (both conservative, same hit order, same triangle test),
+/// in both triangle tests; and the watertight variants have 0 errors against the f64
+/// oracle and 0 leaks.
+#[test]
+fn stress_cases_cwbvh_equals_bvh_and_watertight_has_no_errors_vs_f64() {
+    use render::stress;
+    let (w, h) = (80, 60);
+    let pairs = [
+        ("gpu-cast:bvh", "gpu-cast:cwbvh"),
+        ("gpu-cast:bvh+watertight", "gpu-cast:cwbvh+watertight"),
+    ];
+    let oracle = [
+        render::Method::CpuCastBruteF64,
+        render::Method::parse("cpu-cast:cwbvh+watertight").unwrap(),
+        render::Method::parse("gpu-cast:cwbvh+watertight").unwrap(),
+    ];
+    for case in stress::cases(w, h) {
+        for (a, b) in pairs {
+            let mut ra = render::Method::parse(a)
+                .unwrap()
+                .prepare(&case.scene)
+                .unwrap();
+            let mut rb = render::Method::parse(b)
+                .unwrap()
+                .prepare(&case.scene)
+                .unwrap();
+            for cam in &case.cameras {
+                let (ha, hb) = (ra.render(cam).unwrap(), rb.render(cam).unwrap());
+                let differ = (0..ha.len())
+                    .filter(|&i| {
+                        ha.prim[i] != hb.prim[i]
+                            || ha.t[i].to_bits() != hb.t[i].to_bits()
+                            || ha.u[i].to_bits() != hb.u[i].to_bits()
+                            || ha.v[i].to_bits() != hb.v[i].to_bits()
+                    })
+                    .count();
+                assert_eq!(
+                    differ, 0,
+                    "{}: {b} differs from {a} in {differ} pixels",
+                    case.name
+                );
+            }
+        }
+        for r in stress::run_case(&case, &oracle) {
+            eprintln!(
+                "{} / {}: {:?} errors vs f64, {:?} leaks",
+                r.case, r.method, r.errors_vs_f64, r.leaks
+            );
+            assert!(r.ok(), "{} / {}: {}", r.case, r.method, r.status);
+            assert_eq!(r.non_finite, 0);
+            assert_eq!(r.errors_vs_f64, Some(0), "{} / {}", r.case, r.method);
+            assert!(r.leaks.unwrap_or(0) == 0, "{} / {} leaks", r.case, r.method);
+        }
+    }
+}
