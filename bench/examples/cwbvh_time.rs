@@ -6,15 +6,16 @@
 //! ```text
 //! cargo run --release -p bench --example cwbvh_time -- [--size 1920x1080] [--reps 20]
 //!     [--scenes dragon,sphere:100000,sphere:1000000,sphere:10000000]
-//!     [--methods gpu-cast:bvh,gpu-cast:cwbvh] [--wg 8x8,8x4,16x8,32x4] [--no-validate]
-//!     [--out FILE.json]
+//!     [--methods gpu-cast:bvh,gpu-cast:cwbvh] [--wg 8x8,8x4,16x8,16x16]
+//!     [--order row,morton] [--no-validate] [--out FILE.json]
 //! ```
 //! `sphere:N` here takes any N (the built-in generator, without the CLI's 2*10^6 cap).
-//! Each row: one method at one workgroup shape, timed after the counting run (which is
+//! Morton order (`PixelOrder::Morton`) runs only on square power-of-two workgroups.
+//! Each row: one method at one workgroup shape and pixel order, timed after the counting run (which is
 //! a separate renderer: the timed kernel has the counters compiled out).
 
 use anyhow::{bail, Context, Result};
-use render::gpu::cast::{CastOptions, GpuCastRenderer};
+use render::gpu::cast::{CastOptions, GpuCastRenderer, PixelOrder};
 use render::{camera_for, compare, load_scene, Method, Renderer, Scene, View};
 
 fn median(v: &[f64]) -> f64 {
@@ -55,6 +56,15 @@ fn main() -> Result<()> {
             Ok((a.parse()?, b.parse()?))
         })
         .collect::<Result<_>>()?;
+    let orders: Vec<PixelOrder> = arg("--order")
+        .unwrap_or_else(|| "row".into())
+        .split(',')
+        .map(|s| match s {
+            "row" => Ok(PixelOrder::RowMajor),
+            "morton" => Ok(PixelOrder::Morton),
+            _ => bail!("--order: row or morton, not {s}"),
+        })
+        .collect::<Result<_>>()?;
     let validate = !flag("--no-validate");
     let out = arg("--out");
 
@@ -64,7 +74,7 @@ fn main() -> Result<()> {
         ctx.describe()
     );
     println!(
-        "{:<16} {:>9} {:<22} {:>5} {:>9} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
+        "{:<16} {:>9} {:<22} {:>6} {:>9} {:>9} {:>10} {:>8} {:>8} {:>8} {:>9} {:>6} {:>6}",
         "scene",
         "tris",
         "method",
@@ -109,13 +119,17 @@ fn main() -> Result<()> {
             let errors = reference.as_ref().map(|r| compare(&hb, r).errors);
             let info = counted.build_info();
             drop(counted);
-            for &wg in &wgs {
+            for (&wg, &order) in wgs.iter().flat_map(|w| orders.iter().map(move |o| (w, o))) {
+                if order == PixelOrder::Morton && (wg.0 != wg.1 || !wg.0.is_power_of_two()) {
+                    continue;
+                }
                 let mut r = GpuCastRenderer::with_options(
                     &tris,
                     kind,
                     CastOptions {
                         isect,
                         workgroup: wg,
+                        pixel_order: order,
                         ..Default::default()
                     },
                 )?;
@@ -123,7 +137,7 @@ fn main() -> Result<()> {
                 let ms = median(&t.render_ms);
                 let row = serde_json::json!({
                     "scene": scene.name, "triangles": scene.triangle_count(), "method": m,
-                    "workgroup": [wg.0, wg.1], "width": w, "height": h,
+                    "workgroup": [wg.0, wg.1], "pixel_order": format!("{order:?}"), "width": w, "height": h,
                     "build_ms": info.build_ms, "structure_bytes": info.structure_bytes,
                     "render_ms_median": ms, "render_ms": t.render_ms, "clock": format!("{:?}", t.clock),
                     "gpu_clock_mhz": t.gpu_clock_mhz, "discarded_samples": t.discarded_samples,
@@ -134,11 +148,16 @@ fn main() -> Result<()> {
                     "adapter": ctx.describe(),
                 });
                 println!(
-                    "{:<16} {:>9} {:<22} {:>5} {:>9.1} {:>9.2} {:>10.4} {:>8.2} {:>8.1} {:>8.2} {:>9.0} {:>6} {:>6}",
+                    "{:<16} {:>9} {:<22} {:>6} {:>9.1} {:>9.2} {:>10.4} {:>8.2} {:>8.1} {:>8.2} {:>9.0} {:>6} {:>6}",
                     scene.name,
                     scene.triangle_count(),
                     m,
-                    format!("{}x{}", wg.0, wg.1),
+                    format!(
+                        "{}x{}{}",
+                        wg.0,
+                        wg.1,
+                        if order == PixelOrder::Morton { "m" } else { "" }
+                    ),
                     info.build_ms,
                     info.structure_bytes as f64 / 1e6,
                     ms,

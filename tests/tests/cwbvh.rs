@@ -9,7 +9,7 @@ use accel::intersect::{Isect, MollerTrumbore};
 use accel::{StructureKind, Triangles};
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
-use render::gpu::cast::{CastOptions, GpuCastRenderer};
+use render::gpu::cast::{CastOptions, GpuCastRenderer, PixelOrder};
 use tests::*;
 
 /// Checks the subtree of node `i`: returns its triangle ids; every decoded slot box
@@ -202,10 +202,22 @@ fn counting_mode_gives_the_same_image() {
             },
         )
         .unwrap();
+        let mut morton = GpuCastRenderer::with_options(
+            &tris,
+            kind,
+            CastOptions {
+                workgroup: (16, 16),
+                pixel_order: PixelOrder::Morton,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let a = plain.render_raw(&cam).unwrap().0;
         let b = counted.render_raw(&cam).unwrap().0;
+        let m = morton.render_raw(&cam).unwrap().0;
         assert_eq!(a.prim, b.prim);
         assert_eq!(a.t, b.t);
+        assert_eq!((&a.prim, &a.t, &a.u), (&m.prim, &m.t, &m.u), "Morton order");
         assert_eq!(plain.last_visits(), None);
         let v = counted.last_visits().unwrap();
         let hits = b.prim.iter().filter(|&&p| p != u32::MAX).count() as u64;
@@ -215,6 +227,12 @@ fn counting_mode_gives_the_same_image() {
             kind.name()
         );
     }
+    let not_square = CastOptions {
+        workgroup: (16, 8),
+        pixel_order: PixelOrder::Morton,
+        ..Default::default()
+    };
+    assert!(GpuCastRenderer::with_options(&tris, StructureKind::Bvh, not_square).is_err());
     assert!(GpuCastRenderer::with_options(
         &tris,
         StructureKind::KdTree,

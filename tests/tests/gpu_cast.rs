@@ -235,6 +235,7 @@ fn stack_overflow_is_counted_marked_and_reported() {
         StructureKind::Octree,
         StructureKind::KdTree,
         StructureKind::Bvh,
+        StructureKind::Cwbvh,
     ] {
         let cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
             .prepare(&scene)

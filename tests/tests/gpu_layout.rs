@@ -92,8 +92,16 @@ fn wgsl_wide_node_matches_accel_cwnode() {
 #[test]
 fn counting_kernels_are_valid_wgsl() {
     for k in [StructureKind::Bvh, StructureKind::Cwbvh] {
-        let src = render::gpu::cast::kernel_wgsl_with(k, 8, Isect::Watertight, true).unwrap();
+        let src = render::gpu::cast::kernel_wgsl_with(
+            k,
+            8,
+            Isect::Watertight,
+            true,
+            render::gpu::cast::PixelOrder::Morton,
+        )
+        .unwrap();
         assert!(src.contains("const COUNT_VISITS: u32 = 1u;"));
+        assert!(src.contains("const PIXEL_ORDER: u32 = 1u;"));
         let module = naga::front::wgsl::parse_str(&src).unwrap();
         naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),

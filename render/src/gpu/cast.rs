@@ -104,7 +104,18 @@ pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
 /// The full WGSL of a kernel with its stack size, triangle test and the traversal's
 /// `t_max` slack (`accel::intersect::T_MAX_SLACK`, with the CPU's bits) written in.
 pub fn kernel_wgsl(kind: StructureKind, stack_size: u32, isect: Isect) -> Result<String> {
-    kernel_wgsl_with(kind, stack_size, isect, false)
+    kernel_wgsl_with(kind, stack_size, isect, false, PixelOrder::RowMajor)
+}
+
+/// Which pixel each invocation of a workgroup casts (a traversal experiment, issue 16).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PixelOrder {
+    /// Invocation (x, y) of the dispatch grid casts pixel (x, y).
+    #[default]
+    RowMajor,
+    /// Each workgroup's tile in Morton order by local invocation index; the workgroup
+    /// must be square with a power-of-two side.
+    Morton,
 }
 
 /// The counter slots of the visit counts ([`CastOptions::count_visits`]): node loads
@@ -122,12 +133,14 @@ pub fn node_record_bytes(kind: StructureKind) -> usize {
     }
 }
 
-/// [`kernel_wgsl`], with the visit counters compiled in when `count_visits`.
+/// [`kernel_wgsl`], with the visit counters compiled in when `count_visits`, and the
+/// pixel order.
 pub fn kernel_wgsl_with(
     kind: StructureKind,
     stack_size: u32,
     isect: Isect,
     count_visits: bool,
+    order: PixelOrder,
 ) -> Result<String> {
     let k = kernel_source(kind)
         .with_context(|| format!("{} has no GPU kernel (no layout of ours)", kind.name()))?;
@@ -139,6 +152,7 @@ pub fn kernel_wgsl_with(
     let src = set_f32_const(&src, "T_MAX_SLACK", accel::intersect::T_MAX_SLACK)?;
     let src = set_u32_const(&src, "WATERTIGHT", (isect == Isect::Watertight) as u32)?;
     let src = set_u32_const(&src, "COUNT_VISITS", count_visits as u32)?;
+    let src = set_u32_const(&src, "PIXEL_ORDER", (order == PixelOrder::Morton) as u32)?;
     let mut src = status::inject_cast(&src)?;
     for (name, slot) in VISIT_SLOTS {
         src = set_u32_const(&src, name, slot)?;
@@ -162,6 +176,8 @@ pub struct CastOptions {
     /// Debug mode, not for timing: count node loads and triangle tests per pixel and
     /// read the totals back ([`GpuCastRenderer::last_visits`]); `bvh` and `cwbvh` only.
     pub count_visits: bool,
+    /// Which pixel each invocation casts ([`PixelOrder`]); same image either way.
+    pub pixel_order: PixelOrder,
 }
 
 impl Default for CastOptions {
@@ -171,6 +187,7 @@ impl Default for CastOptions {
             workgroup: (8, 8),
             isect: Isect::MollerTrumbore,
             count_visits: false,
+            pixel_order: PixelOrder::RowMajor,
         }
     }
 }
@@ -292,7 +309,18 @@ impl GpuCastRenderer {
         }
 
         let device = &ctx.device;
-        let src = kernel_wgsl_with(kind, stack_size, opts.isect, opts.count_visits)?;
+        if opts.pixel_order == PixelOrder::Morton && (wx != wy || !wx.is_power_of_two()) {
+            bail!(
+                "gpu-cast: Morton pixel order needs a square power-of-two workgroup, not {wx}x{wy}"
+            );
+        }
+        let src = kernel_wgsl_with(
+            kind,
+            stack_size,
+            opts.isect,
+            opts.count_visits,
+            opts.pixel_order,
+        )?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&format!("gpu-cast:{}", kind.name())),
@@ -653,12 +681,13 @@ impl Renderer for GpuCastRenderer {
             structure_bytes: self.stats.bytes,
             stats: has_tree.then(|| (&self.stats).into()),
             notes: format!(
-                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy}, {stack}; overflowed pixels in the last run: {}; loop-cut pixels in the last run: {}; {}",
+                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy} ({:?} pixel order), {stack}; overflowed pixels in the last run: {}; loop-cut pixels in the last run: {}; {}",
                 self.kind.name(),
                 match self.opts.isect {
                     Isect::MollerTrumbore => "Möller–Trumbore",
                     Isect::Watertight => "watertight triangle test (Woop et al. 2013, FMA difference of products)",
                 },
+                self.opts.pixel_order,
                 self.last_overflows,
                 self.last_cuts,
                 self.ctx.describe()

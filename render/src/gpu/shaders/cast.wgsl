@@ -48,6 +48,22 @@ fn add_wide(slot: u32, v: u32) {
     }
 }
 
+// Replaced at pipeline creation (gpu::cast::PixelOrder): 0 gives invocation (x, y) of
+// the grid pixel (x, y); 1 walks each workgroup's square power-of-two tile in Morton
+// order by local invocation index (so a 32-wide warp of a 16x16 group covers an 8x4
+// block instead of a 16x2 strip).
+const PIXEL_ORDER: u32 = 0u;
+
+// The even bits of v, packed (the x of a Morton index; y is even_bits(v >> 1)).
+fn even_bits(v: u32) -> u32 {
+    var x = v & 0x55555555u;
+    x = (x | (x >> 1u)) & 0x33333333u;
+    x = (x | (x >> 2u)) & 0x0f0f0f0fu;
+    x = (x | (x >> 4u)) & 0x00ff00ffu;
+    x = (x | (x >> 8u)) & 0x0000ffffu;
+    return x;
+}
+
 override WG_X: u32 = 8u;
 override WG_Y: u32 = 8u;
 
@@ -106,7 +122,11 @@ fn no_hit() -> Hit {
 }
 
 @compute @workgroup_size(WG_X, WG_Y)
-fn main(@builtin(global_invocation_id) gid: vec3u) {
+fn main(@builtin(global_invocation_id) global_id: vec3u, @builtin(workgroup_id) wg_id: vec3u, @builtin(local_invocation_index) local: u32) {
+    var gid = global_id;
+    if PIXEL_ORDER == 1u {
+        gid = vec3u(wg_id.x * WG_X + even_bits(local), wg_id.y * WG_Y + even_bits(local >> 1u), 0u);
+    }
     let rg = params.rg;
     F32_INF = params.inf;
     SLAB_PAD = params.slab_pad;
