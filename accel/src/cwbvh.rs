@@ -516,7 +516,8 @@ impl Cwbvh {
         let mut stats = em.stats;
         stats.build_ms = t0.elapsed().as_secs_f64() * 1e3;
         stats.bytes = em.tree.bytes();
-        stats.max_leaf_depth = em.depth;
+        // a leaf slot of a node at depth d is at depth d + 1
+        stats.max_leaf_depth = if stats.leaves > 0 { em.depth + 1 } else { 0 };
         if stats.leaves > 0 {
             stats.mean_leaf_depth /= stats.leaves as f64;
             stats.mean_prims_per_leaf = stats.references as f64 / stats.leaves as f64;

@@ -96,8 +96,9 @@ pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
         StructureKind::KdTree => depth + 1,
         // one far child per internal level
         StructureKind::Bvh => depth.max(1),
-        // one node group per level above the deepest node (`depth`: that node's depth)
-        StructureKind::Cwbvh => depth.max(1),
+        // one node group per level above the deepest node, which is one level above
+        // the deepest leaf slot (`depth`)
+        StructureKind::Cwbvh => depth.saturating_sub(1).max(1),
     }
 }
 
