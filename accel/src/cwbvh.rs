@@ -538,15 +538,26 @@ impl Cwbvh {
         self.depth
     }
 
-    /// The closest hit, and the nodes and triangles the traversal visited: the
-    /// algorithm of `cast_cwbvh.wgsl`, step for step (module docs).
+    /// The closest hit in the ray's range, and the nodes and triangles the traversal
+    /// visited: the algorithm of `cast_cwbvh.wgsl`, step for step (module docs).
     pub fn intersect_counted<T: TriangleTest>(&self, tris: &Triangles, ray: &Ray) -> (Hit, Visits) {
+        self.trace_counted::<T, false>(tris, ray)
+    }
+
+    /// The traversal of [`Cwbvh::intersect_counted`]; with `ANY`, it returns at the
+    /// first hit in the ray's range (occlusion). Starts at [`Hit::start`], so hits count
+    /// for `t` in `(max(0, t_min), t_max]` and boxes beyond `t_max` are pruned.
+    pub fn trace_counted<T: TriangleTest, const ANY: bool>(
+        &self,
+        tris: &Triangles,
+        ray: &Ray,
+    ) -> (Hit, Visits) {
         let test = T::for_ray(ray);
         let nodes = &self.tree.nodes;
-        let mut best = Hit::NONE;
+        let mut best = Hit::start(ray);
         let mut visits = Visits::default();
         if nodes.is_empty() {
-            return (best, visits);
+            return (Hit::NONE, visits);
         }
         let oct_inv = ray.octant() ^ 7;
         let mut stack: Vec<(u32, u32)> = Vec::with_capacity(self.depth.max(1) as usize);
@@ -589,12 +600,15 @@ impl Cwbvh {
                     let id = self.tree.prims[(n.prim_base + b) as usize];
                     visits.tris += 1;
                     test.test(tris, id, ray, &mut best);
+                    if ANY && best.is_hit() {
+                        return (best, visits);
+                    }
                 }
                 continue;
             }
             match stack.pop() {
                 Some(g) => group = g,
-                None => return (best, visits),
+                None => return (best.or_none(), visits),
             }
         }
     }
@@ -608,6 +622,12 @@ impl Accel for Cwbvh {
         match isect {
             Isect::MollerTrumbore => self.intersect_counted::<MollerTrumbore>(tris, ray).0,
             Isect::Watertight => self.intersect_counted::<Watertight>(tris, ray).0,
+        }
+    }
+    fn any_hit_with(&self, tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        match isect {
+            Isect::MollerTrumbore => self.trace_counted::<MollerTrumbore, true>(tris, ray).0,
+            Isect::Watertight => self.trace_counted::<Watertight, true>(tris, ray).0,
         }
     }
     fn flat(&self) -> Option<&FlatTree> {

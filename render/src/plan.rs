@@ -151,6 +151,9 @@ impl PlanUse {
 /// structure, by name (`cpu-cast:kdtree` -> `cpu-cast:brute`, `gpu-cast:bvh+x` ->
 /// `gpu-cast:brute+x` where that method exists); `None` for every other method.
 pub fn brute_fallback(m: Method) -> Option<Method> {
+    if m.is_reference() {
+        return None;
+    }
     let name = m.name();
     let (family, rest) = name.split_once(':')?;
     if family != "cpu-cast" && family != "gpu-cast" {
@@ -238,6 +241,22 @@ impl Renderer for PlannedCast {
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.active().time(cam, warmup, reps)
     }
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.active().trace(rays, query)
+    }
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.active().time_trace(rays, query, warmup, reps)
+    }
     fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
         self.plan_on = plan.is_some();
         self.skip = plan
@@ -306,6 +325,22 @@ impl Renderer for NoPlan {
     }
     fn time(&mut self, cam: &Camera, warmup: usize, reps: usize) -> Result<Timings> {
         self.inner.time(cam, warmup, reps)
+    }
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.inner.trace(rays, query)
+    }
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.inner.time_trace(rays, query, warmup, reps)
     }
     fn set_plan(&mut self, plan: Option<&StagePlan>) -> Result<()> {
         self.plan_on = plan.is_some();

@@ -11,15 +11,22 @@
 //! a scene's rows, `auto`'s pick for each view, among the GPU methods and among the CPU
 //! methods, is set against the fastest measured candidate (`PlanRow::auto`).
 
+pub mod labels;
 pub mod machine;
 pub mod markdown;
+pub mod oracle;
+pub mod plot_workloads;
 pub mod plots;
 pub mod results;
 pub mod rounds;
 pub mod row_status;
+pub mod scale;
+pub mod views;
+pub mod workload_rows;
+pub mod workload_section;
 
+use crate::progress::Progress;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use render::{camera_for, compare, load_scene, Method, View};
 use results::{Results, Row, SweepPoint};
 use std::path::{Path, PathBuf};
@@ -37,9 +44,10 @@ pub struct ReportArgs {
     /// Comma-separated methods (default: every registered method).
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<String>,
-    /// Image size WxH.
-    #[arg(long, default_value = "1920x1080")]
-    pub size: String,
+    /// Image size WxH. Default: 1920x1080 on a real GPU; on a CPU-emulated adapter a
+    /// smaller report that finishes in about 10 minutes on 2 cores (its first line says so).
+    #[arg(long)]
+    pub size: Option<String>,
     /// Interleaved timing rounds per scene: each round times every method once, in an
     /// order rotated from round to round; a row's figure is the median of its round
     /// medians (see `report::rounds`).
@@ -81,6 +89,24 @@ pub struct ReportArgs {
     /// off, and the two HitBuffers compared bit for bit).
     #[arg(long, default_value = "on")]
     pub plan: String,
+    /// Ray workloads beyond primary rays (render::workload), comma-separated: primary,
+    /// shadow, ao, diffuse, random (default: all five; `none` for none). `primary` is
+    /// the main rows; the others are traced by the `--workload-methods`.
+    #[arg(long, value_delimiter = ',')]
+    pub workloads: Vec<String>,
+    /// The ray casters traced on the secondary workloads (default: embree and the BVH,
+    /// kd-tree and octrees on CPU and GPU; see report::workload_rows::DEFAULT_METHODS).
+    #[arg(long, value_delimiter = ',')]
+    pub workload_methods: Vec<String>,
+    /// Views whose secondary workloads are traced (default: every view of the scene).
+    #[arg(long, value_delimiter = ',')]
+    pub workload_views: Vec<String>,
+    /// Seed of the workload rays (the same rays for every method and run).
+    #[arg(long, default_value_t = render::workload::DEFAULT_SEED)]
+    pub workload_seed: u64,
+    /// More views for every scene, besides base, zoom50 and the scene's shipped camera file.
+    #[command(flatten)]
+    pub cam: crate::camera_flags::CameraFlags,
 }
 
 struct SceneSpec {
@@ -107,6 +133,9 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
                 "teapot in a stadium (12,970 triangles)",
             ),
         ]
+        .into_iter()
+        .chain(monastery_if_present(assets))
+        .collect()
     } else {
         vec![
             s("cornell", "Cornell box (32 triangles)"),
@@ -120,6 +149,18 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
             ),
         ]
     }
+}
+
+/// The monastery, an architectural scene seen from outside and from its courtyard
+/// (`assets/cameras/samurai_monastry.json`), when its file is in the assets folder.
+fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
+    let dir = render::scene::find_assets(assets)?;
+    dir.join("samurai_monastry.obj")
+        .is_file()
+        .then(|| SceneSpec {
+            spec: "samurai_monastry".into(),
+            label: "samurai monastery (124,789 triangles; outside and courtyard views)".into(),
+        })
 }
 
 fn family(m: &Method) -> &'static str {
@@ -136,7 +177,7 @@ fn family(m: &Method) -> &'static str {
 }
 
 fn is_reference(m: &Method) -> bool {
-    matches!(m, Method::Embree | Method::CpuCastBruteF64)
+    m.is_reference()
 }
 
 fn is_brute(m: &Method) -> bool {
@@ -148,14 +189,24 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     if a.rounds == 0 {
         anyhow::bail!("--rounds must be at least 1");
     }
-    if a.quick {
-        a.size = "320x180".into();
-        a.reps = 2;
-        a.warmup = 1;
-        a.rounds = a.rounds.min(2);
-        a.sweep_max = a.sweep_max.min(10_000);
+    let size = a.size.as_deref().map(crate::cli::parse_size).transpose()?;
+    let gpu_is_cpu = render::gpu::GpuContext::shared()
+        .map(|c| c.is_cpu_emulated())
+        .unwrap_or(true);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let sc = scale::choose(size, a.quick, gpu_is_cpu, threads);
+    if let Some((reps, warmup)) = sc.reps_warmup {
+        (a.reps, a.warmup) = (reps, warmup);
+        a.rounds = a.rounds.min(sc.rounds_max.unwrap_or(usize::MAX));
     }
-    let (w, h) = crate::cli::parse_size(&a.size)?;
+    if let Some(m) = sc.sweep_max {
+        a.sweep_max = a.sweep_max.min(m);
+    }
+    let (w, h) = (sc.width, sc.height);
+    let scale_light = sc.light_workloads;
+    // A bad --cameras file or --eye is refused before anything runs.
+    a.cam.request(None).file_views()?;
+    a.cam.request(None).free_view()?;
     let (plan_main, plan_both) = match a.plan.as_str() {
         "both" => (true, true),
         "on" => (true, false),
@@ -181,6 +232,30 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .map(|m| Method::parse(m))
             .collect::<Result<_>>()?
     };
+    let wl: Vec<render::workload::Workload> = if a.workloads.len() == 1 && a.workloads[0] == "none"
+    {
+        Vec::new()
+    } else {
+        workload_rows::parse_workloads(&a.workloads)?
+    };
+    let secondary: Vec<render::workload::Workload> = wl
+        .iter()
+        .copied()
+        .filter(|w| *w != render::workload::Workload::Primary)
+        .collect();
+    let wl_methods = if wl.is_empty() {
+        Vec::new()
+    } else {
+        let names: Vec<String> = if a.workload_methods.is_empty() && sc.light_workloads {
+            scale::LIGHT_WORKLOAD_METHODS
+                .iter()
+                .map(|m| m.to_string())
+                .collect()
+        } else {
+            a.workload_methods.clone()
+        };
+        workload_rows::parse_methods(&names, &methods)?
+    };
     let _ = ctrlc::set_handler(|| {
         if INTERRUPTED.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
@@ -190,15 +265,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output folder", a.out.display()))?;
     let machine = machine::describe();
+    // The first line of output: the size and how it was chosen, then the machine.
+    let runs = match sc.reps_warmup {
+        Some(_) => String::new(), // the note names them
+        None => format!("; {} runs after {} warm-up per row", a.reps, a.warmup),
+    };
     eprintln!(
-        "report: {w}x{h}, {} rounds of {} reps after {} warm-up; CPU {} ({} threads); GPU {}",
-        a.rounds, a.reps, a.warmup, machine.cpu, machine.cpu_threads, machine.gpu_adapter
+        "report: {}{runs}; {} timing rounds; CPU {} ({} threads); GPU {}",
+        sc.note, a.rounds, machine.cpu, machine.cpu_threads, machine.gpu_adapter
     );
-    let gpu_is_cpu = render::gpu::GpuContext::shared()
-        .map(|c| c.is_cpu_emulated())
-        .unwrap_or(true);
-    if gpu_is_cpu && !a.quick {
-        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes a long time (use --quick or a smaller --size for a first look)");
+    if gpu_is_cpu && (w, h) == scale::FULL {
+        eprintln!("note: the GPU methods run on a CPU-emulated adapter here; at {w}x{h} the report takes hours (leave out --size for the 10-minute report)");
     }
 
     let mut res = Results {
@@ -209,24 +286,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         reps: a.reps,
         warmup: a.warmup,
         rounds: a.rounds,
+        scale_note: sc.note.clone(),
         ..Default::default()
     };
-    let pb = ProgressBar::new((scenes.len() * methods.len()) as u64);
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-            .unwrap()
-            .progress_chars("=> "),
-    );
+    let pb = Progress::new(progress_steps(&a, scenes.len(), &methods));
     let img_dir = a.out.join("images");
     std::fs::create_dir_all(&img_dir)?;
 
     'scenes: for sc in &scenes {
         let scene = load_scene(&sc.spec, assets)?;
         pb.println(scene.summary());
-        let cams: Vec<(View, render::Camera)> = View::ALL
-            .iter()
-            .map(|&v| (v, camera_for(&scene, v, w, h)))
-            .collect();
+        let cams: Vec<(String, render::Camera)> = views::report_views(&scene, &a, w, h)?;
         // The analysis and plan of each view, once, before any method runs.
         let mut analyses = Vec::new();
         let mut plans = Vec::new();
@@ -237,7 +307,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
-                view: v.name().into(),
+                view: v.clone(),
                 analysis: an.summary(),
                 plan: plan.explain(),
                 stage_plan: Some(plan.clone()),
@@ -255,15 +325,17 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             .map(|(_, c)| embree.render(c))
             .collect::<Result<_>>()?;
         drop(embree);
+        let oracle =
+            oracle::render_views(&scene, &cams, analyses[0].closed, a.max_brute_work, &pb)?;
         let tris = scene.triangles();
         for (i, (v, c)) in cams.iter().enumerate() {
-            if *v == View::Base {
+            if v == "base" || !View::ALL.iter().any(|b| b.name() == v) {
                 render::hitbuffer::save_png(
                     &render::hitbuffer::shade(&refs[i], &tris, c.forward),
                     &img_dir.join(format!(
                         "{}_{}_embree.png",
                         file_safe(&scene.name),
-                        v.name()
+                        file_safe(v)
                     )),
                 )?;
             }
@@ -278,11 +350,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 break 'scenes;
             }
             pb.set_message(format!("{} / {} (validate)", scene.name, m.name()));
-            let base_row = |view: &View| Row {
+            let base_row = |view: &str| Row {
                 scene: scene.name.clone(),
                 scene_label: sc.label.clone(),
                 triangles: scene.triangle_count(),
-                view: view.name().into(),
+                view: view.into(),
                 width: w,
                 height: h,
                 method: m.name(),
@@ -321,6 +393,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 }
             };
             let mut slot = Slot {
+                method: *m,
                 rows: Vec::new(),
                 frame_ms: Vec::new(),
                 samples: Vec::new(),
@@ -348,6 +421,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     let hb = prepared.render(cam)?;
                     frame_ms = t0.elapsed().as_secs_f64() * 1e3;
                     let c = compare(&hb, &refs[i]);
+                    r.oracle = Some(oracle.figures(i, &hb));
                     r.coverage = hb.coverage();
                     r.non_finite = hb.non_finite();
                     r.errors = c.errors;
@@ -358,11 +432,11 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.max_rel_t_err = c.max_rel_t_err;
                     r.rms_rel_t_err = c.rms_rel_t_err;
                     r.plan_use = Some(prepared.plan_use());
-                    if *v == View::Base && c.errors + c.ties() > 0 {
+                    if v == "base" && c.errors + c.ties() > 0 {
                         let p = img_dir.join(format!(
                             "{}_{}_{}_diff.png",
                             file_safe(&scene.name),
-                            v.name(),
+                            v,
                             file_safe(&m.name())
                         ));
                         render::hitbuffer::save_png(
@@ -477,14 +551,94 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     p.round_medians_ms = m;
                 }
             }
-            slot.renderer = None;
         }
+        // Phase 4: the secondary ray workloads of each view, on the prepared casters.
+        if !INTERRUPTED.load(Ordering::SeqCst) && !wl_methods.is_empty() {
+            for (i, (v, cam)) in cams.iter().enumerate() {
+                let view = v.as_str();
+                if wl.contains(&render::workload::Workload::Primary) {
+                    res.workloads.extend(workload_rows::primary_rows(
+                        &res.rows,
+                        &wl_methods,
+                        &scene.name,
+                        view,
+                    ));
+                }
+                let view_wanted = if a.workload_views.is_empty() {
+                    !scale_light || view == "base"
+                } else {
+                    a.workload_views.iter().any(|x| x == view)
+                };
+                if secondary.is_empty() || !view_wanted {
+                    continue;
+                }
+                let ws: Vec<render::workload::WorkloadRays> = secondary
+                    .iter()
+                    .map(|&k| {
+                        render::workload::generate_from_hits(
+                            &scene,
+                            cam,
+                            &refs[i],
+                            k,
+                            a.workload_seed,
+                        )
+                    })
+                    .collect::<Result<_>>()?;
+                let mut casters: Vec<workload_rows::Caster> = slots
+                    .iter_mut()
+                    .filter(|s| wl_methods.contains(&s.method))
+                    .filter_map(|s| {
+                        let method = s.method;
+                        s.renderer.as_mut().map(|r| workload_rows::Caster {
+                            method,
+                            renderer: r.as_mut(),
+                        })
+                    })
+                    .collect();
+                let mut reference = Method::Embree.prepare(&scene)?;
+                let rows = workload_rows::run_view(
+                    &scene.name,
+                    view,
+                    &ws,
+                    &mut casters,
+                    reference.as_mut(),
+                    a.rounds,
+                    a.warmup,
+                    a.reps,
+                    &|m| pb.set_message(m),
+                );
+                res.workloads.extend(rows);
+                // What the AO workload means, from Embree's trace, for the base view.
+                if view == "base" {
+                    if let Some(ao) = ws
+                        .iter()
+                        .find(|w| w.workload == render::workload::Workload::Ao)
+                    {
+                        let traced = reference.trace(&ao.rays, ao.query)?;
+                        render::workload_image::workload_image(ao, &traced)
+                            .save(img_dir.join(format!(
+                                "{}_{}_ao.png",
+                                file_safe(&scene.name),
+                                view
+                            )))
+                            .with_context(|| {
+                                format!("{}: cannot write the AO image", img_dir.display())
+                            })?;
+                    }
+                }
+                if INTERRUPTED.load(Ordering::SeqCst) {
+                    res.interrupted = true;
+                    break;
+                }
+            }
+        }
+        drop(slots);
         for (i, (v, _)) in cams.iter().enumerate() {
-            let autos = auto_picks(&res.rows, &scene.name, v.name(), &analyses[i]);
+            let autos = auto_picks(&res.rows, &scene.name, v, &analyses[i]);
             if let Some(p) = res
                 .plans
                 .iter_mut()
-                .find(|p| p.scene == scene.name && p.view == v.name())
+                .find(|p| p.scene == scene.name && p.view == *v)
             {
                 p.auto = autos;
             }
@@ -504,12 +658,39 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             }
             pb.set_message(format!("stress {}", case.name));
             res.stress.extend(render::stress::run_case(&case, &methods));
+            pb.inc(1);
         }
     }
     pb.finish_and_clear();
     write_all(&res, &a.out)?;
-    eprintln!("wrote {}", a.out.join("REPORT.md").display());
+    println!("{}", markdown::headline(&res));
+    eprintln!(
+        "wrote {} ({} elapsed)",
+        a.out.join("REPORT.md").display(),
+        crate::progress::fmt_duration(pb.elapsed())
+    );
     Ok(())
+}
+
+/// Steps of the progress display: one per scene and method, per sweep point, and per
+/// stress case.
+fn progress_steps(a: &ReportArgs, scenes: usize, methods: &[Method]) -> u64 {
+    let mut sweep_levels = 0;
+    let mut n = 1000usize;
+    while n <= a.sweep_max {
+        sweep_levels += 1;
+        n *= 10;
+    }
+    let sweep_methods = methods
+        .iter()
+        .filter(|m| SWEEP_METHODS.contains(&m.name().as_str()))
+        .count();
+    let stress = if a.no_stress {
+        0
+    } else {
+        render::stress::case_names().len()
+    };
+    (scenes * methods.len() + sweep_levels * sweep_methods + stress) as u64
 }
 
 /// Methods of the scaling sweep: the reference and the fastest-expected of each family.
@@ -530,7 +711,7 @@ fn sweep(
     methods: &[Method],
     w: u32,
     h: u32,
-    pb: &ProgressBar,
+    pb: &Progress,
     plan_on: bool,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::new();
@@ -554,6 +735,7 @@ fn sweep(
                 Ok(p) => p,
                 Err(e) => {
                     pb.println(format!("sweep: {} on {}: {e:#}", m.name(), scene.name));
+                    pb.inc(1);
                     continue;
                 }
             };
@@ -582,6 +764,7 @@ fn sweep(
                 build_ms,
                 errors,
             });
+            pb.inc(1);
         }
         n *= 10;
     }
@@ -623,6 +806,7 @@ fn plan_off_check(
 /// row index) that validated, the frame time of each from the validation render, and
 /// the samples the rounds gather (plan on, and plan off for `--plan both`).
 struct Slot {
+    method: Method,
     rows: Vec<(usize, usize)>,
     frame_ms: Vec<f64>,
     samples: Vec<rounds::RoundSamples>,

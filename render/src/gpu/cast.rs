@@ -40,6 +40,8 @@ use accel::{StructureKind, Triangles};
 use anyhow::{bail, Context, Result};
 use std::time::Instant;
 
+pub mod rays;
+
 /// The structures with a GPU kernel, in report order (`bvh-obvhs` has no layout of ours).
 pub const STRUCTURES: [StructureKind; 6] = [
     StructureKind::Brute,
@@ -179,6 +181,9 @@ pub struct CastOptions {
     pub count_visits: bool,
     /// Which pixel each invocation casts ([`PixelOrder`]); same image either way.
     pub pixel_order: PixelOrder,
+    /// Ray-buffer traces: at most this many rays per dispatch (`None`: what one storage
+    /// binding holds). Smaller values are for tests of the split.
+    pub max_rays_per_dispatch: Option<u32>,
 }
 
 impl Default for CastOptions {
@@ -189,6 +194,7 @@ impl Default for CastOptions {
             isect: Isect::MollerTrumbore,
             count_visits: false,
             pixel_order: PixelOrder::RowMajor,
+            max_rays_per_dispatch: None,
         }
     }
 }
@@ -224,6 +230,7 @@ pub struct GpuCastRenderer {
     last_overflows: u32,
     last_cuts: u32,
     last_visits: Visits,
+    rays: rays::RayState,
 }
 
 /// Totals of the last frame in the visit-counting mode ([`CastOptions::count_visits`]).
@@ -413,6 +420,7 @@ impl GpuCastRenderer {
             last_overflows: 0,
             last_cuts: 0,
             last_visits: Visits::default(),
+            rays: Default::default(),
         })
     }
 
@@ -662,6 +670,24 @@ impl Renderer for GpuCastRenderer {
             return Err(e.into());
         }
         Ok(ft.timings)
+    }
+
+    fn trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+    ) -> Result<crate::rays::Traced> {
+        self.trace_rays(rays, query)
+    }
+
+    fn time_trace(
+        &mut self,
+        rays: &crate::rays::RayBuffer,
+        query: accel::intersect::Query,
+        warmup: usize,
+        reps: usize,
+    ) -> Result<Timings> {
+        self.time_trace_rays(rays, query, warmup, reps)
     }
 
     fn build_info(&self) -> BuildInfo {

@@ -59,9 +59,14 @@ fn trace(ray: Ray) -> Hit {
                 cur = first + 1u;
                 continue;
             }
-        } else if !test_leaf(first, node_count(n.packed), ray, &best) {
-            loop_cut = true;
-            return best;
+        } else {
+            if !test_leaf(first, node_count(n.packed), ray, &best) {
+                loop_cut = true;
+                return best;
+            }
+            if found_any(best) {
+                return best;
+            }
         }
         // Pop the next node that ray_box(.., prune_t(best.t)) would still accept: its
         // box passed with a larger t_max when pushed, so that test is `entry <= pop_limit`.

@@ -99,6 +99,9 @@ fn trace(ray: Ray) -> Hit {
                 let b = firstLeadingBit(tri_hits);
                 tri_hits &= ~(1u << b);
                 test_triangle(prims[n.prim_base + b], ray, &best);
+                if found_any(best) {
+                    return best;
+                }
             }
             if tri_hits != 0u {
                 loop_cut = true;

@@ -28,6 +28,9 @@ fn trace(ray: Ray) -> Hit {
             var c = node.first;
             for (; c < end; c++) {
                 test_triangle(nodes[c].first, ray, &best);
+                if ANY_HIT == 1u && best.prim != NONE_ID {
+                    return best;
+                }
             }
             if c < end {
                 loop_cut = true;
