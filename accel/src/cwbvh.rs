@@ -47,7 +47,10 @@
 //! the upper bound the smallest `q` whose decoded value is `>=` its exact maximum, both
 //! found by evaluating the decode itself. So every decoded box contains its child's
 //! exact box, which contains its triangles' vertices: a box never excludes a point of
-//! its triangles (tested on the built-in scenes and random triangles). The ray/box
+//! its triangles (tested on the built-in scenes and random triangles). The exact boxes
+//! are first grown by 4 ulps of their largest coordinate (`padded`): the watertight
+//! test can report a self-hit that far outside a triangle's box (an AO ray with
+//! `t_min = 0` leaving a flat wall), which brute force keeps. The ray/box
 //! test on the decoded box is the shared conservative [`ray_box`].
 //!
 //! **Build.** The project's BVH2 ([`crate::bvh::Bvh`], obvhs PLOC with our boxes and
@@ -215,6 +218,18 @@ fn quantize_hi(p: f32, s: f32, x: f32) -> u8 {
         q -= 1;
     }
     q
+}
+
+/// A child's box grown by 4 ulps of its largest coordinate magnitude on every side.
+/// The watertight test works on `vertex - origin` in f32, so near a ray origin lying
+/// within rounding of a triangle's plane it can report a (self-)hit a fraction of an
+/// ulp of the coordinates outside the triangle's box (AO rays with `t_min = 0` leaving
+/// a wall). A BVH2's boxes are usually larger than that by luck; a leaf slot of one
+/// flat wall is not, so its box gets the margin explicitly.
+fn padded(b: &Aabb) -> Aabb {
+    let m = b.min.abs().max(b.max.abs()).max_element();
+    let pad = 4.0 * (f32::from_bits(m.to_bits() + 1) - m).max(f32::MIN_POSITIVE);
+    Aabb::new(b.min - Vec3::splat(pad), b.max + Vec3::splat(pad))
 }
 
 /// The binary tree the collapse works on: the BVH2 with its big leaves split.
@@ -420,17 +435,21 @@ impl Emit<'_> {
     fn node(&mut self, at: usize, b: usize, depth: u32) {
         self.depth = self.depth.max(depth);
         let kids = self.bin.collapse(b);
-        let bounds = kids
+        let boxes: Vec<Aabb> = kids
             .iter()
-            .fold(Aabb::EMPTY, |acc, &k| acc.union(&self.bin.nodes[k].bounds));
+            .map(|&k| padded(&self.bin.nodes[k].bounds))
+            .collect();
+        let bounds = boxes.iter().fold(Aabb::EMPTY, |acc, b| acc.union(b));
         let centroids: Vec<Vec3> = kids
             .iter()
             .map(|&k| self.bin.nodes[k].bounds.center())
             .collect();
         let slot_of = assign_slots(&centroids, bounds.center());
         let mut by_slot = [usize::MAX; WIDTH];
+        let mut box_of = [Aabb::EMPTY; WIDTH];
         for (c, &s) in slot_of[..kids.len()].iter().enumerate() {
             by_slot[s] = kids[c];
+            box_of[s] = boxes[c];
         }
         let p = bounds.min;
         let e = [
@@ -455,12 +474,13 @@ impl Emit<'_> {
                 continue;
             }
             let kb = &self.bin.nodes[k];
-            n.qlo_x[slot] = quantize_lo(p.x, s[0], kb.bounds.min.x);
-            n.qlo_y[slot] = quantize_lo(p.y, s[1], kb.bounds.min.y);
-            n.qlo_z[slot] = quantize_lo(p.z, s[2], kb.bounds.min.z);
-            n.qhi_x[slot] = quantize_hi(p.x, s[0], kb.bounds.max.x);
-            n.qhi_y[slot] = quantize_hi(p.y, s[1], kb.bounds.max.y);
-            n.qhi_z[slot] = quantize_hi(p.z, s[2], kb.bounds.max.z);
+            let bx = &box_of[slot];
+            n.qlo_x[slot] = quantize_lo(p.x, s[0], bx.min.x);
+            n.qlo_y[slot] = quantize_lo(p.y, s[1], bx.min.y);
+            n.qlo_z[slot] = quantize_lo(p.z, s[2], bx.min.z);
+            n.qhi_x[slot] = quantize_hi(p.x, s[0], bx.max.x);
+            n.qhi_y[slot] = quantize_hi(p.y, s[1], bx.max.y);
+            n.qhi_z[slot] = quantize_hi(p.z, s[2], bx.max.z);
             if kb.count > MAX_LEAF_TRIS {
                 n.imask |= 1 << slot;
                 n.child_meta[slot] = internal_meta(slot);
