@@ -18,10 +18,12 @@ pub enum StructureKind {
     Bvh4,
     /// The same with 8-wide nodes.
     Bvh8,
+    /// The compressed 8-wide BVH of Ylitie et al. 2017 (`cwbvh`), its own GPU layout.
+    Cwbvh,
 }
 
 impl StructureKind {
-    pub const ALL: [StructureKind; 8] = [
+    pub const ALL: [StructureKind; 9] = [
         StructureKind::Brute,
         StructureKind::OctreeSeed,
         StructureKind::Octree,
@@ -30,6 +32,7 @@ impl StructureKind {
         StructureKind::BvhObvhs,
         StructureKind::Bvh4,
         StructureKind::Bvh8,
+        StructureKind::Cwbvh,
     ];
     pub fn name(&self) -> &'static str {
         match self {
@@ -41,12 +44,13 @@ impl StructureKind {
             StructureKind::BvhObvhs => "bvh-obvhs",
             StructureKind::Bvh4 => "bvh4",
             StructureKind::Bvh8 => "bvh8",
+            StructureKind::Cwbvh => "cwbvh",
         }
     }
     pub fn parse(s: &str) -> Option<StructureKind> {
         Self::ALL.into_iter().find(|k| k.name() == s)
     }
-    /// Structures stored in the shared flat layout (and so traversable on the GPU).
+    /// Structures stored in the shared flat layout (`cwbvh` has its own wide layout).
     pub fn has_flat_layout(&self) -> bool {
         !matches!(
             self,
@@ -54,6 +58,7 @@ impl StructureKind {
                 | StructureKind::BvhObvhs
                 | StructureKind::Bvh4
                 | StructureKind::Bvh8
+                | StructureKind::Cwbvh
         )
     }
 }
@@ -81,6 +86,10 @@ pub trait Accel: Send + Sync {
     }
     /// The shared flat layout, where the structure has one.
     fn flat(&self) -> Option<&FlatTree>;
+    /// The compressed wide layout (`cwbvh` only, [`crate::cwbvh`]).
+    fn wide(&self) -> Option<&crate::cwbvh::CwTree> {
+        None
+    }
     fn stats(&self) -> &BuildStats;
 }
 
@@ -95,5 +104,6 @@ pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
         StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
         StructureKind::Bvh4 => Box::new(crate::wide_bvh::Bvh4::build(tris)),
         StructureKind::Bvh8 => Box::new(crate::wide_bvh::Bvh8::build(tris)),
+        StructureKind::Cwbvh => Box::new(crate::cwbvh::Cwbvh::build(tris)),
     }
 }

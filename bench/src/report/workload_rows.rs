@@ -15,12 +15,14 @@ use serde::{Deserialize, Serialize};
 /// The casters traced on every workload when `--workload-methods` is not given: the
 /// reference and one row per structure family on each side (brute force is left out:
 /// it is all triangle tests whatever the rays).
-pub const DEFAULT_METHODS: [&str; 8] = [
+pub const DEFAULT_METHODS: [&str; 10] = [
     "embree",
     "cpu-cast:bvh",
+    "cpu-cast:bvh8",
     "cpu-cast:kdtree",
     "cpu-cast:octree",
     "gpu-cast:bvh",
+    "gpu-cast:cwbvh",
     "gpu-cast:kdtree",
     "gpu-cast:octree",
     "gpu-cast:octree-seed",
