@@ -1,5 +1,6 @@
 //! Subcommands: render, validate, scenes, methods, build.
 
+use crate::args::parse_size;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use render::workload::Workload;
@@ -118,24 +119,6 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
-}
-
-pub fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .with_context(|| format!("--size '{s}': expected WxH, e.g. 1920x1080"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .with_context(|| format!("--size '{s}': bad width"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .with_context(|| format!("--size '{s}': bad height"))?;
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        bail!("--size '{s}': width and height must be 1..16384");
-    }
-    Ok((w, h))
 }
 
 fn scene_of(s: &SceneArgs, assets: Option<&std::path::Path>) -> Result<render::Scene> {

@@ -1,5 +1,6 @@
 //! `bench`: the command-line program of the workspace.
 
+mod args;
 mod build_table;
 mod camera_flags;
 mod cli;

@@ -117,7 +117,7 @@ pub fn breaks(rows: &[StressRow]) -> String {
 }
 
 pub fn run(args: &StressArgs) -> Result<()> {
-    let (w, h) = crate::cli::parse_size(&args.size)?;
+    let (w, h) = crate::args::parse_size(&args.size)?;
     let methods: Vec<Method> = match &args.methods {
         Some(list) => list
             .split(',')

@@ -181,7 +181,7 @@ pub fn generate_all(
 
 pub fn run(args: &WorkloadArgs, assets: Option<&std::path::Path>) -> Result<()> {
     let scene = load_scene(&args.scene, assets)?;
-    let (w, h) = crate::cli::parse_size(&args.size)?;
+    let (w, h) = crate::args::parse_size(&args.size)?;
     let view = View::parse(&args.view)
         .ok_or_else(|| anyhow::anyhow!("--view '{}': expected base or zoom50", args.view))?;
     let cam = camera_for(&scene, view, w, h);

@@ -189,7 +189,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
     if a.rounds == 0 {
         anyhow::bail!("--rounds must be at least 1");
     }
-    let size = a.size.as_deref().map(crate::cli::parse_size).transpose()?;
+    let size = a.size.as_deref().map(crate::args::parse_size).transpose()?;
     let gpu_is_cpu = render::gpu::GpuContext::shared()
         .map(|c| c.is_cpu_emulated())
         .unwrap_or(true);
@@ -649,7 +649,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         res.interrupted = INTERRUPTED.load(Ordering::SeqCst);
     }
     if !res.interrupted && !a.no_stress {
-        let (sw, sh) = crate::cli::parse_size(&a.stress_size)?;
+        let (sw, sh) = crate::args::parse_size(&a.stress_size)?;
         res.stress_size = a.stress_size.clone();
         for case in render::stress::cases(sw, sh) {
             if INTERRUPTED.load(Ordering::SeqCst) {

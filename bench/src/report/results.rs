@@ -193,7 +193,7 @@ pub struct Results {
     pub plans: Vec<PlanRow>,
     /// The ray workloads: per scene, view, workload and method (`report::workload_rows`).
     #[serde(default)]
-    pub workloads: Vec<super::workload_rows::WorkloadRow>,
+    pub workloads: Vec<WorkloadRow>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -309,4 +309,42 @@ pub fn summary(xs: &[f64]) -> (f64, f64, f64, f64) {
         }
     };
     (at(0.5), v[0], v[v.len() - 1], at(0.75) - at(0.25))
+}
+
+/// One method on one workload of one scene and view (`report::workload_rows`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct WorkloadRow {
+    pub scene: String,
+    pub view: String,
+    pub workload: String,
+    /// "closest" or "any".
+    pub query: String,
+    pub method: String,
+    pub gpu: bool,
+    /// Rays traced (what Mrays/s counts).
+    pub rays: usize,
+    /// "ok", or why there is no figure.
+    pub status: String,
+    pub median_ms: f64,
+    pub mrays_per_s: f64,
+    pub round_medians_ms: Vec<f64>,
+    pub round_spread: f64,
+    pub clock: String,
+    pub gpu_clock_mhz: Option<f64>,
+    pub discarded_samples: usize,
+    pub build_ms: f64,
+    /// Against Embree: errors (a different hit/miss, or a different triangle at a
+    /// different distance), of which cracks at edges, and ties (counted apart).
+    pub errors: usize,
+    pub errors_at_edges: usize,
+    pub ties: usize,
+    /// Rays whose closest hit is their own origin triangle, by the method and by Embree.
+    pub self_intersections: usize,
+    pub reference_self_intersections: usize,
+}
+
+impl WorkloadRow {
+    pub fn ok(&self) -> bool {
+        self.status == "ok"
+    }
 }

@@ -5,12 +5,11 @@
 //! primary rows (`report::rounds`). The `primary` workload is the report's main rows
 //! (the same rays, through the camera path): its figures are taken from there.
 
-use super::results::Row;
+use super::results::{Row, WorkloadRow};
 use super::rounds;
 use anyhow::Result;
 use render::workload::{Workload, WorkloadRays};
 use render::{Method, Renderer};
-use serde::{Deserialize, Serialize};
 
 /// The casters traced on every workload when `--workload-methods` is not given: the
 /// reference and one row per structure family on each side (brute force is left out:
@@ -27,44 +26,6 @@ pub const DEFAULT_METHODS: [&str; 10] = [
     "gpu-cast:octree",
     "gpu-cast:octree-seed",
 ];
-
-/// One method on one workload of one scene and view.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct WorkloadRow {
-    pub scene: String,
-    pub view: String,
-    pub workload: String,
-    /// "closest" or "any".
-    pub query: String,
-    pub method: String,
-    pub gpu: bool,
-    /// Rays traced (what Mrays/s counts).
-    pub rays: usize,
-    /// "ok", or why there is no figure.
-    pub status: String,
-    pub median_ms: f64,
-    pub mrays_per_s: f64,
-    pub round_medians_ms: Vec<f64>,
-    pub round_spread: f64,
-    pub clock: String,
-    pub gpu_clock_mhz: Option<f64>,
-    pub discarded_samples: usize,
-    pub build_ms: f64,
-    /// Against Embree: errors (a different hit/miss, or a different triangle at a
-    /// different distance), of which cracks at edges, and ties (counted apart).
-    pub errors: usize,
-    pub errors_at_edges: usize,
-    pub ties: usize,
-    /// Rays whose closest hit is their own origin triangle, by the method and by Embree.
-    pub self_intersections: usize,
-    pub reference_self_intersections: usize,
-}
-
-impl WorkloadRow {
-    pub fn ok(&self) -> bool {
-        self.status == "ok"
-    }
-}
 
 /// Workload rows of `primary` from the main rows of the same scene and view.
 pub fn primary_rows(rows: &[Row], methods: &[Method], scene: &str, view: &str) -> Vec<WorkloadRow> {

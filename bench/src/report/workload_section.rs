@@ -1,7 +1,7 @@
 //! REPORT.md's section on the ray workloads (`report::workload_rows`).
 
-use super::results::Results;
-use super::workload_rows::{coherence_ratio, WorkloadRow};
+use super::results::{Results, WorkloadRow};
+use super::workload_rows::coherence_ratio;
 use std::fmt::Write;
 
 const ORDER: [&str; 5] = ["primary", "shadow", "ao", "diffuse", "random"];

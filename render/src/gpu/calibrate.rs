@@ -6,7 +6,7 @@
 
 use super::buffers;
 use super::shader::set_u32_const;
-use super::timing::GpuTimer;
+use super::timer::GpuTimer;
 use super::GpuContext;
 use anyhow::Result;
 use std::sync::OnceLock;

@@ -10,6 +10,7 @@ pub mod clock;
 pub mod context;
 pub mod shader;
 pub mod status;
+pub mod timer;
 pub mod timing;
 
 pub use context::GpuContext;
