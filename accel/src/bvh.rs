@@ -130,47 +130,7 @@ impl Default for BvhParams {
     }
 }
 
-/// obvhs's tree and how its primitives map to triangles.
-pub struct ObvhsTree {
-    pub bvh: Bvh2,
-    /// `None`: obvhs primitive `p` (a value of `bvh.primitive_indices`) is triangle `p`.
-    /// `Some`: triangles with bit-identical boxes were merged into one primitive.
-    pub groups: Option<BoxGroups>,
-}
-
-/// Triangles grouped by bit-identical bounding box: group `g` holds
-/// `ids[start[g]..start[g + 1]]`, ascending. PLOC pairs only mutual nearest
-/// neighbours, and among identical boxes every candidate ties, so k copies of a box
-/// merge about one pair per pass: depth ~k and O(n*k) build time (10,000 coincident
-/// triangles took 16 s). One primitive per distinct box avoids that.
-#[derive(Clone, Debug, Default)]
-pub struct BoxGroups {
-    pub start: Vec<u32>,
-    pub ids: Vec<u32>,
-}
-
-impl ObvhsTree {
-    /// Calls `f` with every triangle id of obvhs primitive `prim`.
-    #[inline(always)]
-    pub fn for_each_triangle(&self, prim: u32, mut f: impl FnMut(u32)) {
-        match &self.groups {
-            None => f(prim),
-            Some(g) => {
-                let range = g.start[prim as usize] as usize..g.start[prim as usize + 1] as usize;
-                for &id in &g.ids[range] {
-                    f(id);
-                }
-            }
-        }
-    }
-
-    pub(crate) fn triangle_count(&self, prim: u32) -> u32 {
-        match &self.groups {
-            None => 1,
-            Some(g) => g.start[prim as usize + 1] - g.start[prim as usize],
-        }
-    }
-}
+pub use crate::obvhs_tree::{BoxGroups, ObvhsTree};
 
 /// FxHash-style hasher for the box keys (std's SipHash is several times slower here).
 #[derive(Default)]
@@ -1202,7 +1162,7 @@ mod tests {
         // The registry builds the same structures.
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         for kind in [StructureKind::Bvh, StructureKind::BvhObvhs] {
-            let a = crate::structure::build(kind, &tris);
+            let a = crate::registry::build(kind, &tris);
             assert_eq!(a.kind(), kind);
             assert_eq!(a.flat().is_some(), kind.has_flat_layout());
             for ray in rays(&mut rng, &tris, &tris.bounds(), 200) {

@@ -9,9 +9,9 @@
 //! `split_at_mut` slices. Boxes are unions of our own triangle boxes, computed on
 //! the way back up.
 
-use crate::bvh::ObvhsTree;
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
+use crate::obvhs_tree::ObvhsTree;
 
 /// Subtrees with fewer triangles than this are converted on the calling thread.
 const SERIAL_BELOW: u32 = 2048;

@@ -398,7 +398,7 @@ mod tests {
     #[test]
     fn wired_into_structure_build() {
         let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16);
-        let a = crate::structure::build(StructureKind::Octree, &tris);
+        let a = crate::registry::build(StructureKind::Octree, &tris);
         assert_eq!(a.kind(), StructureKind::Octree);
         a.flat()
             .unwrap()

@@ -416,7 +416,7 @@ mod tests {
     #[test]
     fn wired_into_structure_build() {
         let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16);
-        let a = crate::structure::build(StructureKind::OctreeSeed, &tris);
+        let a = crate::registry::build(StructureKind::OctreeSeed, &tris);
         assert_eq!(a.kind(), StructureKind::OctreeSeed);
         a.flat()
             .unwrap()

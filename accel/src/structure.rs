@@ -87,23 +87,8 @@ pub trait Accel: Send + Sync {
     /// The shared flat layout, where the structure has one.
     fn flat(&self) -> Option<&FlatTree>;
     /// The compressed wide layout (`cwbvh` only, [`crate::cwbvh`]).
-    fn wide(&self) -> Option<&crate::cwbvh::CwTree> {
+    fn wide(&self) -> Option<&crate::cwbvh_layout::CwTree> {
         None
     }
     fn stats(&self) -> &BuildStats;
-}
-
-/// Builds `kind` over `tris` with its default parameters.
-pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
-    match kind {
-        StructureKind::Brute => Box::new(crate::brute::Brute::build(tris)),
-        StructureKind::Bvh => Box::new(crate::bvh::Bvh::build(tris)),
-        StructureKind::BvhObvhs => Box::new(crate::bvh::BvhObvhs::build(tris)),
-        StructureKind::OctreeSeed => Box::new(crate::octree_seed::OctreeSeed::build(tris)),
-        StructureKind::Octree => Box::new(crate::octree::Octree::build(tris)),
-        StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
-        StructureKind::Bvh4 => Box::new(crate::wide_bvh::Bvh4::build(tris)),
-        StructureKind::Bvh8 => Box::new(crate::wide_bvh::Bvh8::build(tris)),
-        StructureKind::Cwbvh => Box::new(crate::cwbvh::Cwbvh::build(tris)),
-    }
 }

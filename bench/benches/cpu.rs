@@ -6,7 +6,8 @@
 //!   cargo bench -p bench --bench cpu -- --warm-up-time 1 --measurement-time 3
 
 use accel::intersect::Isect;
-use accel::structure::{build, StructureKind};
+use accel::registry::build;
+use accel::structure::StructureKind;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use render::{camera_for, View};
 use std::hint::black_box;

@@ -2,7 +2,8 @@
 //! statistics and its build rate against Embree's.
 
 use accel::bvh::{Bvh, BvhParams, BvhPreset, DEFAULT_PRESET};
-use accel::structure::{build, Accel, StructureKind};
+use accel::registry::build;
+use accel::structure::{Accel, StructureKind};
 use accel::BuildStats;
 use anyhow::Result;
 use std::time::Instant;

@@ -123,7 +123,7 @@ enum Cmd {
 
 fn scene_of(s: &SceneArgs, assets: Option<&std::path::Path>) -> Result<render::Scene> {
     Ok(match &s.obj {
-        Some(p) => render::scene::load_file(p, &file_stem(p))?,
+        Some(p) => render::scene_load::load_file(p, &file_stem(p))?,
         None => load_scene(&s.scene, assets)?,
     })
 }
@@ -159,7 +159,7 @@ pub fn run() -> Result<()> {
     match cli.cmd {
         Cmd::Build { scene, obj, json } => {
             let scene = match &obj {
-                Some(p) => render::scene::load_file(p, &file_stem(p))?,
+                Some(p) => render::scene_load::load_file(p, &file_stem(p))?,
                 None => load_scene(&scene, assets)?,
             };
             eprintln!("{}", scene.summary());
@@ -222,11 +222,11 @@ pub fn run() -> Result<()> {
                     s.triangle_count()
                 );
             }
-            match render::scene::find_assets(assets) {
+            match render::scene_load::find_assets(assets) {
                 Some(dir) => {
                     println!("assets in {}:", dir.display());
-                    for (name, file) in render::scene::ASSET_MODELS {
-                        match render::scene::load_file(&dir.join(file), name) {
+                    for (name, file) in render::scene_load::ASSET_MODELS {
+                        match render::scene_load::load_file(&dir.join(file), name) {
                             Ok(s) => println!(
                                 "  {:<22} {:>9} triangles   {}",
                                 name,

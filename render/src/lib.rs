@@ -20,6 +20,7 @@ pub mod ray_compare;
 pub mod ray_offset;
 pub mod rays;
 pub mod scene;
+pub mod scene_load;
 pub mod stress;
 pub mod workload;
 pub mod workload_image;
@@ -27,7 +28,8 @@ pub mod workload_image;
 pub use camera::{Camera, View};
 pub use hitbuffer::{compare, Comparison, HitBuffer};
 pub use methods::{Method, Renderer};
-pub use scene::{load_scene, Scene};
+pub use scene::Scene;
+pub use scene_load::load_scene;
 
 /// The camera of a scene for a view and size (one place, so every method uses the same).
 pub fn camera_for(scene: &Scene, view: View, width: u32, height: u32) -> Camera {

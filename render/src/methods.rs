@@ -147,7 +147,7 @@ impl Method {
             Method::CpuCast(kind, isect) => {
                 let tris = scene.triangles();
                 let t0 = Instant::now();
-                let accel = accel::structure::build(kind, &tris);
+                let accel = accel::registry::build(kind, &tris);
                 let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
                 Box::new(CpuCastRenderer {
                     tris,

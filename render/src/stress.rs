@@ -459,8 +459,8 @@ pub fn build_case(name: &str, w: u32, h: u32) -> Option<StressCase> {
             )
         }
         "teapot_in_stadium" => {
-            crate::scene::find_assets(None)?;
-            let s = crate::scene::load_scene("teapot_in_stadium", None).ok()?;
+            crate::scene_load::find_assets(None)?;
+            let s = crate::scene_load::load_scene("teapot_in_stadium", None).ok()?;
             let cams = crate::camera::View::ALL
                 .iter()
                 .map(|&v| crate::camera_for(&s, v, w, h))

@@ -16,7 +16,7 @@ pub fn builtin_scenes() -> Vec<Scene> {
 
 /// The real models when the assets folder exists (else empty).
 pub fn asset_scenes(names: &[&str]) -> Vec<Scene> {
-    if render::scene::find_assets(None).is_none() {
+    if render::scene_load::find_assets(None).is_none() {
         eprintln!("assets folder not found: real-model checks skipped");
         return Vec::new();
     }

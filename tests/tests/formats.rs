@@ -4,7 +4,8 @@
 //! file and the problem; faces with fewer than 3 vertices are skipped and counted.
 
 use base64::Engine as _;
-use render::scene::{load_file, SceneError};
+use render::scene::SceneError;
+use render::scene_load::load_file;
 use render::Scene;
 use std::path::PathBuf;
 

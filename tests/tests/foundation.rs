@@ -17,7 +17,7 @@ fn write_obj(name: &str, text: &str) -> std::path::PathBuf {
 }
 
 fn load(p: &std::path::Path) -> Result<render::Scene, SceneError> {
-    render::scene::load_obj(p, "t")
+    render::scene_load::load_obj(p, "t")
 }
 
 #[test]

@@ -147,7 +147,7 @@ fn zero_direction_components_on_split_planes() {
             let mut gpu = Method::GpuCast(k, accel::intersect::Isect::MollerTrumbore)
                 .prepare(&scene)
                 .unwrap();
-            let built = render::accel::structure::build(k, &tris);
+            let built = render::accel::registry::build(k, &tris);
             let nodes = built.flat().map(|f| f.nodes.clone()).unwrap_or_default();
             let mut on_plane = 0;
             for dist in [2.2, 1.1] {

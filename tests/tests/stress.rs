@@ -24,7 +24,7 @@ fn methods() -> Vec<Method> {
 fn every_case_builds_with_cameras_of_at_least_the_size() {
     let names = stress::case_names();
     let cases = stress::cases(SW, SH);
-    let assets = render::scene::find_assets(None).is_some();
+    let assets = render::scene_load::find_assets(None).is_some();
     assert_eq!(cases.len(), names.len() - usize::from(!assets));
     for c in &cases {
         assert!(c.scene.triangle_count() > 0, "{}", c.name);

@@ -58,7 +58,7 @@ fn rays_through_shared_edges_never_slip_through() {
     let arrays = pos.iter().map(|p| p.to_array()).collect();
     let scene = render::Scene::from_mesh("fan", "test", arrays, idx).unwrap();
     let tris: Triangles = scene.triangles();
-    let brute = accel::structure::build(accel::StructureKind::Brute, &tris);
+    let brute = accel::registry::build(accel::StructureKind::Brute, &tris);
     let (mut rays, mut wt_miss, mut mt_miss) = (0, 0, 0);
     for k in 0..48usize {
         // the spoke between triangles k-1 and k: from the centre to outer vertex k+1

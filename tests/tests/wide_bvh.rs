@@ -85,10 +85,10 @@ fn wide_bvhs_equal_brute_force_on_random_rays() {
     let scene = render::load_scene("knot:3000", None).unwrap();
     let tris: Triangles = scene.triangles();
     let b = tris.bounds();
-    let brute = accel::structure::build(StructureKind::Brute, &tris);
+    let brute = accel::registry::build(StructureKind::Brute, &tris);
     let wide: Vec<Box<dyn Accel>> = WIDE
         .iter()
-        .map(|&k| accel::structure::build(k, &tris))
+        .map(|&k| accel::registry::build(k, &tris))
         .collect();
     let mut s = 0x9e37_79b9_7f4a_7c15u64;
     let mut rnd = move || {

@@ -436,7 +436,7 @@ fn ray_kernels_are_valid_and_ray_in_matches_ray_entry() {
 #[test]
 fn any_hit_stops_at_the_first_hit() {
     use render::accel::intersect::{Isect, Ray};
-    use render::accel::{structure, StructureKind};
+    use render::accel::StructureKind;
     let quad = |z: f32| [[-1.0, -1.0, z], [1.0, -1.0, z], [0.0, 1.0, z]];
     let mut positions = quad(-5.0).to_vec();
     positions.extend(quad(-2.0));
@@ -444,7 +444,7 @@ fn any_hit_stops_at_the_first_hit() {
     let tris = scene.triangles();
     let ray = Ray::new(glam::Vec3::ZERO, glam::Vec3::new(0.0, 0.0, -1.0));
     for isect in Isect::ALL {
-        let b = structure::build(StructureKind::Brute, &tris);
+        let b = render::accel::registry::build(StructureKind::Brute, &tris);
         assert_eq!(b.intersect_with(&tris, &ray, isect).prim, 1);
         assert_eq!(b.any_hit_with(&tris, &ray, isect).prim, 0);
         // a range that ends before both: no hit; one that starts past the near one
@@ -453,7 +453,7 @@ fn any_hit_stops_at_the_first_hit() {
         let far = Ray::segment(ray.origin, ray.dir, 3.0, f32::INFINITY);
         assert_eq!(b.intersect_with(&tris, &far, isect).prim, 0);
         for k in StructureKind::ALL {
-            let s = structure::build(k, &tris);
+            let s = render::accel::registry::build(k, &tris);
             assert_eq!(s.intersect_with(&tris, &ray, isect).prim, 1, "{}", k.name());
             assert_eq!(s.intersect_with(&tris, &far, isect).prim, 0, "{}", k.name());
             assert!(s.any_hit_with(&tris, &ray, isect).is_hit(), "{}", k.name());

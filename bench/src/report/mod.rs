@@ -119,7 +119,7 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
         spec: spec.into(),
         label: label.into(),
     };
-    if render::scene::find_assets(assets).is_some() {
+    if render::scene_load::find_assets(assets).is_some() {
         vec![
             s("cornell", "Cornell box (32 triangles)"),
             s("dragon", "Stanford dragon (100,000 triangles)"),
@@ -154,7 +154,7 @@ fn default_scenes(assets: Option<&Path>) -> Vec<SceneSpec> {
 /// The monastery, an architectural scene seen from outside and from its courtyard
 /// (`assets/cameras/samurai_monastry.json`), when its file is in the assets folder.
 fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
-    let dir = render::scene::find_assets(assets)?;
+    let dir = render::scene_load::find_assets(assets)?;
     dir.join("samurai_monastry.obj")
         .is_file()
         .then(|| SceneSpec {

@@ -286,7 +286,7 @@ impl GpuCastRenderer {
             );
         }
         let t0 = Instant::now();
-        let accel = accel::structure::build(kind, tris);
+        let accel = accel::registry::build(kind, tris);
         let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let stats = accel.stats().clone();
         let build_ms = if stats.build_ms > 0.0 || kind == StructureKind::Brute {
