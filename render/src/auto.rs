@@ -21,7 +21,8 @@
 use crate::analysis::{CostModel, SceneAnalysis, StagePlan};
 use crate::camera::{Camera, View};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Method, Renderer, Timings};
+use crate::method::Method;
+use crate::renderer::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use anyhow::{anyhow, Result};
 use std::collections::HashMap;
@@ -32,9 +33,7 @@ pub const DEFAULT_SIZE: (u32, u32) = (1920, 1080);
 /// Whether `auto` picks among GPU methods: there is a GPU adapter and it is not
 /// CPU-emulated. Opens the shared GPU context on first call.
 pub fn uses_gpu() -> bool {
-    crate::gpu::context::GpuContext::shared()
-        .map(|c| !c.is_cpu_emulated())
-        .unwrap_or(false)
+    crate::gpu::context::real_gpu_available()
 }
 
 /// Methods `auto` may pick from, with their model entries.

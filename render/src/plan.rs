@@ -57,7 +57,8 @@
 use crate::analysis::StagePlan;
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Method, Renderer, Timings};
+use crate::method::Method;
+use crate::renderer::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use anyhow::{bail, Result};
 use serde::{Deserialize, Serialize};
@@ -87,65 +88,7 @@ impl PlanMode {
     }
 }
 
-/// What a renderer did with the plan in its last frame, from its own state and
-/// counters (not from the plan's values).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct PlanUse {
-    /// A plan was given (plan on).
-    pub plan_on: bool,
-    /// The renderer has stages a plan can leave out or settings it can take.
-    pub applies: bool,
-    /// Stages left out, each `stage (the plan's reason)`.
-    pub skipped: Vec<String>,
-    /// Settings taken from the plan, each `setting (reason)`.
-    pub settings: Vec<String>,
-    /// The last frame ran with back-face culling on (the flag or pipeline state the
-    /// renderer actually used).
-    pub culling: bool,
-    /// Back faces the renderer counted as culled in its last frame; `None` where it
-    /// cannot count them (`hw-raster`: fixed-function culling) or never culls.
-    pub back_faces_culled: Option<u64>,
-    /// Triangles the renderer clipped (needed clipping and kept a piece) in its last
-    /// frame; `None` where not counted.
-    pub triangles_clipped: Option<u64>,
-    /// Anything else worth saying (why nothing applies).
-    pub note: String,
-}
-
-impl PlanUse {
-    /// A renderer with nothing a plan could change.
-    pub fn not_applicable(plan_on: bool, note: &str) -> PlanUse {
-        PlanUse {
-            plan_on,
-            applies: false,
-            note: note.into(),
-            ..Default::default()
-        }
-    }
-
-    /// One line for notes and the report.
-    pub fn summary(&self) -> String {
-        let mut s = if !self.plan_on {
-            "plan off: every stage".to_string()
-        } else if !self.applies {
-            format!("plan on: nothing to leave out ({})", self.note)
-        } else if self.skipped.is_empty() {
-            "plan on: nothing left out".to_string()
-        } else {
-            format!("plan on: left out {}", self.skipped.join("; "))
-        };
-        if !self.settings.is_empty() {
-            s.push_str(&format!("; from the plan: {}", self.settings.join("; ")));
-        }
-        if let Some(n) = self.back_faces_culled {
-            s.push_str(&format!("; {n} back faces culled"));
-        }
-        if let Some(n) = self.triangles_clipped {
-            s.push_str(&format!("; {n} triangles clipped"));
-        }
-        s
-    }
-}
+pub use crate::renderer::PlanUse;
 
 /// The brute-force method of the same family and variant as the ray caster `m` over a
 /// structure, by name (`cpu-cast:kdtree` -> `cpu-cast:brute`, `gpu-cast:bvh+x` ->

@@ -10,8 +10,8 @@
 //!   (a self-intersection), or none of these (an error).
 
 use crate::hitbuffer::{compare, min_bary, Comparison, HitBuffer, TIE_EDGE_BARY, TIE_REL_T};
-use crate::methods::Renderer;
 use crate::rays::{Occlusion, Traced};
+use crate::renderer::Renderer;
 use crate::workload::WorkloadRays;
 use accel::intersect::Query;
 use anyhow::{bail, Result};

@@ -5,7 +5,7 @@
 
 use crate::camera::Camera;
 use crate::hitbuffer::{compare, Comparison, HitBuffer};
-use crate::methods::Method;
+use crate::method::Method;
 use crate::scene::Scene;
 use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};

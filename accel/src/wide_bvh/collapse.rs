@@ -100,13 +100,16 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
         NodeKind::Internal => {}
         NodeKind::Triangle => panic!("collapse: TRIANGLE cells are not a BVH"),
     }
-    let placeholder = WideNode::<L> {
+    // A wide node's slot is taken when its parent is written (the parent needs the index)
+    // and filled when the node is popped from the stack: `empty` is what the slot holds
+    // until then, a node with no children.
+    let empty = WideNode::<L> {
         lo: [L::pack(&[], f32::INFINITY); 3],
         hi: [L::pack(&[], f32::INFINITY); 3],
         child: L::idx(0),
         count: 0,
     };
-    out.nodes.push(placeholder);
+    out.nodes.push(empty);
     out.root = Some(0);
     // (BVH2 internal node, wide slot, depth of that wide node)
     let mut stack = vec![(0usize, 0usize, 0u32)];
@@ -158,7 +161,7 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
                 NodeKind::Internal => {
                     let slot = out.nodes.len();
                     assert!((slot as u32) < LEAF, "too many nodes");
-                    out.nodes.push(placeholder);
+                    out.nodes.push(empty);
                     stack.push((k, slot, depth + 1));
                     slot as u32
                 }

@@ -32,7 +32,7 @@ use super::{
 };
 use crate::camera::{Camera, RayGen};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Renderer, Timings};
+use crate::renderer::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::intersect::Isect;
 use accel::intersect::SLAB_GAMMA3;

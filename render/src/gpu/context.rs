@@ -149,3 +149,11 @@ impl GpuContext {
         Ok(())
     }
 }
+
+/// Whether the shared context opens a GPU that is not CPU-emulated (the methods on the
+/// GPU then run on real hardware; `auto` picks among them).
+pub fn real_gpu_available() -> bool {
+    GpuContext::shared()
+        .map(|c| !c.is_cpu_emulated())
+        .unwrap_or(false)
+}

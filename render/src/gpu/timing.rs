@@ -9,7 +9,7 @@ pub use super::timer::GpuTimer;
 /// What [`time_frames`] measured: the timings, and per timed frame the milliseconds of
 /// each timestamped pass (empty when the timer has no timestamps).
 pub struct FrameTimes {
-    pub timings: crate::methods::Timings,
+    pub timings: crate::renderer::Timings,
     pub per_pass_ms: Vec<Vec<f64>>,
 }
 
@@ -74,7 +74,7 @@ pub fn time_frames(
     reps: usize,
     mut encode: impl FnMut(bool) -> Result<wgpu::CommandBuffer>,
 ) -> Result<FrameTimes> {
-    use crate::methods::{Clock, Timings};
+    use crate::renderer::{Clock, Timings};
     let real_gpu = !ctx.is_cpu_emulated();
     let reader = if real_gpu {
         super::clock::reader(&ctx.info.name)

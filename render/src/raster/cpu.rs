@@ -276,7 +276,7 @@ impl CpuRasterRenderer {
     }
 }
 
-impl crate::methods::Renderer for CpuRasterRenderer {
+impl crate::renderer::Renderer for CpuRasterRenderer {
     fn render(&mut self, cam: &Camera) -> anyhow::Result<HitBuffer> {
         let (hb, stats) = rasterize_with(&self.tris, cam, &self.stages, &self.opts);
         self.last_stats = stats;
@@ -298,15 +298,15 @@ impl crate::methods::Renderer for CpuRasterRenderer {
             ..Default::default()
         }
     }
-    fn build_info(&self) -> crate::methods::BuildInfo {
-        crate::methods::BuildInfo {
+    fn build_info(&self) -> crate::renderer::BuildInfo {
+        crate::renderer::BuildInfo {
             notes: format!(
                 "software rasterizer, {}x{} px tiles over rayon, frustum {:?}, back-face culling {}, z-buffer on 1/w (ties: lower id), t/u/v from the pixel ray; {}",
                 self.opts.tile,
                 self.opts.tile,
                 self.stages.frustum,
                 if self.stages.cull == Cull::Back { "on" } else { "off" },
-                crate::methods::Renderer::plan_use(self).summary(),
+                crate::renderer::Renderer::plan_use(self).summary(),
             ),
             ..Default::default()
         }

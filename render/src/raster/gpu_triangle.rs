@@ -48,7 +48,7 @@ use crate::gpu::{
     GpuContext,
 };
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Renderer, Timings};
+use crate::renderer::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use accel::Triangles;
 use anyhow::{bail, Context, Result};

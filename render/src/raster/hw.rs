@@ -45,7 +45,7 @@ use crate::gpu::{
     GpuContext,
 };
 use crate::hitbuffer::HitBuffer;
-use crate::methods::{BuildInfo, Renderer, Timings};
+use crate::renderer::{BuildInfo, Renderer, Timings};
 use crate::scene::Scene;
 use anyhow::{bail, Result};
 use std::time::Instant;

@@ -11,8 +11,8 @@
 use super::{slab_pad, CastParams, GpuCastRenderer};
 use crate::gpu::{buffers, shader::set_u32_const, timing::time_frames};
 use crate::hitbuffer::HitBuffer;
-use crate::methods::Timings;
 use crate::rays::{Occlusion, RayBuffer, RayEntry, Traced};
+use crate::renderer::Timings;
 use accel::intersect::Query;
 use anyhow::{bail, Result};
 
