@@ -23,8 +23,9 @@ pub const LEAF: u32 = 1 << 31;
 
 /// One wide node: the boxes of up to `N` children, per axis, and their references.
 /// Slots past `count` hold the box `[+inf, +inf]` and are masked off by the traversal.
+/// Cache-line aligned: an 8-wide node is exactly 4 lines, a 4-wide node 2.
 #[derive(Clone, Copy, Debug)]
-#[repr(C)]
+#[repr(C, align(64))]
 pub struct WideNode<L: Lanes> {
     pub lo: [L::F; 3],
     pub hi: [L::F; 3],

@@ -8,10 +8,21 @@
 //! likewise for `max`. The four reductions (`t_enter`, `t_exit`) use `f32::max`/`min` in
 //! the scalar test, which differ from `maxps` only when a lane is NaN; a NaN can only
 //! come from `0 * inf` (zero direction with the origin on a slab plane, selected away
-//! exactly as in the scalar test), from a non-finite ray, or from a NaN box coordinate.
-//! Boxes with a NaN coordinate are stored as the infinite box (collapse.rs: always
-//! accepted, so still conservative), and rays with a non-finite origin or direction
-//! take the scalar `ray_box` per lane.
+//! exactly as in the scalar test), from a non-finite ray, from a subnormal direction
+//! component (whose `1/dir` is infinite without the on-plane rule), or from a NaN box
+//! coordinate. Boxes with a NaN coordinate are stored as the infinite box (collapse.rs:
+//! always accepted, so still conservative), and rays with a non-finite origin or
+//! direction, or a subnormal direction component, take the scalar `ray_box` per lane.
+//!
+//! Near and far planes by ray octant: on an axis where `1/dir` is finite and nonzero,
+//! `lo <= hi` gives `(lo - o) * inv <= (hi - o) * inv` for `inv > 0` (rounding is
+//! monotone) and the reverse for `inv < 0`, so the per-axis `min`/`max` of the scalar
+//! test is the selection of one of the two products, chosen once per ray ([`Axis`]).
+//! Zeros of either sign can differ between the two forms only where the entry or exit
+//! is zero; the entry's last `max` with `+0` and the `<=` compare do not see the sign.
+//! Child slots past a node's count are masked out, so their boxes (which are not
+//! ordered) never matter. Axes with a zero direction component keep `min`/`max` and the
+//! on-plane rule (subnormal components never reach the lanes, see above).
 
 use crate::intersect::{ray_box, Ray, SLAB_GAMMA3};
 use ::wide::{f32x4, f32x8};
@@ -20,12 +31,38 @@ use glam::Vec3;
 /// The ray splatted into lanes, with what the box test needs per ray.
 #[derive(Clone, Copy, Debug)]
 pub struct RayLanes<F> {
-    o: [F; 3],
-    inv: [F; 3],
+    pub(super) o: [F; 3],
+    pub(super) inv: [F; 3],
     /// `dir[k] == 0` (either sign): the on-plane case of `ray_box` applies on axis k.
-    zero: [bool; 3],
+    pub(super) zero: [bool; 3],
+    /// Which plane is the near one on each axis (module docs).
+    pub(super) axis: [Axis; 3],
     /// Finite origin and direction: no NaN can arise in the lanes (module docs).
-    finite: bool,
+    pub(super) finite: bool,
+}
+
+/// On one axis of a ray: which slab plane the ray enters first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Axis {
+    /// `1/dir > 0` and finite: the box's `lo` plane is the near one.
+    LoNear,
+    /// `1/dir < 0` and finite: the `hi` plane is the near one.
+    HiNear,
+    /// `1/dir` infinite (a zero direction component): `min`/`max` and the on-plane rule.
+    Either,
+}
+
+impl Axis {
+    #[inline(always)]
+    pub fn of(inv: f32) -> Axis {
+        if !inv.is_finite() || inv == 0.0 {
+            Axis::Either
+        } else if inv > 0.0 {
+            Axis::LoNear
+        } else {
+            Axis::HiNear
+        }
+    }
 }
 
 /// One width of wide node: its float lanes, child slots and box test.
@@ -50,6 +87,35 @@ pub trait Lanes: Copy + Send + Sync + 'static {
         hi: &[Self::F; 3],
         t_max: f32,
     ) -> (u32, Self::F);
+}
+
+/// The box test the traversal uses for nodes of width `L`: [`Portable`] (the `wide`
+/// lanes of [`Lanes::hit`]) everywhere, or an instruction set chosen at run time
+/// (`avx.rs`), which must return the same bits.
+pub trait BoxTest<L: Lanes> {
+    fn hit(
+        r: &RayLanes<L::F>,
+        ray: &Ray,
+        lo: &[L::F; 3],
+        hi: &[L::F; 3],
+        t_max: f32,
+    ) -> (u32, L::F);
+}
+
+/// [`Lanes::hit`], compiled for the build's baseline target.
+pub struct Portable;
+
+impl<L: Lanes> BoxTest<L> for Portable {
+    #[inline(always)]
+    fn hit(
+        r: &RayLanes<L::F>,
+        ray: &Ray,
+        lo: &[L::F; 3],
+        hi: &[L::F; 3],
+        t_max: f32,
+    ) -> (u32, L::F) {
+        L::hit(r, ray, lo, hi, t_max)
+    }
 }
 
 macro_rules! lanes_impl {
@@ -83,7 +149,18 @@ macro_rules! lanes_impl {
                     o: s(ray.origin),
                     inv: s(ray.inv_dir),
                     zero: [ray.dir.x == 0.0, ray.dir.y == 0.0, ray.dir.z == 0.0],
-                    finite: ray.origin.is_finite() && ray.dir.is_finite(),
+                    axis: [
+                        Axis::of(ray.inv_dir.x),
+                        Axis::of(ray.inv_dir.y),
+                        Axis::of(ray.inv_dir.z),
+                    ],
+                    // A subnormal direction component has an infinite `1/dir` without
+                    // the on-plane rule (which asks `dir == 0`): `0 * inf` can then
+                    // reach the reductions, where `maxps` and `f32::max` differ, so
+                    // such rays take the scalar test too.
+                    finite: ray.origin.is_finite()
+                        && ray.dir.is_finite()
+                        && (0..3).all(|k| ray.dir[k] == 0.0 || ray.inv_dir[k].is_finite()),
                 }
             }
             #[inline(always)]
@@ -108,13 +185,20 @@ macro_rules! lanes_impl {
                 for k in 0..3 {
                     let t0 = (lo[k] - r.o[k]) * r.inv[k];
                     let t1 = (hi[k] - r.o[k]) * r.inv[k];
-                    let mut n = t0.fast_min(t1);
-                    let mut f = t0.fast_max(t1);
-                    if r.zero[k] {
-                        let on = r.o[k].simd_eq(lo[k]) | r.o[k].simd_eq(hi[k]);
-                        n = on.select(<$f>::NEG_INFINITY, n);
-                        f = on.select(<$f>::INFINITY, f);
-                    }
+                    let (n, f) = match r.axis[k] {
+                        Axis::LoNear => (t0, t1),
+                        Axis::HiNear => (t1, t0),
+                        Axis::Either => {
+                            let mut n = t0.fast_min(t1);
+                            let mut f = t0.fast_max(t1);
+                            if r.zero[k] {
+                                let on = r.o[k].simd_eq(lo[k]) | r.o[k].simd_eq(hi[k]);
+                                n = on.select(<$f>::NEG_INFINITY, n);
+                                f = on.select(<$f>::INFINITY, f);
+                            }
+                            (n, f)
+                        }
+                    };
                     tn[k] = n;
                     tf[k] = f;
                 }
@@ -140,7 +224,7 @@ lanes_impl!(
     L8,
     f32x8,
     8,
-    "8-wide nodes (`f32x8`: one AVX register, or two SSE registers where the build has no AVX)."
+    "8-wide nodes (`f32x8`: two SSE registers in the baseline build; `avx.rs` runs them in one AVX register where the CPU has it)."
 );
 
 /// The scalar `ray_box` per lane, for rays with a non-finite origin or direction.
@@ -186,6 +270,13 @@ mod tests {
                     let (a, b) = (grid(&mut rng), grid(&mut rng));
                     lo[i][k] = a.min(b);
                     hi[i][k] = a.max(b);
+                    // signed zeros on either plane (the octant form's zero case)
+                    if lo[i][k] == 0.0 && rng.gen_bool(0.5) {
+                        lo[i][k] = -0.0;
+                    }
+                    if hi[i][k] == 0.0 && rng.gen_bool(0.5) {
+                        hi[i][k] = -0.0;
+                    }
                 }
                 if rng.gen_bool(0.05) {
                     lo[i] = [f32::NEG_INFINITY; 3];
@@ -201,6 +292,12 @@ mod tests {
             for k in 0..3 {
                 if rng.gen_bool(0.3) {
                     d[k] = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
+                } else if rng.gen_bool(0.05) {
+                    // subnormal: `1/dir` is infinite, the `Either` axis without a zero
+                    d[k] = if rng.gen_bool(0.5) { 1e-40 } else { -1e-40 };
+                }
+                if o[k] == 0.0 && rng.gen_bool(0.5) {
+                    o[k] = -0.0;
                 }
             }
             if rng.gen_bool(0.02) {

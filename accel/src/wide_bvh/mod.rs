@@ -9,6 +9,8 @@
 //! same bits as `cpu-cast:brute` on every ray. No flat layout (no GPU kernel): the wide
 //! nodes are a CPU format.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx;
 pub mod collapse;
 pub mod lanes;
 pub mod packet;

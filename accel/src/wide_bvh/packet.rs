@@ -21,9 +21,19 @@ pub const PACKET: usize = 4;
 
 /// Up to four triangles of one leaf. Lanes past `count` repeat the last triangle (same
 /// id), so they can never change a result; the tests mask them off anyway.
+///
+/// Layout: cache-line aligned, with what every test reads (ids, count, `more`) first and
+/// the Möller–Trumbore data next, so that test touches 3 of the packet's 5 cache lines
+/// (a first layout with the ids last touched 5 of 5, straddling lines: incoherent rays
+/// pay a cache miss per line).
 #[derive(Clone, Copy, Debug)]
-#[repr(C)]
+#[repr(C, align(64))]
 pub struct TriPacket {
+    pub ids: [u32; PACKET],
+    /// Valid lanes, 1 to 4.
+    pub count: u32,
+    /// 1 when the next packet belongs to the same leaf, else 0.
+    pub more: u32,
     /// Vertex 0 and the edges `v1 - v0`, `v2 - v0` (Möller–Trumbore), per axis.
     pub v0: [f32x4; 3],
     pub e1: [f32x4; 3],
@@ -31,11 +41,6 @@ pub struct TriPacket {
     /// Vertices 1 and 2 (watertight), per axis.
     pub v1: [f32x4; 3],
     pub v2: [f32x4; 3],
-    pub ids: [u32; PACKET],
-    /// Valid lanes, 1 to 4.
-    pub count: u32,
-    /// 1 when the next packet belongs to the same leaf, else 0.
-    pub more: u32,
 }
 
 impl TriPacket {

@@ -11,7 +11,7 @@
 //! `pop_limit(best.t)`. So the result is the same bits as brute force.
 
 use super::collapse::{WideTree, LEAF};
-use super::lanes::Lanes;
+use super::lanes::{BoxTest, Lanes, Portable, L8};
 use super::packet::PacketTest;
 use crate::bvh::STACK_SIZE;
 use crate::intersect::{pop_limit, prune_t, ray_box, Hit, Ray};
@@ -54,20 +54,34 @@ impl<L: Lanes> WideTree<L> {
     /// test `T`.
     #[inline(never)]
     pub fn intersect<T: PacketTest>(&self, ray: &Ray) -> Hit {
-        self.trace::<T, false>(ray)
+        self.dispatch::<T, false>(ray)
     }
 
     /// Any hit along `ray` in its range (occlusion): the traversal of
     /// [`WideTree::intersect`] returning after the first packet that holds a hit.
     #[inline(never)]
     pub fn any_hit<T: PacketTest>(&self, ray: &Ray) -> Hit {
-        self.trace::<T, true>(ray)
+        self.dispatch::<T, true>(ray)
     }
 
-    /// The traversal of [`WideTree::intersect`]; with `ANY`, it returns at the first
-    /// hit in the ray's range.
+    /// 8-wide trees take the AVX traversal where the CPU has AVX (`avx.rs`, the same
+    /// bits); everything else the portable one.
     #[inline(always)]
-    pub fn trace<T: PacketTest, const ANY: bool>(&self, ray: &Ray) -> Hit {
+    fn dispatch<T: PacketTest, const ANY: bool>(&self, ray: &Ray) -> Hit {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(t8) = (self as &dyn std::any::Any).downcast_ref::<WideTree<L8>>() {
+            if super::avx::available() {
+                // SAFETY: AVX is available.
+                return unsafe { super::avx::trace8::<T, ANY>(t8, ray) };
+            }
+        }
+        self.trace::<T, ANY, Portable>(ray)
+    }
+
+    /// The traversal of [`WideTree::intersect`] with the box test `B`; with `ANY`, it
+    /// returns at the first hit in the ray's range.
+    #[inline(always)]
+    pub fn trace<T: PacketTest, const ANY: bool, B: BoxTest<L>>(&self, ray: &Ray) -> Hit {
         let mut best = Hit::start(ray);
         let Some(root) = self.root else {
             return Hit::NONE;
@@ -83,7 +97,7 @@ impl<L: Lanes> WideTree<L> {
         loop {
             if cur & LEAF == 0 {
                 let n = &self.nodes[cur as usize];
-                let (hit, dist) = L::hit(&lanes, ray, &n.lo, &n.hi, prune_t(best.t));
+                let (hit, dist) = B::hit(&lanes, ray, &n.lo, &n.hi, prune_t(best.t));
                 let mut mask = hit & ((1u32 << n.count) - 1);
                 let child = n.child.as_ref();
                 if mask != 0 {

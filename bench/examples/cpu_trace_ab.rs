@@ -1,0 +1,122 @@
+//! One-thread CPU traversal against Embree's `rtcIntersect1` on the same rays, timed in
+//! interleaved chunks: every method traces chunk k before any traces chunk k+1, so a
+//! load change on a shared machine hits every method alike and the ratios hold where
+//! absolute figures drift (the 2-core dev machine runs builds beside it).
+//!
+//!   cargo run --release -p bench --example cpu_trace_ab -- [--scenes dragon,elephant]
+//!     [--size 1920x1080] [--workloads primary,diffuse] [--kinds bvh8,bvh4]
+//!     [--chunk 4096] [--passes 3]
+//!
+//! `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
+//! Each method's figure is the sum over chunks of its per-chunk median over the passes.
+
+use accel::intersect::Isect;
+use accel::registry::build;
+use accel::structure::StructureKind;
+use anyhow::{bail, Context, Result};
+use render::workload::{self, Workload};
+use render::{camera_for, View};
+use std::hint::black_box;
+use std::time::Instant;
+
+fn arg(name: &str) -> Option<String> {
+    let a: Vec<String> = std::env::args().collect();
+    a.iter()
+        .position(|x| x == name)
+        .and_then(|i| a.get(i + 1).cloned())
+}
+
+fn main() -> Result<()> {
+    let scenes = arg("--scenes").unwrap_or_else(|| "dragon,elephant".into());
+    let (w, h) = match arg("--size") {
+        Some(s) => {
+            let (a, b) = s.split_once('x').context("--size WxH")?;
+            (a.parse()?, b.parse()?)
+        }
+        None => (1920u32, 1080u32),
+    };
+    let workloads: Vec<Workload> = arg("--workloads")
+        .unwrap_or_else(|| "primary,diffuse".into())
+        .split(',')
+        .map(Workload::parse)
+        .collect::<Result<_>>()?;
+    let kinds: Vec<StructureKind> = arg("--kinds")
+        .unwrap_or_else(|| "bvh8,bvh4".into())
+        .split(',')
+        .map(|k| {
+            StructureKind::ALL
+                .into_iter()
+                .find(|s| s.name() == k)
+                .with_context(|| format!("--kinds: no structure {k}"))
+        })
+        .collect::<Result<_>>()?;
+    let chunk: usize = arg("--chunk")
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(4096);
+    let passes: usize = arg("--passes").map(|s| s.parse()).transpose()?.unwrap_or(3);
+    if chunk == 0 || passes == 0 {
+        bail!("--chunk and --passes must be positive");
+    }
+    println!("one thread, {w}x{h}, chunks of {chunk} rays, median of {passes} passes per chunk");
+    println!(
+        "{:<10} {:<8} {:<24} {:>9} {:>8} {:>7}",
+        "scene", "rays", "method", "Mrays/s", "vs embree", "hits"
+    );
+    for name in scenes.split(',') {
+        let scene = render::load_scene(name, None)?;
+        let tris = scene.triangles();
+        let cam = camera_for(&scene, View::Base, w, h);
+        let embree = render::embree::EmbreeScene::new(&scene, true)?;
+        let structures: Vec<_> = kinds.iter().map(|&k| build(k, &tris)).collect();
+        for &wl in &workloads {
+            let rays = workload::generate(&scene, &cam, wl, 1592590355)?;
+            let rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
+            // method 0: Embree; then each structure with Möller–Trumbore
+            let n_methods = 1 + structures.len();
+            let mut secs = vec![0.0f64; n_methods];
+            let mut hits = vec![0usize; n_methods];
+            let mut samples = vec![0.0f64; passes];
+            for c in rays.chunks(chunk) {
+                for m in 0..n_methods {
+                    let mut h = 0;
+                    for s in samples.iter_mut() {
+                        let t0 = Instant::now();
+                        h = 0;
+                        for r in c {
+                            let hit = if m == 0 {
+                                embree.intersect(r)
+                            } else {
+                                structures[m - 1].intersect_with(&tris, r, Isect::MollerTrumbore)
+                            };
+                            h += hit.is_hit() as usize;
+                        }
+                        *s = t0.elapsed().as_secs_f64();
+                        black_box(h);
+                    }
+                    samples.sort_by(f64::total_cmp);
+                    secs[m] += samples[passes / 2];
+                    hits[m] += h;
+                }
+            }
+            for m in 0..n_methods {
+                let label = if m == 0 {
+                    "embree-robust".to_string()
+                } else {
+                    kinds[m - 1].name().to_string()
+                };
+                let mrays = rays.len() as f64 / secs[m] / 1e6;
+                println!(
+                    "{:<10} {:<8} {:<24} {:>9.2} {:>8.3} {:>7}",
+                    name,
+                    wl.name(),
+                    label,
+                    mrays,
+                    secs[0] / secs[m],
+                    hits[m]
+                );
+            }
+        }
+    }
+    Ok(())
+}
