@@ -5,7 +5,7 @@ use glam::Vec3;
 use render::raster::cpu::{rasterize, CpuRasterOptions};
 use render::raster::hw::HwRasterRenderer;
 use render::raster::setup::Cull;
-use render::raster::tiled::{Capacities, TiledParams, TiledRenderer};
+use render::raster::tiled::{cpu_twin, Capacities, StageLists, TiledParams, TiledRenderer};
 use render::{compare, Camera, Comparison, HitBuffer, Method, Renderer, Scene};
 use tests::*;
 
@@ -572,6 +572,135 @@ fn jittered_grid_has_no_cracks_in_either() {
         report(&format!("{label} jittered grid"), &c, "");
         assert_eq!(hb.coverage(), 1.0, "{label}: a crack");
         assert_eq!(c.errors, 0, "{label}: {c:?}");
+    }
+}
+
+// ------------------------------------------- gpu-raster-tiled: bin and coarse twins
+
+/// One bin's or tile's list, the GPU's against the CPU twin's. First as sorted sets,
+/// which is how lists filled in an order left to atomics would have to be compared;
+/// then in order: these stages fill every list by a counting sort over batches in
+/// order (no atomics decide a place), so each list is in screen-triangle order, and
+/// the order is part of what is checked.
+fn same_list(what: &str, gpu: &[u32], twin: &[u32]) {
+    let (mut a, mut b) = (gpu.to_vec(), twin.to_vec());
+    a.sort_unstable();
+    b.sort_unstable();
+    assert_eq!(a, b, "{what}: the GPU's and the twin's entries differ");
+    assert_eq!(gpu, twin, "{what}: the same entries in another order");
+}
+
+/// The GPU's bin and tile lists against the twins', stage by stage: the bin twin from
+/// the GPU's screen triangles, the coarse twin from the GPU's bin lists.
+fn check_against_twins(what: &str, gpu: &StageLists) -> (usize, usize) {
+    let l = &gpu.layout;
+    let bins = cpu_twin::bin_lists(l, &gpu.screen);
+    for b in 0..l.n_bins {
+        same_list(&format!("{what} bin {b}"), gpu.bins.bin(b), bins.bin(b));
+    }
+    assert_eq!(gpu.bins.start, bins.start, "{what}: bin starts");
+    assert_eq!(gpu.bins.matrix, bins.matrix, "{what}: (bin, batch) matrix");
+    assert_eq!(gpu.bins.list, bins.list, "{what}: bin lists");
+    let tiles = cpu_twin::tile_lists(l, &gpu.screen, &gpu.bins);
+    assert_eq!(
+        gpu.tiles.batch_base, tiles.batch_base,
+        "{what}: coarse batches"
+    );
+    for b in 0..l.n_bins {
+        for t in 0..l.params.bin_tiles() {
+            same_list(
+                &format!("{what} bin {b} tile {t}"),
+                gpu.tiles.tile(l, b, t),
+                tiles.tile(l, b, t),
+            );
+        }
+    }
+    assert_eq!(
+        gpu.tiles.cmatrix, tiles.cmatrix,
+        "{what}: tile count matrix"
+    );
+    assert_eq!(gpu.tiles.list, tiles.list, "{what}: tile lists");
+    (bins.list.len(), tiles.list.len())
+}
+
+#[test]
+fn tiled_bin_and_coarse_stages_match_their_cpu_twins() {
+    let mut scenes = builtin_scenes();
+    // a few triangles over many bins, one crossing the near plane (clipped into
+    // pieces), one off screen
+    scenes.push(single_scene(
+        "large",
+        vec![
+            [-50.0, -40.0, -2.0],
+            [50.0, -40.0, -2.0],
+            [0.0, 60.0, -2.0],
+            [-50.0, -40.0, -1.0],
+            [50.0, -40.0, -1.0],
+            [0.0, 60.0, -20.0],
+            [-0.3, -0.2, -1.5],
+            [0.4, -0.1, -1.6],
+            [0.0, 0.3, -1.4],
+            [30.0, 30.0, -1.0],
+            [31.0, 30.0, -1.0],
+            [30.0, 31.0, -1.0],
+        ],
+        vec![[0, 1, 2], [3, 5, 4], [6, 7, 8], [9, 10, 11]],
+    ));
+    for scene in &scenes {
+        let cams: Vec<(String, Camera)> = if scene.name == "large" {
+            vec![("test".into(), test_camera())]
+        } else {
+            cameras(scene, W, H)
+                .into_iter()
+                .map(|(v, c)| (v.name().to_string(), c))
+                .collect()
+        };
+        for (bin, tile) in [(128, 8), (32, 8), (16, 4), (64, 16)] {
+            let mut g = tiled(scene, bin, tile);
+            for (view, cam) in &cams {
+                let what = format!("{} {view} bins {bin} tiles {tile}", scene.name);
+                let gpu = g.stage_lists(cam).unwrap();
+                let s = g.last_stats;
+                assert_eq!(gpu.screen.len(), s.screen_triangles as usize, "{what}");
+                let (nb, nt) = check_against_twins(&what, &gpu);
+                assert_eq!(
+                    (nb, nt),
+                    (s.bin_entries as usize, s.tile_entries as usize),
+                    "{what}"
+                );
+                eprintln!(
+                    "{what}: {} screen triangles, {nb} bin and {nt} tile entries, {} coarse batches: the GPU's lists are the twins'",
+                    gpu.screen.len(),
+                    gpu.tiles.batch_base.last().unwrap()
+                );
+            }
+        }
+    }
+    // Queues first too small (re-runs), and bin-raster batches of more than the
+    // smallest 16 triangles: a large screen-triangle capacity over many (8 px) bins.
+    let scene = render::load_scene("knot:3000", None).unwrap();
+    let cam = &cameras(&scene, W, H)[1].1;
+    for caps in [
+        Capacities {
+            screen: 1,
+            bin: 1,
+            tile: 1,
+        },
+        Capacities {
+            screen: 1 << 18,
+            bin: 1 << 16,
+            tile: 1 << 16,
+        },
+    ] {
+        let mut g = tiled(&scene, 8, 4);
+        g.set_capacities(caps);
+        let gpu = g.stage_lists(cam).unwrap();
+        let what = format!("knot:3000 zoom50 capacities {caps:?}");
+        eprintln!(
+            "{what}: {} re-runs, (bin, batch) matrix of {} batches of {}",
+            g.last_stats.reruns, gpu.layout.n_batches, gpu.layout.batch
+        );
+        check_against_twins(&what, &gpu);
     }
 }
 

@@ -2,7 +2,8 @@
 //! [`FrameLayout`]), the bind groups of the five stages, the multi-level scans of the
 //! four counting sorts ([`Scan`]), and the read-back of the stages' lists.
 
-use super::layout::{FrameLayout, TiledUniform, ST_BATCHES, ST_BIN, ST_SCREEN, ST_TILE};
+use super::layout::{FrameLayout, ScreenRec, TiledUniform, ST_BATCHES, ST_BIN, ST_SCREEN, ST_TILE};
+use super::lists::{BinLists, StageLists, TileLists};
 use super::pipelines::{Entry, PipeKey, Pipelines, Stage};
 use crate::gpu::{buffers, GpuContext};
 use anyhow::Result;
@@ -148,19 +149,13 @@ pub(crate) struct Frame {
     /// The pipeline set the bind groups were made for.
     pub key: PipeKey,
     pub uniform: TiledUniform,
-    // the buffers the bind groups hold
-    #[allow(dead_code)]
     pub screen: wgpu::Buffer,
     pub matrix: wgpu::Buffer,
-    #[allow(dead_code)]
     pub bin_start: wgpu::Buffer,
-    #[allow(dead_code)]
     pub bin_list: wgpu::Buffer,
-    #[allow(dead_code)]
     pub batch_base: wgpu::Buffer,
     pub cmatrix: wgpu::Buffer,
     pub coarse_args: wgpu::Buffer,
-    #[allow(dead_code)]
     pub tile_list: wgpu::Buffer,
     pub hits: wgpu::Buffer,
     pub setup_bg: wgpu::BindGroup,
@@ -179,7 +174,7 @@ pub(crate) struct Frame {
 
 impl Frame {
     /// The buffers, bind groups and scans of a frame of `layout` for the pipeline set
-    /// `key` (`pipes`).
+    /// `key` (`pipes`). The lists and matrices may be copied from (read back).
     pub fn new(
         ctx: &GpuContext,
         layout: FrameLayout,
@@ -189,7 +184,7 @@ impl Frame {
         shared: &SharedBuffers,
     ) -> Result<Frame> {
         let l = &layout;
-        let read = wgpu::BufferUsages::empty();
+        let read = wgpu::BufferUsages::COPY_SRC;
         let screen = buffers::storage(
             ctx,
             "gpu-raster-tiled screen triangles",
@@ -200,7 +195,7 @@ impl Frame {
             ctx,
             "gpu-raster-tiled bin count matrix",
             l.matrix_bytes(),
-            wgpu::BufferUsages::COPY_DST,
+            wgpu::BufferUsages::COPY_DST | read,
         )?;
         let bin_start =
             buffers::storage(ctx, "gpu-raster-tiled bin starts", l.per_bin_bytes(), read)?;
@@ -216,7 +211,7 @@ impl Frame {
             ctx,
             "gpu-raster-tiled tile count matrix",
             l.cmatrix_bytes(),
-            wgpu::BufferUsages::COPY_DST,
+            wgpu::BufferUsages::COPY_DST | read,
         )?;
         let coarse_args = buffers::storage(
             ctx,
@@ -334,6 +329,44 @@ impl Frame {
             batch_scan,
             tile_scan,
             bytes,
+        })
+    }
+
+    /// The setup, bin and coarse stages' output of the last frame that ran, read back;
+    /// `status` is that frame's status and every queue must have fit its capacity.
+    pub fn read_lists(&self, ctx: &GpuContext, status: &[u32]) -> Result<StageLists> {
+        let l = &self.layout;
+        let (n_screen, n_bin, n_tile) = (status[ST_SCREEN], status[ST_BIN], status[ST_TILE]);
+        anyhow::ensure!(
+            n_screen <= l.caps.screen && n_bin <= l.caps.bin && n_tile <= l.caps.tile,
+            "gpu-raster-tiled: the last frame's queues overflowed (status {status:?})"
+        );
+        let words = |b: &wgpu::Buffer, n: u32| -> Result<Vec<u32>> {
+            if n == 0 {
+                return Ok(Vec::new());
+            }
+            let bytes = buffers::read_back(ctx, b, n as u64 * 4)?;
+            Ok(bytemuck::pod_collect_to_vec(&bytes))
+        };
+        let screen: Vec<ScreenRec> = if n_screen == 0 {
+            Vec::new()
+        } else {
+            let bytes = buffers::read_back(ctx, &self.screen, n_screen as u64 * 80)?;
+            bytemuck::pod_collect_to_vec(&bytes)
+        };
+        Ok(StageLists {
+            layout: *l,
+            screen,
+            bins: BinLists {
+                matrix: words(&self.matrix, l.matrix_len)?,
+                start: words(&self.bin_start, l.n_bins + 1)?,
+                list: words(&self.bin_list, n_bin)?,
+            },
+            tiles: TileLists {
+                batch_base: words(&self.batch_base, l.n_bins + 1)?,
+                cmatrix: words(&self.cmatrix, l.cmatrix_len)?,
+                list: words(&self.tile_list, n_tile)?,
+            },
         })
     }
 }

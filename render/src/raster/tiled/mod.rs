@@ -54,14 +54,19 @@
 //! **Modules.** [`params`]: bin and tile sizes and queue capacities; [`layout`]: every
 //! size and count of a frame ([`FrameLayout`], no GPU), the uniform and the status
 //! slots; [`pipelines`]: the WGSL modules, entry points and passes by name; `frame`:
-//! buffers, bind groups and scans of a frame.
+//! buffers, bind groups and scans of a frame; [`lists`]: the bin and tile lists as the
+//! GPU keeps them; [`cpu_twin`]: the bin and coarse stages on the CPU, to check the
+//! GPU's lists against.
 
+pub mod cpu_twin;
 mod frame;
 pub mod layout;
+pub mod lists;
 pub mod params;
 pub mod pipelines;
 
 pub use layout::{FrameLayout, ScreenRec};
+pub use lists::{BinLists, StageLists, TileLists};
 pub use params::{Capacities, TiledParams};
 pub use pipelines::stage_wgsl;
 
@@ -252,6 +257,19 @@ impl TiledRenderer {
     /// The layout of the current frame setup, `None` before the first frame.
     pub fn frame_layout(&self) -> Option<FrameLayout> {
         self.frame.as_ref().map(|f| f.layout)
+    }
+
+    /// Runs one checked frame for `cam` (re-run until its queues fit, as `render`) and
+    /// reads back what its setup, bin and coarse stages produced: the screen
+    /// triangles and the bin and tile lists with their offsets, to hold against the CPU
+    /// twins' ([`cpu_twin`]).
+    pub fn stage_lists(&mut self, cam: &Camera) -> Result<StageLists> {
+        let (s, reruns) = self.run_checked(cam)?;
+        self.last_stats = self.stats_from(&s, reruns);
+        self.frame
+            .as_ref()
+            .expect("a frame ran")
+            .read_lists(self.ctx, &s)
     }
 
     /// Makes the frame's buffers fit the camera and the capacities, and writes the
