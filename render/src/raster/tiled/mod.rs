@@ -71,7 +71,10 @@ pub use params::{Capacities, TiledParams};
 pub use pipelines::stage_wgsl;
 
 use frame::{grid, Frame, SharedBuffers};
-use layout::*;
+use layout::{
+    TiledUniform, STATUS_SLOTS, ST_BACK_CULLED, ST_BIN, ST_CLIPPED_AWAY, ST_CLIPPED_PARTLY,
+    ST_COVERED, ST_CULLED, ST_CUT, ST_FALLBACKS, ST_FRAGMENTS, ST_SCREEN, ST_TILE,
+};
 use pipelines::{Entry, Pass, PipeKey, Pipelines, BIN_WG, COARSE_BATCHES_WG, SETUP_WG};
 
 use super::gpu_shared::hits_to_buffer;
