@@ -2,32 +2,40 @@
 # The device-machine figures of the open issues in one call (a start costs minutes):
 # the report on the three big scenes at 1920x1080 (oracle figures, ray workloads, the
 # monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's traversal
-# sweep, and the build table at 10^5..10^7 triangles. Each step has its own time limit so
+# sweep, the one-thread CPU A/B against Embree (AVX and portable box test), and the build
+# table at 10^5..10^7 triangles. Each step has its own time limit so
 # that whatever ran comes back in one archive.
 #   here:   bash scripts/gpu-report.sh pack
-#   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S BUILD_S]
+#   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
-report_s=${2:-300}; cwbvh_s=${3:-100}
+report_s=${2:-270}; cwbvh_s=${3:-90}
 mkdir -p "$out"
 [ -f .gl/use.sh ] && . .gl/use.sh
+tar -xJf .dev/bin.tar.xz -C .dev
 tar -xJf .dev/embree.tar.xz
 tar -xJf .dev/assets.tar.xz
 export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf ACCEL_ASSETS=$PWD/.assets
 { nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader; nproc; lscpu | grep 'Model name'; date -u; } > "$out/machine.txt" 2>&1
 # SIGINT: the report writes what it gathered if it runs out of time
-timeout -s INT -k 20 "$report_s" ./.dev/bench --assets .assets report \
+timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
   --scenes dragon,elephant,samurai_monastry --rounds 2 --reps 1 --warmup 1 --no-stress \
   --sweep-max 1000 --workload-views base --out "$out/report" > "$out/report.log" 2>&1
 echo "report rc $?" >> "$out/machine.txt"
-timeout -k 10 "$cwbvh_s" ./.dev/cwbvh_time --size 1920x1080 --reps 10 \
+timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --scenes dragon,elephant,sphere:100000,sphere:1000000,sphere:10000000 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh,gpu-cast:cwbvh+watertight --wg 8x8,8x4,16x16 \
   --order row,morton --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
-for n in 100000:20 1000000:40 10000000:100; do s=${n#*:}; n=${n%:*}
-  timeout -k 10 "$s" ./.dev/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
+for v in avx noavx; do
+  if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
+  timeout -k 5 40 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
+    --kinds bvh8,bvh4,bvh > "$out/cpu_trace_ab_$v.txt" 2>&1
+  unset ACCEL_NO_AVX
+done
+for n in 100000:15 1000000:30 10000000:80; do s=${n#*:}; n=${n%:*}
+  timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"
 done
 date -u >> "$out/machine.txt"

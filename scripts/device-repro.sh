@@ -9,6 +9,7 @@ out=${2:?OUTDIR}
 case "${1:-}" in
 start)
   [ -f .gl/use.sh ] && . .gl/use.sh
+  tar -xJf .dev/bin.tar.xz -C .dev
   tar -xJf .dev/embree.tar.xz
   tar -xJf .dev/assets.tar.xz
   mkdir -p "$out"
@@ -21,10 +22,10 @@ out=$1
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/card.txt"
 for i in 1 2; do
   date -u > "$out/run$i.start"
-  ./.dev/bench --assets .assets report --out "$out/run$i" > "$out/run$i.log" 2>&1
+  ./.dev/bin/bench --assets .assets report --out "$out/run$i" > "$out/run$i.log" 2>&1
   date -u > "$out/run$i.end"
 done
-./.dev/bench repro "$out/run1" "$out/run2" --markdown "$out/repro.md" > "$out/repro.log" 2>&1
+./.dev/bin/bench repro "$out/run1" "$out/run2" --markdown "$out/repro.md" > "$out/repro.log" 2>&1
 echo $? > "$out/repro.rc"
 touch "$out/done"
 RUNS
