@@ -10,7 +10,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
-report_s=${2:-270}; cwbvh_s=${3:-90}
+report_s=${2:-230}; cwbvh_s=${3:-70}
 mkdir -p "$out"
 [ -f .gl/use.sh ] && . .gl/use.sh
 tar -xJf .dev/bin.tar.xz -C .dev
@@ -30,11 +30,11 @@ timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
 echo "cwbvh rc $?" >> "$out/machine.txt"
 for v in avx noavx; do
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
-  timeout -k 5 40 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
+  timeout -k 5 30 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
     --kinds bvh8,bvh4,bvh > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
 done
-for n in 100000:15 1000000:30 10000000:80; do s=${n#*:}; n=${n%:*}
+for n in 100000:15 1000000:25 10000000:60; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"
 done
