@@ -13,7 +13,7 @@
 //! `N - 1` stacked siblings per level.
 
 use super::lanes::Lanes;
-use super::packet::{TriPacket, PACKET};
+use super::packet::{Packets, PACKET};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, NodeKind};
 
@@ -47,7 +47,7 @@ impl<L: Lanes> WideNode<L> {
 #[derive(Clone, Debug)]
 pub struct WideTree<L: Lanes> {
     pub nodes: Vec<WideNode<L>>,
-    pub packets: Vec<TriPacket>,
+    pub packets: Packets,
     pub root: Option<u32>,
     pub root_box: Aabb,
     /// Deepest leaf (a root leaf is at depth 0).
@@ -68,7 +68,7 @@ fn sanitized(b: Aabb) -> Aabb {
 pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     let mut out = WideTree {
         nodes: Vec::new(),
-        packets: Vec::new(),
+        packets: Packets::default(),
         root: None,
         root_box: Aabb::EMPTY,
         depth: 0,
@@ -78,7 +78,7 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
         return out;
     };
     // Packets of a BVH2 leaf; `None` for an empty leaf (no child slot for it).
-    let emit_leaf = |packets: &mut Vec<TriPacket>, n: usize| -> Option<u32> {
+    let emit_leaf = |packets: &mut Packets, n: usize| -> Option<u32> {
         let node = &nodes[n];
         let ids = &bvh2.prims[node.first as usize..(node.first + node.count()) as usize];
         if ids.is_empty() {
@@ -88,7 +88,7 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
         assert!(first < LEAF, "too many packets");
         let chunks = ids.len().div_ceil(PACKET);
         for (k, c) in ids.chunks(PACKET).enumerate() {
-            packets.push(TriPacket::new(tris, c, k + 1 < chunks));
+            packets.push(tris, c, k + 1 < chunks);
         }
         Some(LEAF | first)
     };
@@ -224,13 +224,13 @@ mod tests {
         let tri_box = |p: usize, b: &Aabb, seen: &mut Vec<u32>| {
             let mut p = p;
             loop {
-                let pk = &w.packets[p];
+                let pk = w.packets.get(p);
                 assert!((1..=PACKET as u32).contains(&pk.count));
                 for i in 0..pk.count as usize {
                     let id = pk.ids[i] as usize;
                     seen[id] += 1;
                     assert!(b.contains_box(&tris.bounds_of(id)), "triangle {id}");
-                    assert_eq!(pk.verts(i), tris.verts(id));
+                    assert_eq!(w.packets.lane_verts(p, i), tris.verts(id));
                 }
                 if pk.more == 0 {
                     break;

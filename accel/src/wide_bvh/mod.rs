@@ -89,8 +89,7 @@ impl<L: Lanes> WideBvh<L> {
 fn stats<L: Lanes>(t: &WideTree<L>, build_ms: f64) -> BuildStats {
     let mut s = BuildStats {
         build_ms,
-        bytes: t.nodes.len() * std::mem::size_of::<collapse::WideNode<L>>()
-            + t.packets.len() * std::mem::size_of::<packet::TriPacket>(),
+        bytes: t.nodes.len() * std::mem::size_of::<collapse::WideNode<L>>() + t.packets.bytes(),
         ..Default::default()
     };
     let Some(root) = t.root else {
@@ -106,8 +105,8 @@ fn stats<L: Lanes>(t: &WideTree<L>, build_ms: f64) -> BuildStats {
             let mut p = (r & !LEAF) as usize;
             let mut count = 0;
             loop {
-                count += t.packets[p].count as usize;
-                if t.packets[p].more == 0 {
+                count += t.packets.get(p).count as usize;
+                if t.packets.get(p).more == 0 {
                     break;
                 }
                 p += 1;

@@ -23,9 +23,10 @@ pub const PACKET: usize = 4;
 /// id), so they can never change a result; the tests mask them off anyway.
 ///
 /// Layout: cache-line aligned, with what every test reads (ids, count, `more`) first and
-/// the Möller–Trumbore data next, so that test touches 3 of the packet's 5 cache lines
-/// (a first layout with the ids last touched 5 of 5, straddling lines: incoherent rays
-/// pay a cache miss per line).
+/// the Möller–Trumbore data (`v0`, `e1`, `e2`) next: 192 bytes, 3 cache lines. The
+/// watertight test's `v1`, `v2` live apart in [`TriVerts`] (same index), so the
+/// Möller–Trumbore traversal neither loads nor caches them (a first layout held all
+/// five vectors and the ids last: 272 bytes over 5 lines, all touched).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct TriPacket {
@@ -38,14 +39,27 @@ pub struct TriPacket {
     pub v0: [f32x4; 3],
     pub e1: [f32x4; 3],
     pub e2: [f32x4; 3],
-    /// Vertices 1 and 2 (watertight), per axis.
+}
+
+/// Vertices 1 and 2 of a packet's lanes (the watertight test), per axis.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct TriVerts {
     pub v1: [f32x4; 3],
     pub v2: [f32x4; 3],
 }
 
-impl TriPacket {
-    /// The packet of triangles `ids` (1 to 4 of them).
-    pub fn new(tris: &Triangles, ids: &[u32], more: bool) -> TriPacket {
+/// Every packet of a tree: [`TriPacket`]s and their [`TriVerts`], index for index.
+#[derive(Clone, Debug, Default)]
+pub struct Packets {
+    main: Vec<TriPacket>,
+    verts: Vec<TriVerts>,
+}
+
+impl Packets {
+    /// Appends the packet of triangles `ids` (1 to 4 of them); `more`: the next packet
+    /// belongs to the same leaf.
+    pub fn push(&mut self, tris: &Triangles, ids: &[u32], more: bool) {
         assert!(!ids.is_empty() && ids.len() <= PACKET);
         let lane = |i: usize| ids[i.min(ids.len() - 1)];
         let col = |f: &dyn Fn(u32) -> Vec3| -> [f32x4; 3] {
@@ -57,37 +71,66 @@ impl TriPacket {
             ]
         };
         let vtx = |k: usize| move |id: u32| tris.vertex(id as usize, k);
-        TriPacket {
+        self.main.push(TriPacket {
+            ids: std::array::from_fn(lane),
+            count: ids.len() as u32,
+            more: more as u32,
             v0: col(&vtx(0)),
             // the same subtraction the scalar test does per call
             e1: col(&|id| tris.vertex(id as usize, 1) - tris.vertex(id as usize, 0)),
             e2: col(&|id| tris.vertex(id as usize, 2) - tris.vertex(id as usize, 0)),
+        });
+        self.verts.push(TriVerts {
             v1: col(&vtx(1)),
             v2: col(&vtx(2)),
-            ids: std::array::from_fn(lane),
-            count: ids.len() as u32,
-            more: more as u32,
-        }
+        });
     }
 
-    /// Vertices of lane `i` (the f32 values the packet holds).
-    pub fn verts(&self, i: usize) -> [Vec3; 3] {
-        let get =
-            |v: &[f32x4; 3]| Vec3::new(v[0].as_array()[i], v[1].as_array()[i], v[2].as_array()[i]);
-        [get(&self.v0), get(&self.v1), get(&self.v2)]
+    pub fn len(&self) -> usize {
+        self.main.len()
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.main.is_empty()
+    }
+
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> &TriPacket {
+        &self.main[i]
+    }
+
+    /// Bytes held (both arrays).
+    pub fn bytes(&self) -> usize {
+        self.main.len() * std::mem::size_of::<TriPacket>()
+            + self.verts.len() * std::mem::size_of::<TriVerts>()
+    }
+
+    /// Vertices of lane `lane` of packet `i` (the f32 values the packets hold).
+    pub fn lane_verts(&self, i: usize, lane: usize) -> [Vec3; 3] {
+        let get = |v: &[f32x4; 3]| {
+            Vec3::new(
+                v[0].as_array()[lane],
+                v[1].as_array()[lane],
+                v[2].as_array()[lane],
+            )
+        };
+        let w = &self.verts[i];
+        [get(&self.main[i].v0), get(&w.v1), get(&w.v2)]
+    }
+}
+
+impl TriPacket {
     #[inline(always)]
     fn valid_mask(&self) -> u32 {
         (1u32 << self.count) - 1
     }
 }
 
-/// A ray/triangle test over packets, with its per-ray set-up.
+/// A ray/triangle test on whole packets.
 pub trait PacketTest {
     fn for_ray(ray: &Ray) -> Self;
-    /// Tests every triangle of `p` and keeps the best in `best` by the hit order.
-    fn test(&self, p: &TriPacket, ray: &Ray, best: &mut Hit);
+    /// Tests every triangle of packet `i` and keeps the best in `best` by the hit order.
+    fn test(&self, packets: &Packets, i: usize, ray: &Ray, best: &mut Hit);
 }
 
 #[inline(always)]
@@ -138,7 +181,8 @@ impl PacketTest for MollerTrumbore4 {
     }
 
     #[inline(always)]
-    fn test(&self, p: &TriPacket, _ray: &Ray, best: &mut Hit) {
+    fn test(&self, packets: &Packets, i: usize, _ray: &Ray, best: &mut Hit) {
+        let p = packets.get(i);
         let [dx, dy, dz] = self.d;
         let [e1x, e1y, e1z] = p.e1;
         let [e2x, e2y, e2z] = p.e2;
@@ -193,14 +237,15 @@ impl PacketTest for Watertight4 {
     }
 
     #[inline(always)]
-    fn test(&self, p: &TriPacket, ray: &Ray, best: &mut Hit) {
+    fn test(&self, packets: &Packets, i: usize, ray: &Ray, best: &mut Hit) {
         if !self.scalar.is_valid() {
             return;
         }
+        let (p, w) = (&packets.main[i], &packets.verts[i]);
         let [kx, ky, kz] = self.k;
         let [sx, sy, sz] = self.shear;
         let rel = |v: &[f32x4; 3]| [v[0] - self.o[0], v[1] - self.o[1], v[2] - self.o[2]];
-        let (a, b, c) = (rel(&p.v0), rel(&p.v1), rel(&p.v2));
+        let (a, b, c) = (rel(&p.v0), rel(&w.v1), rel(&w.v2));
         let ax = a[kx] - sx * a[kz];
         let ay = a[ky] - sy * a[kz];
         let bx = b[kx] - sx * b[kz];
@@ -230,16 +275,16 @@ impl PacketTest for Watertight4 {
         }
         let mut zero = zero;
         while zero != 0 {
-            let i = zero.trailing_zeros() as usize;
+            let lane = zero.trailing_zeros() as usize;
             zero &= zero - 1;
-            let [v0, v1, v2] = p.verts(i);
+            let [v0, v1, v2] = packets.lane_verts(i, lane);
             if let Some((t, u, v)) = self.scalar.intersect(ray, v0, v1, v2) {
-                if best.better_than(t, p.ids[i]) {
+                if best.better_than(t, p.ids[lane]) {
                     *best = Hit {
                         t,
                         u,
                         v,
-                        prim: p.ids[i],
+                        prim: p.ids[lane],
                     };
                 }
             }

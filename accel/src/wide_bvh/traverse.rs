@@ -129,12 +129,11 @@ impl<L: Lanes> WideTree<L> {
             } else {
                 let mut p = (cur & !LEAF) as usize;
                 loop {
-                    let pk = &self.packets[p];
-                    test.test(pk, ray, &mut best);
+                    test.test(&self.packets, p, ray, &mut best);
                     if ANY && best.is_hit() {
                         return best;
                     }
-                    if pk.more == 0 {
+                    if self.packets.get(p).more == 0 {
                         break;
                     }
                     p += 1;
