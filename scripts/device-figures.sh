@@ -28,10 +28,11 @@ timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh,gpu-cast:cwbvh+watertight --wg 8x8,8x4,16x16 \
   --order row,morton --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
-for v in avx noavx; do
+for v in avx noavx avx16; do
+  t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
-  timeout -k 5 30 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
-    --kinds bvh8,bvh4,bvh > "$out/cpu_trace_ab_$v.txt" 2>&1
+  timeout -k 5 25 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
+    --kinds bvh8,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
 done
 for n in 100000:15 1000000:25 10000000:60; do s=${n#*:}; n=${n%:*}

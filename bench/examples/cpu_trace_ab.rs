@@ -1,11 +1,11 @@
-//! One-thread CPU traversal against Embree's `rtcIntersect1` on the same rays, timed in
+//! CPU traversal (one thread, or `--threads N` sharing each chunk) against Embree's `rtcIntersect1` on the same rays, timed in
 //! interleaved chunks: every method traces chunk k before any traces chunk k+1, so a
 //! load change on a shared machine hits every method alike and the ratios hold where
 //! absolute figures drift (the 2-core dev machine runs builds beside it).
 //!
 //!   cargo run --release -p bench --example cpu_trace_ab -- [--scenes dragon,elephant]
 //!     [--size 1920x1080] [--workloads primary,diffuse] [--kinds bvh8,bvh4]
-//!     [--chunk 4096] [--passes 3]
+//!     [--chunk 4096] [--passes 3] [--threads 1]
 //!
 //! `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
 //! Each method's figure is the sum over chunks of its per-chunk median over the passes.
@@ -14,6 +14,7 @@ use accel::intersect::Isect;
 use accel::registry::build;
 use accel::structure::StructureKind;
 use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 use render::workload::{self, Workload};
 use render::{camera_for, View};
 use std::hint::black_box;
@@ -55,10 +56,19 @@ fn main() -> Result<()> {
         .transpose()?
         .unwrap_or(4096);
     let passes: usize = arg("--passes").map(|s| s.parse()).transpose()?.unwrap_or(3);
-    if chunk == 0 || passes == 0 {
-        bail!("--chunk and --passes must be positive");
+    let threads: usize = arg("--threads")
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(1);
+    if chunk == 0 || passes == 0 || threads == 0 {
+        bail!("--chunk, --passes and --threads must be positive");
     }
-    println!("one thread, {w}x{h}, chunks of {chunk} rays, median of {passes} passes per chunk");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    println!(
+        "{threads} thread(s), {w}x{h}, chunks of {chunk} rays, median of {passes} passes per chunk"
+    );
     println!(
         "{:<10} {:<8} {:<24} {:>9} {:>8} {:>7}",
         "scene", "rays", "method", "Mrays/s", "vs embree", "hits"
@@ -81,16 +91,28 @@ fn main() -> Result<()> {
                 for m in 0..n_methods {
                     let mut h = 0;
                     for s in samples.iter_mut() {
+                        let trace = |rays: &[accel::Ray]| -> usize {
+                            rays.iter()
+                                .map(|r| {
+                                    let hit = if m == 0 {
+                                        embree.intersect(r)
+                                    } else {
+                                        structures[m - 1].intersect_with(
+                                            &tris,
+                                            r,
+                                            Isect::MollerTrumbore,
+                                        )
+                                    };
+                                    hit.is_hit() as usize
+                                })
+                                .sum()
+                        };
                         let t0 = Instant::now();
-                        h = 0;
-                        for r in c {
-                            let hit = if m == 0 {
-                                embree.intersect(r)
-                            } else {
-                                structures[m - 1].intersect_with(&tris, r, Isect::MollerTrumbore)
-                            };
-                            h += hit.is_hit() as usize;
-                        }
+                        h = if threads == 1 {
+                            trace(c)
+                        } else {
+                            pool.install(|| c.par_chunks(64).map(trace).sum())
+                        };
                         *s = t0.elapsed().as_secs_f64();
                         black_box(h);
                     }
