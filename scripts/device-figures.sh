@@ -10,7 +10,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
-report_s=${2:-230}; cwbvh_s=${3:-70}
+report_s=${2:-220}; cwbvh_s=${3:-35}
 mkdir -p "$out"
 [ -f .gl/use.sh ] && . .gl/use.sh
 tar -xJf .dev/bin.tar.xz -C .dev
@@ -24,18 +24,17 @@ timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
   --sweep-max 1000 --workload-views base --out "$out/report" > "$out/report.log" 2>&1
 echo "report rc $?" >> "$out/machine.txt"
 timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
-  --scenes dragon,elephant,sphere:100000,sphere:1000000,sphere:10000000 \
-  --methods gpu-cast:bvh,gpu-cast:cwbvh,gpu-cast:cwbvh+watertight --wg 8x8,8x4,16x16 \
-  --order row,morton --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
+  --scenes dragon,sphere:1000000,sphere:10000000 \
+  --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
-for v in avx noavx avx16; do
+for v in avx avx16; do
   t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
-  timeout -k 5 25 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
+  timeout -k 5 20 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
     --kinds bvh8,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
 done
-for n in 100000:15 1000000:25 10000000:60; do s=${n#*:}; n=${n%:*}
+for n in 1000000:15 10000000:35; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"
 done
