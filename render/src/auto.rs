@@ -1,4 +1,4 @@
-//! The `auto` method (issue 8): analyses the scene for the camera, predicts each
+//! The `auto` method: analyses the scene for the camera, predicts each
 //! candidate method's render time with the shipped cost model
 //! (`assets/cost_model.json`, see [`crate::analysis::CostModel`]) and delegates to the
 //! one predicted fastest.
@@ -18,7 +18,7 @@
 //! gets the stage plan of the analysis `auto` made for the camera
 //! ([`crate::plan`]); plan off, it runs every stage.
 
-use crate::analysis::{CostModel, SceneAnalysis, StagePlan};
+use crate::analysis::{CostModel, MeshTopology, MethodCost, SceneAnalysis, StagePlan};
 use crate::camera::{Camera, View};
 use crate::hitbuffer::HitBuffer;
 use crate::method::Method;
@@ -37,7 +37,7 @@ pub fn uses_gpu() -> bool {
 }
 
 /// Methods `auto` may pick from, with their model entries.
-fn candidates(model: &CostModel, gpu: bool) -> Vec<(Method, &crate::analysis::MethodCost)> {
+fn candidates(model: &CostModel, gpu: bool) -> Vec<(Method, &MethodCost)> {
     model
         .methods
         .iter()
@@ -101,6 +101,8 @@ fn cam_key(c: &Camera) -> CamKey {
 
 pub struct AutoRenderer {
     scene: Scene,
+    /// The scene's topology, once: each camera's analysis needs only its per-view pass.
+    topology: MeshTopology,
     model: CostModel,
     gpu: bool,
     delegates: HashMap<Method, Box<dyn Renderer>>,
@@ -119,6 +121,7 @@ impl AutoRenderer {
         let cam = crate::camera_for(scene, View::Base, w, h);
         let mut r = AutoRenderer {
             scene: scene.clone(),
+            topology: MeshTopology::of(scene),
             model,
             gpu,
             delegates: HashMap::new(),
@@ -141,7 +144,7 @@ impl AutoRenderer {
         if key == self.current_key {
             return Ok(());
         }
-        let a = SceneAnalysis::of(&self.scene, cam);
+        let a = SceneAnalysis::of_view(&self.scene, &self.topology, cam);
         let pred = predictions(&self.model, &a, self.gpu);
         let &(pick, _) = pred.first().ok_or_else(|| {
             anyhow!(

@@ -1,7 +1,11 @@
-//! Issue 8, first part: scene analysis, the stage plan, and the `auto` method.
+//! Scene analysis (topology, the per-view pass), the stage plan's rules, and the `auto`
+//! method against Embree.
 
 use glam::Vec3;
-use render::analysis::{SceneAnalysis, StagePlan, BIN_SIZE, STRUCTURE_THRESHOLD};
+use render::analysis::{
+    classify, MeshTopology, RoundingClass, SceneAnalysis, StagePlan, ViewFrame, BIN_SIZE,
+    STRUCTURE_THRESHOLD,
+};
 use render::{compare, load_scene, Camera, Method, Scene};
 use tests::*;
 
@@ -38,6 +42,42 @@ fn builtin_sphere_and_knot_are_closed_consistent_outward_and_not_two_sided() {
         let plan = StagePlan::from(&a);
         assert!(plan.cull_allowed.value, "{}", plan.explain());
         assert!(plan.structure_needed.value);
+    }
+}
+
+#[test]
+fn topology_once_per_scene_gives_the_analysis_of_each_view() {
+    for s in builtin_scenes() {
+        let topo = MeshTopology::of(&s);
+        assert_eq!(topo.closed(), !s.name.starts_with("cornell"), "{}", s.name);
+        for (v, cam) in cameras(&s, W, H) {
+            let a = SceneAnalysis::of_view(&s, &topo, &cam);
+            assert_eq!(a, SceneAnalysis::of(&s, &cam), "{} {}", s.name, v.name());
+            assert_eq!(StagePlan::of_view(&s, &topo, &cam), StagePlan::from(&a));
+            // The per-view pass is the sum of one pure classification per triangle.
+            let frame = ViewFrame::of(&cam);
+            let classes: Vec<_> = s
+                .indices
+                .iter()
+                .map(|f| classify(&frame, f.map(|i| s.positions[i as usize]), topo.outward()))
+                .collect();
+            assert_eq!(classes.iter().filter(|c| c.outside).count(), a.outside);
+            assert_eq!(
+                classes.iter().filter(|c| c.near_touching).count(),
+                a.near_touching
+            );
+            assert_eq!(
+                classes
+                    .iter()
+                    .filter(|c| c.rounding == RoundingClass::Inside)
+                    .count(),
+                a.robust_inside
+            );
+            assert_eq!(
+                classes.iter().filter(|c| c.footprint.is_some()).count(),
+                a.sizes.count
+            );
+        }
     }
 }
 

@@ -298,13 +298,18 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         pb.println(scene.summary());
         let cams: Vec<(String, render::Camera)> = views::report_views(&scene, &a, w, h)?;
         // The analysis and plan of each view, once, before any method runs.
+        // The topology is the scene's, so it is computed once; each view's analysis_ms
+        // counts it as well as its own pass (the cost of one plan computed alone).
+        let t0 = std::time::Instant::now();
+        let topology = render::analysis::MeshTopology::of(&scene);
+        let topology_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut analyses = Vec::new();
         let mut plans = Vec::new();
         for (v, c) in &cams {
             let t0 = std::time::Instant::now();
-            let an = render::analysis::SceneAnalysis::of(&scene, c);
+            let an = render::analysis::SceneAnalysis::of_view(&scene, &topology, c);
             let plan = render::analysis::StagePlan::from(&an);
-            let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
+            let analysis_ms = topology_ms + t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
                 view: v.clone(),

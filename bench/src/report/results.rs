@@ -207,7 +207,8 @@ pub struct PlanRow {
     /// The plan itself (what the renderers read).
     #[serde(default)]
     pub stage_plan: Option<render::analysis::StagePlan>,
-    /// Milliseconds of the analysis and plan (not part of any render time).
+    /// Milliseconds of the analysis and plan (not part of any render time): the scene's
+    /// topology (computed once per scene) plus this view's pass.
     #[serde(default)]
     pub analysis_ms: f64,
     /// `auto`'s pick for this view among the GPU methods and among the CPU methods,
