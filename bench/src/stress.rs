@@ -248,16 +248,18 @@ pub struct VariantPair {
 
 /// The [`VariantPair`] of every ray caster that has stress rows for both variants.
 pub fn variant_pairs(rows: &[StressRow]) -> Vec<VariantPair> {
-    let is_caster = |m: &str| m.starts_with("cpu-cast:") || m.starts_with("gpu-cast:");
-    let mut bases: Vec<&str> = Vec::new();
+    use render::accel::intersect::Isect;
+    // The Möller–Trumbore casters (the references have no f32 triangle test).
+    let mut bases: Vec<(&str, Method)> = Vec::new();
     let mut cases: Vec<&str> = Vec::new();
     for r in rows {
-        if is_caster(&r.method)
-            && !r.method.ends_with("+watertight")
-            && Method::parse(&r.method).map_or(true, |m| !m.is_reference())
-            && !bases.contains(&r.method.as_str())
-        {
-            bases.push(&r.method);
+        if let Ok(m) = Method::parse(&r.method) {
+            if m.isect() == Some(Isect::MollerTrumbore)
+                && !m.is_reference()
+                && !bases.iter().any(|(b, _)| *b == r.method)
+            {
+                bases.push((&r.method, m));
+            }
         }
         if !cases.contains(&r.case.as_str()) {
             cases.push(&r.case);
@@ -269,8 +271,8 @@ pub fn variant_pairs(rows: &[StressRow]) -> Vec<VariantPair> {
     };
     bases
         .into_iter()
-        .filter_map(|b| {
-            let wt = format!("{b}+watertight");
+        .filter_map(|(b, m)| {
+            let wt = m.with_isect(Isect::Watertight)?.name();
             let mut p = VariantPair {
                 base: b.to_string(),
                 cases: 0,

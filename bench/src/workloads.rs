@@ -53,7 +53,7 @@ pub struct WorkloadRow {
     pub rays: usize,
     pub median_ms: f64,
     pub mrays_per_s: f64,
-    pub timings: render::methods::Timings,
+    pub timings: render::renderer::Timings,
     /// `None` for a rasterizer (primary: compare its image with `bench validate`).
     pub comparison: Option<RayComparison>,
     /// Why there is no figure (a method that serves primary rays only, an error).
@@ -73,7 +73,7 @@ fn median(v: &[f64]) -> f64 {
 fn row_of(
     w: &WorkloadRays,
     method: &Method,
-    t: render::methods::Timings,
+    t: render::renderer::Timings,
     c: Option<RayComparison>,
     rays: usize,
 ) -> WorkloadRow {
@@ -155,7 +155,7 @@ fn note_row(w: &WorkloadRays, m: &Method, note: String) -> WorkloadRow {
         rays: w.len(),
         median_ms: 0.0,
         mrays_per_s: 0.0,
-        timings: render::methods::Timings::cpu_wall(Vec::new()),
+        timings: render::renderer::Timings::cpu_wall(Vec::new()),
         comparison: None,
         note: Some(note),
     }

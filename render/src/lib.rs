@@ -1,10 +1,9 @@
 //! `render`: scenes, cameras, the HitBuffer and every renderer, reached through the
-//! method list in [`methods`].
+//! method list: [`method`] (the `Method` enum) and [`registry`] (how each is prepared).
 
 pub use accel;
 
 pub mod analysis;
-pub mod auto;
 pub mod builtin;
 pub mod camera;
 pub mod camera_spec;
@@ -14,12 +13,12 @@ pub mod formats;
 pub mod gpu;
 pub mod hitbuffer;
 pub mod method;
-pub mod methods;
 pub mod plan;
 pub mod raster;
 pub mod ray_compare;
 pub mod ray_offset;
 pub mod rays;
+pub mod registry;
 pub mod renderer;
 pub mod scene;
 pub mod scene_load;
@@ -29,7 +28,9 @@ pub mod workload_image;
 
 pub use camera::{Camera, View};
 pub use hitbuffer::{compare, Comparison, HitBuffer};
-pub use methods::{Method, Renderer};
+pub use method::Method;
+pub use registry::auto;
+pub use renderer::Renderer;
 pub use scene::Scene;
 pub use scene_load::load_scene;
 

@@ -1,7 +1,7 @@
 //! The renderer contract: the `Renderer` trait every method implements, what it reports
 //! (`BuildInfo`, `Timings`, `Clock`) and what it did with the stage plan (`PlanUse`).
 //! It imports only the camera, the HitBuffer, the ray buffer and the plan type, so the
-//! renderers and the registry (`methods.rs`) both import it and not each other.
+//! renderers and the registry (`registry/`) both import it and not each other.
 
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;

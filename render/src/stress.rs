@@ -564,8 +564,11 @@ fn render_all(m: Method, scene: &Scene, cams: &[Camera]) -> Result<(Vec<HitBuffe
     }
 }
 
-fn is_brute(m: Method) -> bool {
-    matches!(m, Method::CpuCast(accel::StructureKind::Brute, _))
+/// The brute force the stress table skips above [`BRUTE_MAX_TRIANGLES`]: the CPU's f32
+/// brute force. The f64 oracle is the reference every row is checked against, and the
+/// GPU's brute force reports its own loop limit.
+fn skipped_over_limit(m: Method) -> bool {
+    m.is_brute() && !m.is_reference() && !m.family().is_gpu()
 }
 
 fn sum_cmp(hbs: &[HitBuffer], refs: &[HitBuffer]) -> Comparison {
@@ -607,7 +610,7 @@ pub fn run_case(case: &StressCase, methods: &[Method]) -> Vec<StressRow> {
                 status: "ok".into(),
                 ..Default::default()
             };
-            if is_brute(m) && case.scene.triangle_count() > BRUTE_MAX_TRIANGLES {
+            if skipped_over_limit(m) && case.scene.triangle_count() > BRUTE_MAX_TRIANGLES {
                 row.status = format!("skipped: brute force over {BRUTE_MAX_TRIANGLES} triangles");
                 return row;
             }

@@ -292,8 +292,10 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
     // --max-brute-work elsewhere): no triangle term, so it is no candidate. GPU brute
     // force (both intersection variants) runs on every scene.
     assert!(
-        model.methods.iter().all(|m| m.rows >= 3
-            && (!m.method.contains(":brute") || m.method.starts_with("gpu-cast:brute"))),
+        model.methods.iter().all(|m| {
+            let k = Method::parse(&m.method).unwrap();
+            m.rows >= 3 && (!k.is_brute() || k.family() == render::method::Family::GpuCast)
+        }),
         "{:?}",
         model.methods.iter().map(|m| &m.method).collect::<Vec<_>>()
     );

@@ -3,7 +3,7 @@
 
 use render::accel::StructureKind;
 use render::gpu::cast::{CastOptions, GpuCastRenderer, OVERFLOW_ID, STRUCTURES};
-use render::methods::Clock;
+use render::renderer::Clock;
 use render::{camera_for, compare, load_scene, HitBuffer, Method, Renderer, Scene, View};
 use tests::*;
 

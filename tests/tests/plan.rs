@@ -7,7 +7,7 @@
 
 use glam::Vec3;
 use render::analysis::{SceneAnalysis, StagePlan, STRUCTURE_THRESHOLD};
-use render::methods::Renderer;
+use render::renderer::Renderer;
 use render::raster::tiled::{TiledParams, TiledRenderer};
 use render::{load_scene, Camera, HitBuffer, Method, Scene};
 use tests::*;

@@ -510,7 +510,7 @@ fn methods_are_registered_and_timed_with_timestamps() {
         );
         let ctx = render::gpu::GpuContext::shared().unwrap();
         if ctx.has_timestamps() && !ctx.is_cpu_emulated() {
-            assert_eq!(t.clock, render::methods::Clock::GpuTimestamp);
+            assert_eq!(t.clock, render::renderer::Clock::GpuTimestamp);
             assert!(info.notes.contains("medians"), "{name}: {}", info.notes);
         }
     }

@@ -150,7 +150,7 @@ fn wide_bvhs_equal_brute_force_on_stress_cases() {
             closed += 1;
             for (m, hbs) in rows
                 .iter()
-                .filter(|(m, _)| m.name().ends_with("+watertight"))
+                .filter(|(m, _)| m.isect() == Some(Isect::Watertight))
             {
                 let leaks: usize = hbs
                     .iter()

@@ -163,27 +163,6 @@ fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
         })
 }
 
-fn family(m: &Method) -> &'static str {
-    let n = m.name();
-    if n == "embree" {
-        "reference"
-    } else if n == "auto" {
-        "auto"
-    } else if n.contains("raster") {
-        "rasterizer"
-    } else {
-        "ray caster"
-    }
-}
-
-fn is_reference(m: &Method) -> bool {
-    m.is_reference()
-}
-
-fn is_brute(m: &Method) -> bool {
-    m.name().contains(":brute")
-}
-
 pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<()> {
     let mut a = args.clone();
     if a.rounds == 0 {
@@ -363,7 +342,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 width: w,
                 height: h,
                 method: m.name(),
-                family: family(m).into(),
+                family: m.family().report_name().into(),
                 gpu: m.is_gpu(),
                 reps: a.reps,
                 ..Default::default()
@@ -375,7 +354,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             } else {
                 (a.max_brute_work_gpu, "--max-brute-work-gpu", "on the GPU")
             };
-            if is_brute(m) && limit > 0.0 && work > limit {
+            if m.is_brute() && limit > 0.0 && work > limit {
                 for (v, _) in &cams {
                     let mut r = base_row(v);
                     r.status = format!("skipped: brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})");
@@ -450,7 +429,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         )?;
                     }
                     // The references (Embree, the f64 oracle) run every stage anyway.
-                    if plan_both && !is_reference(m) {
+                    if plan_both && !m.is_reference() {
                         r.plan_off = Some(plan_off_check(prepared.as_mut(), cam, &hb));
                     }
                     Ok(())
@@ -776,11 +755,11 @@ fn sweep(
     Ok(out)
 }
 
-fn clock_name(c: render::methods::Clock) -> &'static str {
+fn clock_name(c: render::renderer::Clock) -> &'static str {
     match c {
-        render::methods::Clock::Wall => "wall",
-        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
-        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
+        render::renderer::Clock::Wall => "wall",
+        render::renderer::Clock::GpuTimestamp => "gpu-timestamp",
+        render::renderer::Clock::WallSubmitWait => "wall-submit-wait",
     }
 }
 

@@ -14,6 +14,11 @@ fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
 }
 
 /// A log-axis tick as a power of ten ("10^3"), or the plain value between powers.
+/// A GPU method's line is drawn thick.
+fn on_gpu(method: &str) -> bool {
+    render::Method::parse(method).is_ok_and(|m| m.family().is_gpu())
+}
+
 fn tick(v: f64) -> String {
     let e = v.log10();
     if (e - e.round()).abs() < 1e-6 {
@@ -97,7 +102,7 @@ pub fn workloads(res: &Results, path: &Path) -> Result<Option<(String, String)>>
                 continue;
             }
             let color = Palette99::pick(mi).to_rgba();
-            let style = if m.starts_with("gpu-") {
+            let style = if on_gpu(m) {
                 color.stroke_width(2)
             } else {
                 color.stroke_width(1)
@@ -123,7 +128,7 @@ pub fn workloads(res: &Results, path: &Path) -> Result<Option<(String, String)>>
         legend_area
             .draw(&PathElement::new(
                 vec![(10, y), (40, y)],
-                color.stroke_width(if m.starts_with("gpu-") { 2 } else { 1 }),
+                color.stroke_width(if on_gpu(m) { 2 } else { 1 }),
             ))
             .map_err(err)?;
         legend_area

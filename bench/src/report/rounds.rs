@@ -77,7 +77,7 @@ pub struct RoundSamples {
 }
 
 impl RoundSamples {
-    pub fn push(&mut self, t: &render::methods::Timings, clock_name: &str) {
+    pub fn push(&mut self, t: &render::renderer::Timings, clock_name: &str) {
         self.render_ms.push(t.render_ms.clone());
         self.wall_ms.push(t.wall_ms.clone());
         if let Some(m) = t.gpu_clock_mhz {
@@ -135,7 +135,7 @@ mod tests {
     #[test]
     fn median_of_medians_ignores_one_slow_round() {
         let mut s = RoundSamples::default();
-        let t = |ms: Vec<f64>| render::methods::Timings::cpu_wall(ms);
+        let t = |ms: Vec<f64>| render::renderer::Timings::cpu_wall(ms);
         s.push(&t(vec![1.0, 1.1, 0.9]), "wall");
         s.push(&t(vec![4.0, 4.2, 3.9]), "wall"); // an injected slow round
         s.push(&t(vec![1.05, 1.0, 1.02]), "wall");

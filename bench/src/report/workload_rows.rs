@@ -177,11 +177,11 @@ pub fn run_view(
     rows
 }
 
-fn clock_name(c: render::methods::Clock) -> &'static str {
+fn clock_name(c: render::renderer::Clock) -> &'static str {
     match c {
-        render::methods::Clock::Wall => "wall",
-        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
-        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
+        render::renderer::Clock::Wall => "wall",
+        render::renderer::Clock::GpuTimestamp => "gpu-timestamp",
+        render::renderer::Clock::WallSubmitWait => "wall-submit-wait",
     }
 }
 

@@ -1,93 +1,22 @@
-//! The one list of methods: stable names, and how each is prepared for a scene and run.
-//! The CLI, the tests, the benches and the report all go through this list, so adding a
-//! method is one place.
+//! The renderers the registry builds itself: Embree (the reference), the CPU ray
+//! casters over `accel` structures, and the f64 oracle in its two forms.
 
 use crate::camera::Camera;
 use crate::hitbuffer::HitBuffer;
 use crate::rays::{RayBuffer, Traced};
+use crate::renderer::{BuildInfo, Renderer};
 use crate::scene::Scene;
 use accel::intersect::{Isect, Query};
 use accel::StructureKind;
 use anyhow::Result;
 use std::time::Instant;
 
-pub use crate::method::Method;
-pub use crate::renderer::{BuildInfo, BuildStatsJson, Clock, PlanUse, Renderer, Timings};
-
-impl Method {
-    /// Builds what the method needs for `scene` (structure, GPU buffers).
-    pub fn prepare(&self, scene: &Scene) -> Result<Box<dyn Renderer>> {
-        Ok(match *self {
-            Method::Embree => Box::new(EmbreeRenderer::new(scene)?),
-            Method::CpuCast(kind, isect) => {
-                let tris = scene.triangles();
-                let t0 = Instant::now();
-                let accel = accel::registry::build(kind, &tris);
-                let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
-                Box::new(CpuCastRenderer {
-                    tris,
-                    accel,
-                    isect,
-                    wall_build_ms,
-                })
-            }
-            Method::CpuCastBruteF64 => Box::new(BruteF64Renderer {
-                tris: scene.triangles(),
-            }),
-            Method::CpuCastBvhF64 => {
-                let tris = scene.triangles();
-                let bvh = accel::bvh_f64::BvhF64::build(&tris);
-                Box::new(BvhF64Renderer { tris, bvh })
-            }
-            Method::CpuRaster => Box::new(crate::raster::cpu::CpuRasterRenderer::new(scene)),
-            Method::GpuRasterTriangle => Box::new(
-                crate::raster::gpu_triangle::GpuTriangleRenderer::new(scene)?,
-            ),
-            Method::GpuCast(kind, isect) => {
-                Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind, isect)?)
-            }
-            Method::HwRaster => Box::new(crate::raster::hw::HwRasterRenderer::new(scene)?),
-            Method::GpuRasterTiled => Box::new(crate::raster::tiled::TiledRenderer::new(scene)?),
-            Method::Auto => Box::new(crate::auto::AutoRenderer::new(scene)?),
-        })
-    }
-
-    /// [`Method::prepare`] with the stage plan of the scene and the view to render first
-    /// (`None`: plan off, every stage). Applies the scene-level decision (a ray caster
-    /// below the structure threshold builds no structure, [`crate::plan::PlannedCast`])
-    /// and then [`Renderer::set_plan`]. See [`crate::plan`] for the flow.
-    pub fn prepare_with(
-        &self,
-        scene: &Scene,
-        plan: Option<&crate::analysis::StagePlan>,
-    ) -> Result<Box<dyn Renderer>> {
-        let name = self.name();
-        let mut r: Box<dyn Renderer> = if let Some(fallback) = crate::plan::brute_fallback(*self) {
-            Box::new(crate::plan::PlannedCast::new(scene, *self, fallback, plan)?)
-        } else if self.is_reference() {
-            Box::new(crate::plan::NoPlan::new(
-                self.prepare(scene)?,
-                "a reference runs every stage",
-            ))
-        } else if name.contains("-cast:") {
-            Box::new(crate::plan::NoPlan::new(
-                self.prepare(scene)?,
-                "brute force builds no structure, and a ray caster clips and culls nothing",
-            ))
-        } else {
-            self.prepare(scene)?
-        };
-        r.set_plan(plan)?;
-        Ok(r)
-    }
-}
-
-struct EmbreeRenderer {
+pub struct EmbreeRenderer {
     scene: crate::embree::EmbreeScene,
 }
 
 impl EmbreeRenderer {
-    fn new(scene: &Scene) -> Result<Self> {
+    pub fn new(scene: &Scene) -> Result<Self> {
         Ok(EmbreeRenderer {
             scene: crate::embree::EmbreeScene::new(scene, true)?,
         })
@@ -110,11 +39,28 @@ impl Renderer for EmbreeRenderer {
     }
 }
 
-struct CpuCastRenderer {
+pub struct CpuCastRenderer {
     tris: accel::Triangles,
     accel: Box<dyn accel::Accel>,
     isect: Isect,
     wall_build_ms: f64,
+}
+
+impl CpuCastRenderer {
+    /// Builds `kind` over the scene's triangles (timed on the wall clock where the
+    /// structure does not time itself).
+    pub fn new(scene: &Scene, kind: StructureKind, isect: Isect) -> CpuCastRenderer {
+        let tris = scene.triangles();
+        let t0 = Instant::now();
+        let accel = accel::registry::build(kind, &tris);
+        let wall_build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        CpuCastRenderer {
+            tris,
+            accel,
+            isect,
+            wall_build_ms,
+        }
+    }
 }
 
 impl Renderer for CpuCastRenderer {
@@ -155,8 +101,16 @@ impl Renderer for CpuCastRenderer {
     }
 }
 
-struct BruteF64Renderer {
+pub struct BruteF64Renderer {
     tris: accel::Triangles,
+}
+
+impl BruteF64Renderer {
+    pub fn new(scene: &Scene) -> BruteF64Renderer {
+        BruteF64Renderer {
+            tris: scene.triangles(),
+        }
+    }
 }
 
 impl Renderer for BruteF64Renderer {
@@ -181,9 +135,17 @@ impl Renderer for BruteF64Renderer {
     }
 }
 
-struct BvhF64Renderer {
+pub struct BvhF64Renderer {
     tris: accel::Triangles,
     bvh: accel::bvh_f64::BvhF64,
+}
+
+impl BvhF64Renderer {
+    pub fn new(scene: &Scene) -> BvhF64Renderer {
+        let tris = scene.triangles();
+        let bvh = accel::bvh_f64::BvhF64::build(&tris);
+        BvhF64Renderer { tris, bvh }
+    }
 }
 
 impl Renderer for BvhF64Renderer {

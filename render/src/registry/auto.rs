@@ -16,7 +16,7 @@
 //!
 //! With the plan on (`prepare_with(.., Some(plan))` or `set_plan(Some(..))`) the delegate
 //! gets the stage plan of the analysis `auto` made for the camera
-//! ([`crate::plan`]); plan off, it runs every stage.
+//! ([`crate::plan`]); plan off, it runs every stage. `render::auto` is this module.
 
 use crate::analysis::{CostModel, MeshTopology, MethodCost, SceneAnalysis, StagePlan};
 use crate::camera::{Camera, View};
@@ -211,7 +211,7 @@ impl Renderer for AutoRenderer {
             .expect("the current pick is always prepared");
         d.set_plan(plan)
     }
-    fn plan_use(&self) -> crate::plan::PlanUse {
+    fn plan_use(&self) -> crate::renderer::PlanUse {
         let mut u = self.delegates[&self.current].plan_use();
         u.note = format!("via auto's pick {}; {}", self.current.name(), u.note);
         u
