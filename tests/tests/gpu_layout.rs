@@ -1,6 +1,6 @@
-//! Issue 4: the WGSL structs read by the GPU kernels have the size and member offsets
-//! of their Rust twins (read from the WGSL source with naga), and every kernel, with
-//! its stack size written in, is valid WGSL.
+//! The WGSL structs read by the GPU kernels have the size and member offsets of their
+//! Rust twins (read from the WGSL source with naga), and the cast kernels get their
+//! stack size, triangle test and slack written in.
 
 use render::accel::intersect::Isect;
 use render::accel::{Node, StructureKind};
@@ -147,8 +147,10 @@ fn wgsl_cast_params_match_the_uniform() {
     );
 }
 
+/// Every cast kernel has its stack size and triangle test written in (validity with
+/// naga for every kernel: `gpu_kernels.rs`).
 #[test]
-fn every_kernel_is_valid_wgsl_with_its_stack_size() {
+fn every_cast_kernel_has_its_stack_size_and_test_written_in() {
     for &k in STRUCTURES.iter() {
         for (stack, isect) in [
             (1, Isect::MollerTrumbore),
@@ -167,14 +169,6 @@ fn every_kernel_is_valid_wgsl_with_its_stack_size() {
                     k.name()
                 );
             }
-            let module = naga::front::wgsl::parse_str(&src)
-                .unwrap_or_else(|e| panic!("gpu-cast:{}: {}", k.name(), e.emit_to_string(&src)));
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::all(),
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("gpu-cast:{}: {e:?}", k.name()));
         }
     }
     assert!(kernel_wgsl(StructureKind::BvhObvhs, 8, Isect::MollerTrumbore).is_err());

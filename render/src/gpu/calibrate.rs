@@ -1,18 +1,16 @@
 //! Clock calibration where the SM clock cannot be read (no NVML: another vendor's GPU,
 //! or NVIDIA without its management library): before a row is timed, a fixed dispatch
-//! ([`CALIBRATE`]) is run and timed with timestamps until its time is within
+//! (`shaders/calibrate.wgsl`, [`kernels::calibrate`]) is run and timed with timestamps until its time is within
 //! [`SETTLED_WITHIN`] of the best seen, i.e. until the clock has stopped ramping up.
 //! Only for adapters with trustworthy timestamps (never on CPU-emulated ones).
 
 use super::buffers;
-use super::shader::set_u32_const;
+use super::kernels::{self, Value};
 use super::timer::GpuTimer;
 use super::GpuContext;
 use anyhow::Result;
 use std::sync::OnceLock;
 use std::time::Instant;
-
-const CALIBRATE: &str = include_str!("shaders/calibrate.wgsl");
 
 /// A row may start when the latest calibration dispatch is within 3% of the best.
 pub const SETTLED_WITHIN: f64 = 1.03;
@@ -39,14 +37,15 @@ fn kernel(ctx: &'static GpuContext) -> Result<Option<&'static Kernel>> {
     if !timer.available() {
         return Ok(KERNEL.get_or_init(|| None).as_ref());
     }
-    let src = set_u32_const(CALIBRATE, "ITERS", ITERS)?;
+    let kernel = kernels::calibrate();
+    let src = kernel.wgsl(&[("ITERS", Value::U32(ITERS))])?;
     let module = ctx
         .device
         .create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("calibrate"),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-    let layout = buffers::compute_layout(ctx, "calibrate", "w");
+    let layout = buffers::compute_layout(ctx, "calibrate", kernel.bindings[0]);
     let pl = ctx
         .device
         .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

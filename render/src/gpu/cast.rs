@@ -23,7 +23,7 @@
 //! turn a non-zero count into a [`KernelStopped`] error, so no pixel is ever silently
 //! wrong.
 
-use super::shader::{set_f32_const, set_u32_const, shader_source, COMMON};
+use super::kernels::{self, Value};
 use super::status::{self, KernelStopped, Stop};
 use super::{
     buffers,
@@ -37,20 +37,12 @@ use crate::scene::Scene;
 use accel::intersect::Isect;
 use accel::intersect::SLAB_GAMMA3;
 use accel::{StructureKind, Triangles};
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use std::time::Instant;
 
 pub mod rays;
 
-/// The structures with a GPU kernel, in report order (`bvh-obvhs` has no layout of ours).
-pub const STRUCTURES: [StructureKind; 6] = [
-    StructureKind::Brute,
-    StructureKind::OctreeSeed,
-    StructureKind::Octree,
-    StructureKind::KdTree,
-    StructureKind::Bvh,
-    StructureKind::Cwbvh,
-];
+pub use super::kernels::{STRUCTURES, VISIT_SLOTS};
 
 pub use super::status::{CUT_ID, OVERFLOW_ID};
 
@@ -72,19 +64,9 @@ pub fn slab_pad() -> f32 {
     1.0 + 2.0 * SLAB_GAMMA3
 }
 
-const CAST: &str = include_str!("shaders/cast.wgsl");
-
 /// The kernel file of a structure, `None` where there is no GPU kernel.
 pub fn kernel_source(kind: StructureKind) -> Option<&'static str> {
-    Some(match kind {
-        StructureKind::Brute => include_str!("shaders/cast_brute.wgsl"),
-        StructureKind::OctreeSeed => include_str!("shaders/cast_octree_seed.wgsl"),
-        StructureKind::Octree => include_str!("shaders/cast_octree.wgsl"),
-        StructureKind::KdTree => include_str!("shaders/cast_kdtree.wgsl"),
-        StructureKind::Bvh => include_str!("shaders/cast_bvh.wgsl"),
-        StructureKind::Cwbvh => include_str!("shaders/cast_cwbvh.wgsl"),
-        StructureKind::BvhObvhs | StructureKind::Bvh4 | StructureKind::Bvh8 => return None,
-    })
+    kernels::cast_part(kind).map(|p| p.wgsl)
 }
 
 /// Stack entries the traversal of `kind` needs on a tree whose deepest leaf is at
@@ -124,10 +106,6 @@ pub enum PixelOrder {
     Morton,
 }
 
-/// The counter slots of the visit counts ([`CastOptions::count_visits`]): node loads
-/// and triangle tests, each a 64-bit total (low word at the slot, high word after it),
-/// after the [`status::CAST_SLOTS`].
-pub const VISIT_SLOTS: [(&str, u32); 2] = [("SLOT_VISIT_NODES", 2), ("SLOT_VISIT_TRIS", 4)];
 /// u32 words of the `counters` buffer.
 const COUNTER_WORDS: u64 = 6;
 
@@ -148,25 +126,21 @@ pub fn kernel_wgsl_with(
     count_visits: bool,
     order: PixelOrder,
 ) -> Result<String> {
-    let k = kernel_source(kind)
-        .with_context(|| format!("{} has no GPU kernel (no layout of ours)", kind.name()))?;
-    let alias = match kind {
-        StructureKind::Cwbvh => "alias TreeNode = CwNode;",
-        _ => "alias TreeNode = Node;",
-    };
-    let src = shader_source(&[COMMON, CAST, alias, k]);
-    let src = set_f32_const(&src, "T_MAX_SLACK", accel::intersect::T_MAX_SLACK)?;
-    let src = set_u32_const(&src, "WATERTIGHT", (isect == Isect::Watertight) as u32)?;
-    let src = set_u32_const(&src, "COUNT_VISITS", count_visits as u32)?;
-    let src = set_u32_const(&src, "PIXEL_ORDER", (order == PixelOrder::Morton) as u32)?;
-    let mut src = status::inject_cast(&src)?;
-    for (name, slot) in VISIT_SLOTS {
-        src = set_u32_const(&src, name, slot)?;
+    let mut params = vec![
+        (
+            "WATERTIGHT",
+            Value::U32((isect == Isect::Watertight) as u32),
+        ),
+        ("COUNT_VISITS", Value::U32(count_visits as u32)),
+        (
+            "PIXEL_ORDER",
+            Value::U32((order == PixelOrder::Morton) as u32),
+        ),
+    ];
+    if kind != StructureKind::Brute {
+        params.push(("STACK_SIZE", Value::U32(stack_size.max(1))));
     }
-    match kind {
-        StructureKind::Brute => Ok(src),
-        _ => set_u32_const(&src, "STACK_SIZE", stack_size.max(1)),
-    }
+    kernels::cast(kind)?.wgsl(&params)
 }
 
 /// Options of [`GpuCastRenderer::with_options`].
@@ -337,7 +311,7 @@ impl GpuCastRenderer {
             label: Some(&format!("gpu-cast:{}", kind.name())),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-        let layout = buffers::compute_layout(ctx, "gpu-cast", "urrrww");
+        let layout = buffers::compute_layout(ctx, "gpu-cast", kernels::cast(kind)?.bindings[0]);
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("gpu-cast"),
             bind_group_layouts: &[Some(&layout)],

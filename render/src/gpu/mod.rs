@@ -8,6 +8,7 @@ pub mod calibrate;
 pub mod cast;
 pub mod clock;
 pub mod context;
+pub mod kernels;
 pub mod shader;
 pub mod status;
 pub mod timer;

@@ -9,14 +9,13 @@
 //! workgroups than one dimension allows is dispatched in 2D.
 
 use super::{slab_pad, CastParams, GpuCastRenderer};
-use crate::gpu::{buffers, shader::set_u32_const, timing::time_frames};
+use crate::gpu::{buffers, kernels, timing::time_frames};
 use crate::hitbuffer::HitBuffer;
 use crate::rays::{Occlusion, RayBuffer, RayEntry, Traced};
 use crate::renderer::Timings;
 use accel::intersect::Query;
 use anyhow::{bail, Result};
 
-const CAST_RAYS: &str = include_str!("../shaders/cast_rays.wgsl");
 /// Rays per workgroup (1D).
 const WG_RAYS: u32 = 64;
 
@@ -51,12 +50,20 @@ pub fn kernel_wgsl_rays(
     isect: accel::intersect::Isect,
     query: Query,
 ) -> Result<String> {
-    let src = super::kernel_wgsl(kind, stack_size, isect)?;
-    set_u32_const(
-        &format!("{src}\n{CAST_RAYS}"),
-        "ANY_HIT",
-        (query == Query::Any) as u32,
-    )
+    use crate::gpu::kernels::Value;
+    let mut params = vec![
+        (
+            "WATERTIGHT",
+            Value::U32((isect == accel::intersect::Isect::Watertight) as u32),
+        ),
+        ("COUNT_VISITS", Value::U32(0)),
+        ("PIXEL_ORDER", Value::U32(0)),
+        ("ANY_HIT", Value::U32((query == Query::Any) as u32)),
+    ];
+    if kind != accel::StructureKind::Brute {
+        params.push(("STACK_SIZE", Value::U32(stack_size.max(1))));
+    }
+    kernels::cast_rays(kind)?.wgsl(&params)
 }
 
 impl GpuCastRenderer {
@@ -79,10 +86,11 @@ impl GpuCastRenderer {
         }
         let ctx = self.ctx;
         let device = &ctx.device;
+        let kinds = kernels::cast_rays(self.kind)?.bindings[0];
         let layout = self
             .rays
             .layout
-            .get_or_insert_with(|| buffers::compute_layout(ctx, "gpu-cast rays", "urrrwwr"))
+            .get_or_insert_with(|| buffers::compute_layout(ctx, "gpu-cast rays", kinds))
             .clone();
         let src = kernel_wgsl_rays(self.kind, self.stack_size, self.opts.isect, query)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);

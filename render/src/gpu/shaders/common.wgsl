@@ -19,18 +19,25 @@ struct Node {
     packed: u32,
 }
 
+// accel::layout's kinds and bit fields of `packed` (kind, tag, count). The ray casters
+// get Rust's values written in (gpu::kernels::node_layout_consts); the values here are
+// the same, which tests/tests/gpu_kernels.rs checks.
 const KIND_INTERNAL: u32 = 0u;
 const KIND_LEAF: u32 = 1u;
 const KIND_TRIANGLE: u32 = 2u;
+const NODE_KIND_MASK: u32 = 3u;
+const NODE_TAG_SHIFT: u32 = 2u;
+const NODE_TAG_MASK: u32 = 7u;
+const NODE_COUNT_SHIFT: u32 = 5u;
 
 fn node_kind(packed: u32) -> u32 {
-    return packed & 3u;
+    return packed & NODE_KIND_MASK;
 }
 fn node_tag(packed: u32) -> u32 {
-    return (packed >> 2u) & 7u;
+    return (packed >> NODE_TAG_SHIFT) & NODE_TAG_MASK;
 }
 fn node_count(packed: u32) -> u32 {
-    return packed >> 5u;
+    return packed >> NODE_COUNT_SHIFT;
 }
 
 // camera::RayGen, 64 bytes.
