@@ -96,7 +96,7 @@ pub fn compare(a: &Results, b: &Results) -> Comparison {
         let off = |r: &Row| {
             r.plan_off
                 .as_ref()
-                .filter(|p| p.status == "ok" && p.render_median_ms > 0.0)
+                .filter(|p| p.status.is_ok() && p.render_median_ms > 0.0)
                 .cloned()
         };
         if let (Some(pa), Some(pb)) = (off(ra), off(rb)) {
@@ -241,7 +241,7 @@ mod tests {
             view: "base".into(),
             method: method.into(),
             gpu,
-            status: "ok".into(),
+            status: crate::report::row_status::RowStatus::Ok,
             render_median_ms: rounds::median_of_medians(round_medians),
             round_spread: rounds::spread(round_medians),
             round_medians_ms: round_medians.to_vec(),
@@ -301,7 +301,7 @@ mod tests {
             row("gpu-cast:kdtree", true, &[0.5]),
         ]);
         let mut failed = row("gpu-cast:kdtree", true, &[0.5]);
-        failed.status = "failed: no GPU adapter".into();
+        failed.status = crate::report::row_status::RowStatus::Failed("no GPU adapter".into());
         let b = results(vec![row("gpu-cast:bvh", true, &[0.3]), failed]);
         let c = compare(&a, &b);
         assert_eq!(c.pairs.len(), 1);

@@ -49,8 +49,8 @@ fn find<'a>(res: &'a Results, scene: &str, view: &str, method: &str) -> Option<&
 fn ms(r: Option<&Row>) -> String {
     match r {
         Some(r) if r.ok() => format!("{:.3}", r.render_median_ms),
-        Some(r) if r.status.starts_with("skipped") => "skipped".into(),
-        Some(r) if super::row_status::is_not_run(&r.status) => "not run".into(),
+        Some(r) if r.status.is_skipped() => "skipped".into(),
+        Some(r) if r.status.is_not_run() => "not run".into(),
         Some(_) => "failed".into(),
         None => "not run".into(),
     }
@@ -171,7 +171,7 @@ left out here. The stress rows further down run with the plan off.\n",
                     left.join("; ")
                 };
                 let (off_ms, ratio, same) = match &r.plan_off {
-                    Some(off) if off.status == "ok" => (
+                    Some(off) if off.status.is_ok() => (
                         format!("{:.3}", off.render_median_ms),
                         if r.render_median_ms > 0.0 {
                             format!("{:.2}", off.render_median_ms / r.render_median_ms)
@@ -184,7 +184,11 @@ left out here. The stress rows further down run with the plan off.\n",
                             format!("**no: {} px**", off.differing_pixels)
                         },
                     ),
-                    Some(off) => (off.status.replace('|', "/"), "-".into(), "-".into()),
+                    Some(off) => (
+                        off.status.to_string().replace('|', "/"),
+                        "-".into(),
+                        "-".into(),
+                    ),
                     None => ("-".into(), "-".into(), "-".into()),
                 };
                 let _ = writeln!(
@@ -317,7 +321,7 @@ where the real models are absent, the columns are the built-in stand-ins named i
                     "| `{}` | {} | {} | | | | | | | | | | | | | |",
                     r.method,
                     r.view,
-                    r.status.replace('|', "/")
+                    r.status.to_string().replace('|', "/")
                 );
                 continue;
             }
@@ -369,9 +373,9 @@ counted against the f64 brute-force oracle and against Embree; *leaks* are misse
         let _ = writeln!(
             o,
             "### What breaks\n\n{}",
-            crate::stress::breaks(&res.stress)
+            super::stress_tables::breaks(&res.stress)
         );
-        if !crate::stress::variant_pairs(&res.stress).is_empty() {
+        if !super::stress_tables::variant_pairs(&res.stress).is_empty() {
             let _ = writeln!(
                 o,
                 "### Intersection variants: the price of robustness\n\n\
@@ -383,13 +387,13 @@ On the CPU the watertight test recomputes exactly-zero edge values in f64; WGSL 
 evaluate every edge function as an FMA difference of products in a canonical vertex order (exactly antisymmetric \
 across a shared edge, hence watertight). Sums over the stress cases where both variants ran; errors are against \
 the f64 oracle.\n\n{}",
-                crate::stress::variant_table(&res.stress)
+                super::stress_tables::variant_table(&res.stress)
             );
         }
         let _ = writeln!(
             o,
             "### All stress rows\n\n{}",
-            crate::stress::table(&res.stress)
+            super::stress_tables::table(&res.stress)
         );
     }
     o.push_str(&super::oracle::section(res));

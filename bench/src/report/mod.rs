@@ -21,6 +21,7 @@ pub mod results;
 pub mod rounds;
 pub mod row_status;
 pub mod scale;
+pub mod stress_tables;
 pub mod views;
 pub mod workload_rows;
 pub mod workload_section;
@@ -29,6 +30,7 @@ use crate::progress::Progress;
 use anyhow::{Context, Result};
 use render::{camera_for, compare, load_scene, Method, View};
 use results::{Results, Row, SweepPoint};
+use row_status::RowStatus;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -357,7 +359,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             if m.is_brute() && limit > 0.0 && work > limit {
                 for (v, _) in &cams {
                     let mut r = base_row(v);
-                    r.status = format!("skipped: brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})");
+                    r.status = RowStatus::Skipped(format!("brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})"));
                     res.rows.push(r);
                 }
                 pb.inc(1);
@@ -368,7 +370,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 Err(e) => {
                     for (v, _) in &cams {
                         let mut r = base_row(v);
-                        row_status::set_failed(&mut r, &e);
+                        r.set_failed(&e);
                         res.rows.push(r);
                     }
                     pb.println(format!("{} on {}: {e:#}", m.name(), scene.name));
@@ -435,8 +437,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     Ok(())
                 })();
                 match outcome {
-                    Ok(()) => r.status = "ok".into(),
-                    Err(e) => row_status::set_failed(&mut r, &e),
+                    Ok(()) => r.status = RowStatus::Ok,
+                    Err(e) => r.set_failed(&e),
                 }
                 let ok = r.ok();
                 res.rows.push(r);
@@ -485,7 +487,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         let off_ok = res.rows[row]
                             .plan_off
                             .as_ref()
-                            .is_some_and(|p| p.status == "ok");
+                            .is_some_and(|p| p.status.is_ok());
                         if off_ok {
                             prepared.set_plan(None)?;
                             let t = prepared.time(cam, warm, reps);
@@ -494,7 +496,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                                 Ok(t) => slot.samples_off[j].push(&t, clock_name(t.clock)),
                                 Err(e) => {
                                     if let Some(p) = res.rows[row].plan_off.as_mut() {
-                                        p.status = render::gpu::status::status_of(&e);
+                                        p.status = RowStatus::of_error(&e);
                                     }
                                 }
                             }
@@ -502,7 +504,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         Ok(())
                     })();
                     if let Err(e) = timed {
-                        row_status::set_failed(&mut res.rows[row], &e);
+                        res.rows[row].set_failed(&e);
                     }
                 }
             }
@@ -514,7 +516,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 let s = &slot.samples[j];
                 if !r.ok() || s.render_ms.is_empty() {
                     if r.ok() {
-                        r.status = "failed: no timing round finished (interrupted)".into();
+                        r.status =
+                            RowStatus::Failed("no timing round finished (interrupted)".into());
                     }
                     continue;
                 }
@@ -525,7 +528,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.notes = p.build_info().notes;
                 }
                 let so = &slot.samples_off[j];
-                if let Some(p) = r.plan_off.as_mut().filter(|p| p.status == "ok") {
+                if let Some(p) = r.plan_off.as_mut().filter(|p| p.status.is_ok()) {
                     let m = so.round_medians();
                     p.render_median_ms = rounds::median_of_medians(&m);
                     p.render_iqr_ms = results::summary(&so.all_render()).3;
@@ -780,8 +783,8 @@ fn plan_off_check(
         Ok(())
     })();
     p.status = match outcome {
-        Ok(()) => "ok".into(),
-        Err(e) => render::gpu::status::status_of(&e),
+        Ok(()) => RowStatus::Ok,
+        Err(e) => RowStatus::of_error(&e),
     };
     p
 }

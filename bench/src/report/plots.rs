@@ -738,7 +738,7 @@ fn build_vs_render(res: &Results, path: &Path) -> Result<(String, String)> {
 /// over the same cases (those where both ran). `None` without stress rows.
 fn robustness_price(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
     // (base, [(ms, wrong + 1); 2])
-    let pairs: Vec<(String, [(f64, f64); 2])> = crate::stress::variant_pairs(&res.stress)
+    let pairs: Vec<(String, [(f64, f64); 2])> = super::stress_tables::variant_pairs(&res.stress)
         .into_iter()
         .map(|p| {
             let y = |k: usize| (p.errors[k] + p.leaks[k] + 1) as f64;

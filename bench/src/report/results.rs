@@ -1,5 +1,6 @@
 //! One result row per scene x view x method, and the files they are written to.
 
+use super::row_status::RowStatus;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -17,7 +18,7 @@ pub struct Row {
     pub gpu: bool,
     /// "ok", or why the row has no figures ("skipped: ...", "not run: ..." where a GPU
     /// kernel stopped early, "failed: ...").
-    pub status: String,
+    pub status: RowStatus,
     /// How `render_*` was timed: wall, gpu-timestamp, wall-submit-wait.
     pub clock: String,
     pub reps: usize,
@@ -116,8 +117,8 @@ impl OracleFigures {
 /// default bin and tile sizes.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PlanOffRun {
-    /// "ok", or "failed: ...".
-    pub status: String,
+    /// "ok", or "not run: ..." / "failed: ...".
+    pub status: RowStatus,
     pub clock: String,
     pub render_median_ms: f64,
     pub render_iqr_ms: f64,
@@ -135,7 +136,37 @@ pub struct PlanOffRun {
 
 impl Row {
     pub fn ok(&self) -> bool {
-        self.status == "ok"
+        self.status.is_ok()
+    }
+
+    /// Sets the status from `e`; a "not run" row loses every measured figure.
+    pub fn set_failed(&mut self, e: &anyhow::Error) {
+        let status = RowStatus::of_error(e);
+        if status.is_not_run() {
+            let r0 = std::mem::take(self);
+            *self = Row {
+                scene: r0.scene,
+                scene_label: r0.scene_label,
+                triangles: r0.triangles,
+                view: r0.view,
+                width: r0.width,
+                height: r0.height,
+                method: r0.method,
+                family: r0.family,
+                gpu: r0.gpu,
+                reps: r0.reps,
+                plan: r0.plan,
+                build_ms: r0.build_ms,
+                upload_ms: r0.upload_ms,
+                structure_bytes: r0.structure_bytes,
+                nodes: r0.nodes,
+                max_leaf_depth: r0.max_leaf_depth,
+                sah_cost: r0.sah_cost,
+                // (no notes: they were taken before the render, with the counts of the run before)
+                ..Default::default()
+            };
+        }
+        self.status = status;
     }
 }
 
@@ -255,13 +286,13 @@ pub fn to_csv(rows: &[Row]) -> String {
     for r in rows {
         out.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            q(&r.scene), q(&r.scene_label), r.triangles, r.view, r.width, r.height, q(&r.method), q(&r.family), r.gpu, q(&r.status), r.clock, r.reps,
+            q(&r.scene), q(&r.scene_label), r.triangles, r.view, r.width, r.height, q(&r.method), q(&r.family), r.gpu, q(&r.status.to_string()), r.clock, r.reps,
             r.render_median_ms, r.render_min_ms, r.render_max_ms, r.render_iqr_ms, r.wall_median_ms, r.fps, r.mrays_per_s, r.mtris_per_s,
             r.build_ms, r.upload_ms, r.structure_bytes, r.nodes, r.max_leaf_depth, r.sah_cost, r.coverage, r.errors, r.errors_hit_vs_miss,
             r.errors_at_edges, r.depth_ties, r.edge_ties, r.max_rel_t_err, r.rms_rel_t_err, r.non_finite, q(&r.notes),
             r.plan,
-            r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.render_median_ms.to_string()).unwrap_or_default(),
-            r.plan_off.as_ref().filter(|p| p.status == "ok").map(|p| p.differing_pixels.to_string()).unwrap_or_default(),
+            r.plan_off.as_ref().filter(|p| p.status.is_ok()).map(|p| p.render_median_ms.to_string()).unwrap_or_default(),
+            r.plan_off.as_ref().filter(|p| p.status.is_ok()).map(|p| p.differing_pixels.to_string()).unwrap_or_default(),
             q(&r.round_medians_ms.iter().map(|m| format!("{m}")).collect::<Vec<_>>().join(" ")),
             r.round_spread,
             r.gpu_clock_mhz.map(|m| m.to_string()).unwrap_or_default(),
@@ -325,7 +356,7 @@ pub struct WorkloadRow {
     /// Rays traced (what Mrays/s counts).
     pub rays: usize,
     /// "ok", or why there is no figure.
-    pub status: String,
+    pub status: RowStatus,
     pub median_ms: f64,
     pub mrays_per_s: f64,
     pub round_medians_ms: Vec<f64>,
@@ -346,6 +377,6 @@ pub struct WorkloadRow {
 
 impl WorkloadRow {
     pub fn ok(&self) -> bool {
-        self.status == "ok"
+        self.status.is_ok()
     }
 }

@@ -7,6 +7,7 @@
 
 use super::results::{Row, WorkloadRow};
 use super::rounds;
+use super::row_status::RowStatus;
 use anyhow::Result;
 use render::workload::{Workload, WorkloadRays};
 use render::{Method, Renderer};
@@ -113,7 +114,7 @@ pub fn run_view(
             let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
             match outcome {
                 Ok((cmp, _)) => {
-                    row.status = "ok".into();
+                    row.status = RowStatus::Ok;
                     row.errors = cmp.errors();
                     row.self_intersections = cmp.self_intersections;
                     row.reference_self_intersections = cmp.reference_self_intersections;
@@ -126,7 +127,7 @@ pub fn run_view(
                     }
                     tasks.push((c, k, rows.len(), frame_ms));
                 }
-                Err(e) => row.status = render::gpu::status::status_of(&e),
+                Err(e) => row.status = RowStatus::of_error(&e),
             }
             rows.push(row);
         }
@@ -149,7 +150,7 @@ pub fn run_view(
             let (warm, n) = rounds::frames_per_round(frame_ms, warmup, reps);
             match casters[c].renderer.time_trace(&w.rays, w.query, warm, n) {
                 Ok(tm) => samples[t].push(&tm, clock_name(tm.clock)),
-                Err(e) => rows[row].status = render::gpu::status::status_of(&e),
+                Err(e) => rows[row].status = RowStatus::of_error(&e),
             }
         }
     }
@@ -160,7 +161,7 @@ pub fn run_view(
             continue;
         }
         if s.render_ms.is_empty() {
-            r.status = "failed: no timing round finished (interrupted)".into();
+            r.status = RowStatus::Failed("no timing round finished (interrupted)".into());
             continue;
         }
         let m = s.round_medians();

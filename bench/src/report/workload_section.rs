@@ -16,7 +16,7 @@ fn fmt_rate(r: Option<&WorkloadRow>) -> String {
             };
             format!("{:.1}{flag}", r.mrays_per_s)
         }
-        Some(r) => r.status.split(':').next().unwrap_or("").to_string(),
+        Some(r) => r.status.kind().to_string(),
         None => "-".into(),
     }
 }
@@ -134,7 +134,7 @@ Titan X (Pascal).\n"
                 r.workload,
                 r.method,
                 r.rays,
-                r.status.replace('|', "/")
+                r.status.to_string().replace('|', "/")
             );
             continue;
         }
