@@ -242,10 +242,8 @@ fn huge_triangle_is_larger_than_a_bin_and_covers_the_image() {
 #[test]
 fn coverage_estimate_matches_embree_and_depth_complexity_is_sane() {
     for s in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&s).unwrap();
-        for (v, cam) in cameras(&s, W, H) {
+        for (v, cam, hb) in views_with_references(&s, W, H) {
             let a = SceneAnalysis::of(&s, &cam);
-            let hb = e.render(&cam).unwrap();
             eprintln!(
                 "{} {}: coverage est {:.4} embree {:.4}, depth complexity {:.2}",
                 s.name,
@@ -305,10 +303,9 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
         .all(|m| m.a >= 0.0 && m.b >= 0.0 && m.c >= 0.0));
     for s in builtin_scenes() {
         let mut auto = Method::Auto.prepare(&s).unwrap();
-        let mut e = Method::Embree.prepare(&s).unwrap();
-        for (v, cam) in cameras(&s, W, H) {
+        for (v, cam, r) in views_with_references(&s, W, H) {
             let hb = auto.render(&cam).unwrap();
-            let c = compare(&hb, &e.render(&cam).unwrap());
+            let c = compare(&hb, &r);
             let notes = auto.build_info().notes;
             eprintln!(
                 "{} {}: {} errors, {} ties; {}",

@@ -1,4 +1,4 @@
-//! Issue 14: cameras placed by hand and camera files (`render::camera_spec`): parsing,
+//! Cameras placed by hand and camera files (`render::camera_spec`): parsing,
 //! every refusal naming its file or flag, the built-in views unchanged, and a free
 //! camera rendering the same pixels in a ray caster, a rasterizer and Embree.
 
@@ -8,6 +8,7 @@ use render::camera_spec::{
     ViewKind,
 };
 use render::{camera_for, compare, load_scene, Camera, Method, View};
+use tests::embree_reference;
 
 fn same(a: &Camera, b: &Camera) {
     let bits = |v: Vec3| v.to_array().map(f32::to_bits);
@@ -251,7 +252,7 @@ fn a_free_camera_inside_the_cornell_box_renders_the_same_pixels_everywhere() {
         ..req(Some("278,100,280"), Some("100,500,500"))
     };
     let cam = r.select(&s.name).unwrap().camera(&s, 64, 48);
-    let reference = Method::Embree.prepare(&s).unwrap().render(&cam).unwrap();
+    let reference = embree_reference(&s, &cam);
     assert!(reference.coverage() > 0.99);
     for m in ["cpu-cast:bvh", "cpu-raster"] {
         let hb = Method::parse(m)

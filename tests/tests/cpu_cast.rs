@@ -1,4 +1,4 @@
-//! Issue 3: every `cpu-cast:<structure>` returns exactly the bits of `cpu-cast:brute`
+//! Every `cpu-cast:<structure>` returns exactly the bits of `cpu-cast:brute`
 //! (triangle id, t, u, v per pixel) on the built-in scenes and, when the assets folder
 //! exists, on the real models, both views; and agrees with Embree up to ties (and the
 //! documented crack pixels of f32 Möller–Trumbore at shared edges).
@@ -14,10 +14,8 @@ fn check(scene: &render::Scene, w: u32, h: u32) {
     )
     .prepare(scene)
     .unwrap();
-    let mut embree = Method::Embree.prepare(scene).unwrap();
-    for (view, cam) in cameras(scene, w, h) {
+    for (view, cam, e) in views_with_references(scene, w, h) {
         let reference = brute.render(&cam).unwrap();
-        let e = embree.render(&cam).unwrap();
         let ce = compare(&reference, &e);
         assert_eq!(
             ce.errors,

@@ -1,4 +1,4 @@
-//! Issue 4: `gpu-cast:<structure>` (WGSL compute on lavapipe in CI) against
+//! `gpu-cast:<structure>` (WGSL compute on lavapipe in CI) against
 //! `cpu-cast:<structure>` and Embree, pixel for pixel; the stack overflow path; timing.
 
 use render::accel::StructureKind;
@@ -6,18 +6,6 @@ use render::gpu::cast::{CastOptions, GpuCastRenderer, OVERFLOW_ID, STRUCTURES};
 use render::renderer::Clock;
 use render::{camera_for, compare, load_scene, HitBuffer, Method, Renderer, Scene, View};
 use tests::*;
-
-/// Pixels where the two buffers differ in any bit (prim, t, u or v).
-fn non_identical(a: &HitBuffer, b: &HitBuffer) -> usize {
-    (0..a.len())
-        .filter(|&i| {
-            a.prim[i] != b.prim[i]
-                || a.t[i].to_bits() != b.t[i].to_bits()
-                || a.u[i].to_bits() != b.u[i].to_bits()
-                || a.v[i].to_bits() != b.v[i].to_bits()
-        })
-        .count()
-}
 
 /// Errors of `a` against `b` that are not cracks: pixels with different triangles at
 /// distances beyond the depth tolerance, or a hit against a miss, where neither hit
@@ -53,11 +41,10 @@ fn errors_and_cracks(a: &HitBuffer, b: &HitBuffer) -> (usize, usize) {
 /// traversal of the same structure and against Embree. Returns the non-bit-identical
 /// pixel count over all of them.
 fn check_scene(scene: &Scene, structures: &[StructureKind]) -> usize {
-    let mut embree = Method::Embree.prepare(scene).unwrap();
     let cams = cameras(scene, W, H);
     let refs: Vec<HitBuffer> = cams
         .iter()
-        .map(|(_, c)| embree.render(c).unwrap())
+        .map(|(_, c)| embree_reference(scene, c))
         .collect();
     let mut total = 0;
     for &k in structures {
@@ -72,7 +59,7 @@ fn check_scene(scene: &Scene, structures: &[StructureKind]) -> usize {
             let c = cpu.render(cam).unwrap();
             let vs_cpu = compare(&g, &c);
             let vs_embree = compare(&g, r);
-            let differ = non_identical(&g, &c);
+            let differ = g.bit_differences(&c);
             total += differ;
             eprintln!(
                 "{:<12} {:<6} gpu-cast:{:<12} coverage {:.3}  vs cpu-cast: {} not bit-identical ({} same prim with other t bits, {} depth ties, {} edge ties, {} errors, max rel t {:.1e})  vs embree: {} ties, {} errors",
@@ -137,7 +124,6 @@ fn gpu_cast_equals_cpu_cast_and_embree_on_real_models() {
 #[test]
 fn zero_direction_components_on_split_planes() {
     for scene in [load_scene("sphere:2000", None).unwrap()] {
-        let mut embree = Method::Embree.prepare(&scene).unwrap();
         let (c, r) = scene.bounding_sphere();
         let tris = scene.triangles();
         for &k in STRUCTURES.iter() {
@@ -190,9 +176,9 @@ fn zero_direction_components_on_split_planes() {
                         cc.prim.iter().filter(|&&p| p != HitBuffer::NONE).count() >= 5,
                         "{what}: too few hits to test"
                     );
-                    assert_eq!(non_identical(&g, &cc), 0, "{what}: {:?}", compare(&g, &cc));
+                    assert_eq!(g.bit_differences(&cc), 0, "{what}: {:?}", compare(&g, &cc));
                     assert_eq!(
-                        compare(&g, &embree.render(&cam).unwrap()).errors,
+                        compare(&g, &embree_reference(&scene, &cam)).errors,
                         0,
                         "{what} vs embree"
                     );
@@ -396,11 +382,10 @@ fn full_size_on_models_checked_and_timed() {
     let ctx = render::gpu::GpuContext::shared().unwrap();
     eprintln!("adapter: {}", ctx.describe());
     for scene in asset_scenes(&["dragon", "elephant"]) {
-        let mut embree = Method::Embree.prepare(&scene).unwrap();
         let cams = cameras(&scene, w, h);
         let refs: Vec<HitBuffer> = cams
             .iter()
-            .map(|(_, c)| embree.render(c).unwrap())
+            .map(|(_, c)| embree_reference(&scene, c))
             .collect();
         for &k in STRUCTURES.iter() {
             let mut cpu = Method::CpuCast(k, accel::intersect::Isect::MollerTrumbore)
@@ -417,7 +402,7 @@ fn full_size_on_models_checked_and_timed() {
                     let c = cpu.render(cam).unwrap();
                     (
                         compare(&g, &c),
-                        non_identical(&g, &c),
+                        g.bit_differences(&c),
                         errors_and_cracks(&g, &c),
                     )
                 });

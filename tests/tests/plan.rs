@@ -1,4 +1,4 @@
-//! Issue 8, part 2: the renderers read the stage plan (`render::plan`) and leave out what
+//! The renderers read the stage plan (`render::plan`) and leave out what
 //! a scene and view do not need, with the same HitBuffer bits as with the plan off.
 //!
 //! Plan off is `Method::prepare` / `set_plan(None)`: every frustum stage, no culling,
@@ -7,8 +7,8 @@
 
 use glam::Vec3;
 use render::analysis::{SceneAnalysis, StagePlan, STRUCTURE_THRESHOLD};
-use render::renderer::Renderer;
 use render::raster::tiled::{TiledParams, TiledRenderer};
+use render::renderer::Renderer;
 use render::{load_scene, Camera, HitBuffer, Method, Scene};
 use tests::*;
 

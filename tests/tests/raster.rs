@@ -1,4 +1,4 @@
-//! Issue 5 (part): `cpu-raster` and `gpu-raster-triangle`, and the shared clipping and
+//! `cpu-raster` and `gpu-raster-triangle` against Embree, and the shared clipping and
 //! setup code in `render::raster`.
 
 use glam::{Vec2, Vec3, Vec4};
@@ -368,7 +368,6 @@ fn report(label: &str, c: &render::Comparison, fallbacks: usize) {
 #[test]
 fn cpu_raster_matches_embree_on_builtin_scenes() {
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
         let mut b = Method::CpuCast(
             accel::StructureKind::Brute,
             accel::intersect::Isect::MollerTrumbore,
@@ -376,8 +375,7 @@ fn cpu_raster_matches_embree_on_builtin_scenes() {
         .prepare(&scene)
         .unwrap();
         let tris = scene.triangles();
-        for (view, cam) in cameras(&scene, W, H) {
-            let r = e.render(&cam).unwrap();
+        for (view, cam, r) in views_with_references(&scene, W, H) {
             let (hb, stats) = rasterize(
                 &tris,
                 &cam,
@@ -469,12 +467,10 @@ fn gpu_raster_triangle_matches_embree_on_builtin_scenes() {
         modes.insert(0, KeyMode::Atomic64);
     }
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
         let tris = scene.triangles();
         for &mode in &modes {
             let mut g = gpu_raster(&scene, Some(mode));
-            for (view, cam) in cameras(&scene, W, H) {
-                let r = e.render(&cam).unwrap();
+            for (view, cam, r) in views_with_references(&scene, W, H) {
                 let hb = g.render(&cam).unwrap();
                 let c = compare(&hb, &r);
                 report(
@@ -576,10 +572,6 @@ fn gpu_raster_triangle_gives_the_same_bits_for_every_band_count() {
 
 // ---------------------------------------------------------------- special cases
 
-fn single_scene(name: &str, positions: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) -> Scene {
-    Scene::from_mesh(name, "test", positions, indices).unwrap()
-}
-
 /// Runs both rasterizers (CPU, GPU with its best key mode) and Embree.
 fn all_three(scene: &Scene, cam: &Camera) -> (HitBuffer, HitBuffer, HitBuffer) {
     let (cpu, _) = rasterize(
@@ -589,7 +581,7 @@ fn all_three(scene: &Scene, cam: &Camera) -> (HitBuffer, HitBuffer, HitBuffer) {
         &CpuRasterOptions::default(),
     );
     let gpu = gpu_raster(scene, None).render(cam).unwrap();
-    let reference = Method::Embree.prepare(scene).unwrap().render(cam).unwrap();
+    let reference = embree_reference(scene, cam);
     (cpu, gpu, reference)
 }
 

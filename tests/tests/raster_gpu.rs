@@ -1,4 +1,4 @@
-//! Issue 5 (part): `hw-raster` (the GPU's own rasterizer) and `gpu-raster-tiled`
+//! `hw-raster` (the GPU's own rasterizer) and `gpu-raster-tiled`
 //! (Laine–Karras style compute pipeline), against Embree on lavapipe in CI.
 
 use glam::Vec3;
@@ -14,10 +14,6 @@ fn report(label: &str, c: &Comparison, extra: &str) {
         "{label}: errors {}, depth ties {}, edge ties {}, same {} of {}, same-prim t bits differ {}, max rel t {:.2e}; {extra}",
         c.errors, c.depth_ties, c.edge_ties, c.same, c.pixels, c.same_prim_t_differs, c.max_rel_t_err
     );
-}
-
-fn single_scene(name: &str, positions: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) -> Scene {
-    Scene::from_mesh(name, "test", positions, indices).unwrap()
 }
 
 fn test_camera() -> Camera {
@@ -122,10 +118,8 @@ fn hw_raster_matches_embree_on_builtin_scenes() {
     eprintln!("adapter: {}", ctx.describe());
     let (mut ties, mut fallbacks, mut silhouettes) = (0, 0, 0);
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
         let mut hw = HwRasterRenderer::new(&scene).unwrap();
-        for (view, cam) in cameras(&scene, W, H) {
-            let r = e.render(&cam).unwrap();
+        for (view, cam, r) in views_with_references(&scene, W, H) {
             let hb = hw.render(&cam).unwrap();
             let c = compare(&hb, &r);
             let (sil, lines) = silhouette_errors(&hb, &r, &scene.triangles(), &cam);
@@ -186,11 +180,9 @@ fn tiled(scene: &Scene, bin_size: u32, tile_size: u32) -> TiledRenderer {
 fn tiled_matches_embree_on_builtin_scenes() {
     let (mut ties, mut fallbacks) = (0, 0);
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
         let mut g = TiledRenderer::new(&scene).unwrap();
         let tris = scene.triangles();
-        for (view, cam) in cameras(&scene, W, H) {
-            let r = e.render(&cam).unwrap();
+        for (view, cam, r) in views_with_references(&scene, W, H) {
             let hb = g.render(&cam).unwrap();
             let c = compare(&hb, &r);
             report(

@@ -1,4 +1,4 @@
-//! Issue 7: the watertight ray/triangle test (Woop, Benthin and Wald 2013) in every CPU
+//! The watertight ray/triangle test (Woop, Benthin and Wald 2013) in every CPU
 //! and GPU ray caster (`+watertight`), with the conservative traversal of Ize (2013).
 //!
 //! - On rays aimed exactly at shared edges and vertices of a jittered fan, the
@@ -185,11 +185,10 @@ fn watertight_casters_never_leak_in_closed_meshes() {
 #[test]
 fn watertight_casters_agree_with_embree_on_builtin_scenes() {
     for scene in builtin_scenes() {
-        let mut embree = Method::Embree.prepare(&scene).unwrap();
         let cams = cameras(&scene, W, H);
         let refs: Vec<HitBuffer> = cams
             .iter()
-            .map(|(_, c)| embree.render(c).unwrap())
+            .map(|(_, c)| embree_reference(&scene, c))
             .collect();
         for m in watertight_casters() {
             let mut r = m

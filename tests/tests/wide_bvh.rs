@@ -12,17 +12,6 @@ use tests::*;
 
 const WIDE: [StructureKind; 2] = [StructureKind::Bvh4, StructureKind::Bvh8];
 
-fn differing(a: &HitBuffer, b: &HitBuffer) -> usize {
-    (0..a.len())
-        .filter(|&i| {
-            a.prim[i] != b.prim[i]
-                || a.t[i].to_bits() != b.t[i].to_bits()
-                || a.u[i].to_bits() != b.u[i].to_bits()
-                || a.v[i].to_bits() != b.v[i].to_bits()
-        })
-        .count()
-}
-
 /// Every wide row against `cpu-cast:brute` with the same test, every camera. Returns
 /// the rendered HitBuffers of the wide rows (for leak counts).
 fn check_cams(
@@ -40,7 +29,7 @@ fn check_cams(
             let mut hbs = Vec::new();
             for ((view, cam), reference) in cams.iter().zip(&refs) {
                 let hb = r.render(cam).unwrap();
-                let d = differing(&hb, reference);
+                let d = hb.bit_differences(&reference);
                 assert_eq!(
                     d,
                     0,
@@ -57,24 +46,17 @@ fn check_cams(
     out
 }
 
-fn views(scene: &render::Scene, w: u32, h: u32) -> Vec<(String, render::Camera)> {
-    cameras(scene, w, h)
-        .into_iter()
-        .map(|(v, c)| (v.name().to_string(), c))
-        .collect()
-}
-
 #[test]
 fn wide_bvhs_equal_brute_force_on_builtin_scenes() {
     for scene in builtin_scenes() {
-        check_cams(&scene, &views(&scene, W, H), StructureKind::Brute);
+        check_cams(&scene, &named_cameras(&scene, W, H), StructureKind::Brute);
     }
 }
 
 #[test]
 fn wide_bvhs_equal_brute_force_on_real_models() {
     for scene in asset_scenes(&["dragon", "elephant", "bunny", "teapot_in_stadium"]) {
-        check_cams(&scene, &views(&scene, 64, 36), StructureKind::Brute);
+        check_cams(&scene, &named_cameras(&scene, 64, 36), StructureKind::Brute);
     }
 }
 

@@ -1,7 +1,8 @@
-//! Issue 2: scenes, OBJ errors, cameras, HitBuffer comparison, the two oracles.
+//! Scene loading (OBJ errors, built-in scenes, the Cornell box file), the comparison of
+//! HitBuffers, Embree against the f64 oracle, coverage of the views, method names.
 
 use render::scene::SceneError;
-use render::{compare, load_scene, Method};
+use render::{compare, load_scene, Method, View};
 use std::io::Write;
 use tests::*;
 
@@ -145,11 +146,9 @@ fn procedural_scenes_have_the_asked_size() {
 #[test]
 fn embree_and_brute_f64_agree_on_builtin_scenes() {
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
         let mut f = Method::CpuCastBruteF64.prepare(&scene).unwrap();
-        for (view, cam) in cameras(&scene, W, H) {
+        for (view, cam, r) in views_with_references(&scene, W, H) {
             let a = f.render(&cam).unwrap();
-            let r = e.render(&cam).unwrap();
             let c = compare(&a, &r);
             eprintln!(
                 "{} {}: coverage {:.3}, ties {} ({} depth, {} edge), max rel t {:.2e}",
@@ -201,10 +200,8 @@ fn embree_on_dragon_has_plausible_coverage() {
 #[test]
 fn zoom50_covers_more_pixels_than_base() {
     for scene in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&scene).unwrap();
-        let cams = cameras(&scene, W, H);
-        let base = e.render(&cams[0].1).unwrap().coverage();
-        let zoom = e.render(&cams[1].1).unwrap().coverage();
+        let base = embree_view(&scene, View::Base, W, H).coverage();
+        let zoom = embree_view(&scene, View::Zoom50, W, H).coverage();
         assert!(zoom >= base, "{}: zoom {zoom} < base {base}", scene.name);
     }
 }
