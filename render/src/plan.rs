@@ -3,19 +3,24 @@
 //! scene-level decision are [`crate::registry::planned`].
 //!
 //! **Flow.** The plan is per scene *and* view: the caller computes it once with
-//! [`crate::analysis::StagePlan::of`] (`SceneAnalysis::of` + `StagePlan::from`, O(n log n), never inside a
-//! timed loop) and hands it over in two steps, both outside timing:
+//! [`crate::analysis::StagePlan::of`] (`SceneAnalysis::of` + `StagePlan::from`, O(n log
+//! n), never inside a timed loop; `StagePlan::of_view` with the scene's
+//! `MeshTopology` computed once where there are several views) and hands it over in two
+//! steps, both outside timing:
 //!
-//! - [`crate::method::Method::prepare_with`]`(scene, Some(&plan))` applies the decisions that belong to
-//!   the scene (whether to build an acceleration structure) and then calls
-//! - [`crate::renderer::Renderer::set_plan`]`(Some(&plan))`, which applies the per-view ones (clipping,
-//!   the frustum test, culling, bin and tile sizes). It may build pipelines (cached per
-//!   variant) or, going back to plan off, a structure it had left out. Call it again
-//!   whenever the view changes; `set_plan(None)` is *plan off*.
+//! - [`Method::prepare_with`](crate::method::Method::prepare_with)`(scene, Some(&plan))`
+//!   applies the decisions that belong to the scene (whether to build an acceleration
+//!   structure) and then calls
+//! - [`Renderer::set_plan`](crate::renderer::Renderer::set_plan)`(Some(&plan))`, which
+//!   applies the per-view ones (clipping, the frustum test, culling, bin and tile sizes).
+//!   It may build pipelines (cached per variant) or, going back to plan off, a structure
+//!   it had left out. Call it again whenever the view changes; `set_plan(None)` is *plan
+//!   off*.
 //!
-//! **Plan off** ([`crate::method::Method::prepare`], `prepare_with(scene, None)`, `set_plan(None)`)
-//! runs every stage that is safe without analysis: every triangle is tested against the
-//! frustum and clipped where it crosses a plane, nothing is culled (the scene's
+//! **Plan off** ([`Method::prepare`](crate::method::Method::prepare), `prepare_with(scene,
+//! None)`, `set_plan(None)`) runs every stage that is safe without analysis: every
+//! triangle is tested against the frustum and clipped where it crosses a plane, nothing
+//! is culled (the scene's
 //! `two_sided` flag is not read by the methods), the structure is built, the tiled
 //! rasterizer uses its default 128 px bins and 8 px tiles. The CLI's `--plan on|off`
 //! (and the report's `--plan on|off|both`) select it.

@@ -282,16 +282,17 @@ enum Mark {
 }
 
 fn mark_of(p: &ErrPoint) -> Mark {
-    if p.method == "embree" {
-        Mark::Embree
-    } else if p.method.ends_with("-f64") {
-        Mark::Oracle
-    } else if p.method.ends_with("+watertight") {
-        Mark::Watertight
-    } else if p.family == "rasterizer" {
-        Mark::Raster
-    } else {
-        Mark::Caster
+    use render::accel::intersect::Isect;
+    match render::Method::parse(&p.method) {
+        Ok(render::Method::Embree) => Mark::Embree,
+        // the two forms of the f64 oracle
+        Ok(m) if m.is_reference() => Mark::Oracle,
+        Ok(m) if m.isect() == Some(Isect::Watertight) => Mark::Watertight,
+        Ok(m) if m.family().is_rasterizer() => Mark::Raster,
+        Ok(_) => Mark::Caster,
+        // a method no longer registered (an older results file): its family column
+        Err(_) if p.family == "rasterizer" => Mark::Raster,
+        Err(_) => Mark::Caster,
     }
 }
 
