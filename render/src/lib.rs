@@ -26,6 +26,14 @@ pub mod stress;
 pub mod workload;
 pub mod workload_image;
 
+/// The former path of the method list's re-exports (`render::methods::Timings` and the
+/// like), kept so code written against it still builds; the items live in
+/// [`crate::method`] and [`crate::renderer`], the registry in [`crate::registry`].
+pub mod methods {
+    pub use crate::method::Method;
+    pub use crate::renderer::{BuildInfo, BuildStatsJson, Clock, PlanUse, Renderer, Timings};
+}
+
 pub use camera::{Camera, View};
 pub use hitbuffer::{compare, Comparison, HitBuffer};
 pub use method::Method;
