@@ -1,7 +1,11 @@
-//! Issue 8, first part: scene analysis, the stage plan, and the `auto` method.
+//! Scene analysis (topology, the per-view pass), the stage plan's rules, and the `auto`
+//! method against Embree.
 
 use glam::Vec3;
-use render::analysis::{SceneAnalysis, StagePlan, BIN_SIZE, STRUCTURE_THRESHOLD};
+use render::analysis::{
+    classify, MeshTopology, RoundingClass, SceneAnalysis, StagePlan, ViewFrame, BIN_SIZE,
+    STRUCTURE_THRESHOLD,
+};
 use render::{compare, load_scene, Camera, Method, Scene};
 use tests::*;
 
@@ -38,6 +42,42 @@ fn builtin_sphere_and_knot_are_closed_consistent_outward_and_not_two_sided() {
         let plan = StagePlan::from(&a);
         assert!(plan.cull_allowed.value, "{}", plan.explain());
         assert!(plan.structure_needed.value);
+    }
+}
+
+#[test]
+fn topology_once_per_scene_gives_the_analysis_of_each_view() {
+    for s in builtin_scenes() {
+        let topo = MeshTopology::of(&s);
+        assert_eq!(topo.closed(), !s.name.starts_with("cornell"), "{}", s.name);
+        for (v, cam) in cameras(&s, W, H) {
+            let a = SceneAnalysis::of_view(&s, &topo, &cam);
+            assert_eq!(a, SceneAnalysis::of(&s, &cam), "{} {}", s.name, v.name());
+            assert_eq!(StagePlan::of_view(&s, &topo, &cam), StagePlan::from(&a));
+            // The per-view pass is the sum of one pure classification per triangle.
+            let frame = ViewFrame::of(&cam);
+            let classes: Vec<_> = s
+                .indices
+                .iter()
+                .map(|f| classify(&frame, f.map(|i| s.positions[i as usize]), topo.outward()))
+                .collect();
+            assert_eq!(classes.iter().filter(|c| c.outside).count(), a.outside);
+            assert_eq!(
+                classes.iter().filter(|c| c.near_touching).count(),
+                a.near_touching
+            );
+            assert_eq!(
+                classes
+                    .iter()
+                    .filter(|c| c.rounding == RoundingClass::Inside)
+                    .count(),
+                a.robust_inside
+            );
+            assert_eq!(
+                classes.iter().filter(|c| c.footprint.is_some()).count(),
+                a.sizes.count
+            );
+        }
     }
 }
 
@@ -202,10 +242,8 @@ fn huge_triangle_is_larger_than_a_bin_and_covers_the_image() {
 #[test]
 fn coverage_estimate_matches_embree_and_depth_complexity_is_sane() {
     for s in builtin_scenes() {
-        let mut e = Method::Embree.prepare(&s).unwrap();
-        for (v, cam) in cameras(&s, W, H) {
+        for (v, cam, hb) in views_with_references(&s, W, H) {
             let a = SceneAnalysis::of(&s, &cam);
-            let hb = e.render(&cam).unwrap();
             eprintln!(
                 "{} {}: coverage est {:.4} embree {:.4}, depth complexity {:.2}",
                 s.name,
@@ -252,8 +290,10 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
     // --max-brute-work elsewhere): no triangle term, so it is no candidate. GPU brute
     // force (both intersection variants) runs on every scene.
     assert!(
-        model.methods.iter().all(|m| m.rows >= 3
-            && (!m.method.contains(":brute") || m.method.starts_with("gpu-cast:brute"))),
+        model.methods.iter().all(|m| {
+            let k = Method::parse(&m.method).unwrap();
+            m.rows >= 3 && (!k.is_brute() || k.family() == render::method::Family::GpuCast)
+        }),
         "{:?}",
         model.methods.iter().map(|m| &m.method).collect::<Vec<_>>()
     );
@@ -263,10 +303,9 @@ fn auto_is_registered_and_matches_embree_on_every_builtin_scene_and_view() {
         .all(|m| m.a >= 0.0 && m.b >= 0.0 && m.c >= 0.0));
     for s in builtin_scenes() {
         let mut auto = Method::Auto.prepare(&s).unwrap();
-        let mut e = Method::Embree.prepare(&s).unwrap();
-        for (v, cam) in cameras(&s, W, H) {
+        for (v, cam, r) in views_with_references(&s, W, H) {
             let hb = auto.render(&cam).unwrap();
-            let c = compare(&hb, &e.render(&cam).unwrap());
+            let c = compare(&hb, &r);
             let notes = auto.build_info().notes;
             eprintln!(
                 "{} {}: {} errors, {} ties; {}",

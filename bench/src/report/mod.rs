@@ -21,6 +21,7 @@ pub mod results;
 pub mod rounds;
 pub mod row_status;
 pub mod scale;
+pub mod stress_tables;
 pub mod views;
 pub mod workload_rows;
 pub mod workload_section;
@@ -29,6 +30,7 @@ use crate::progress::Progress;
 use anyhow::{Context, Result};
 use render::{camera_for, compare, load_scene, Method, View};
 use results::{Results, Row, SweepPoint};
+use row_status::RowStatus;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -163,27 +165,6 @@ fn monastery_if_present(assets: Option<&Path>) -> Option<SceneSpec> {
         })
 }
 
-fn family(m: &Method) -> &'static str {
-    let n = m.name();
-    if n == "embree" {
-        "reference"
-    } else if n == "auto" {
-        "auto"
-    } else if n.contains("raster") {
-        "rasterizer"
-    } else {
-        "ray caster"
-    }
-}
-
-fn is_reference(m: &Method) -> bool {
-    m.is_reference()
-}
-
-fn is_brute(m: &Method) -> bool {
-    m.name().contains(":brute")
-}
-
 pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<()> {
     let mut a = args.clone();
     if a.rounds == 0 {
@@ -298,13 +279,18 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         pb.println(scene.summary());
         let cams: Vec<(String, render::Camera)> = views::report_views(&scene, &a, w, h)?;
         // The analysis and plan of each view, once, before any method runs.
+        // The topology is the scene's, so it is computed once; each view's analysis_ms
+        // counts it as well as its own pass (the cost of one plan computed alone).
+        let t0 = std::time::Instant::now();
+        let topology = render::analysis::MeshTopology::of(&scene);
+        let topology_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut analyses = Vec::new();
         let mut plans = Vec::new();
         for (v, c) in &cams {
             let t0 = std::time::Instant::now();
-            let an = render::analysis::SceneAnalysis::of(&scene, c);
+            let an = render::analysis::SceneAnalysis::of_view(&scene, &topology, c);
             let plan = render::analysis::StagePlan::from(&an);
-            let analysis_ms = t0.elapsed().as_secs_f64() * 1e3;
+            let analysis_ms = topology_ms + t0.elapsed().as_secs_f64() * 1e3;
             res.plans.push(results::PlanRow {
                 scene: scene.name.clone(),
                 view: v.clone(),
@@ -358,7 +344,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 width: w,
                 height: h,
                 method: m.name(),
-                family: family(m).into(),
+                family: m.family().report_name().into(),
                 gpu: m.is_gpu(),
                 reps: a.reps,
                 ..Default::default()
@@ -370,10 +356,10 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
             } else {
                 (a.max_brute_work_gpu, "--max-brute-work-gpu", "on the GPU")
             };
-            if is_brute(m) && limit > 0.0 && work > limit {
+            if m.is_brute() && limit > 0.0 && work > limit {
                 for (v, _) in &cams {
                     let mut r = base_row(v);
-                    r.status = format!("skipped: brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})");
+                    r.status = RowStatus::Skipped(format!("brute force would test {work:.1e} ray/triangle pairs per frame {on} (over {flag} {limit:.0e})"));
                     res.rows.push(r);
                 }
                 pb.inc(1);
@@ -384,7 +370,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 Err(e) => {
                     for (v, _) in &cams {
                         let mut r = base_row(v);
-                        row_status::set_failed(&mut r, &e);
+                        r.set_failed(&e);
                         res.rows.push(r);
                     }
                     pb.println(format!("{} on {}: {e:#}", m.name(), scene.name));
@@ -445,14 +431,14 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         )?;
                     }
                     // The references (Embree, the f64 oracle) run every stage anyway.
-                    if plan_both && !is_reference(m) {
+                    if plan_both && !m.is_reference() {
                         r.plan_off = Some(plan_off_check(prepared.as_mut(), cam, &hb));
                     }
                     Ok(())
                 })();
                 match outcome {
-                    Ok(()) => r.status = "ok".into(),
-                    Err(e) => row_status::set_failed(&mut r, &e),
+                    Ok(()) => r.status = RowStatus::Ok,
+                    Err(e) => r.set_failed(&e),
                 }
                 let ok = r.ok();
                 res.rows.push(r);
@@ -501,7 +487,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         let off_ok = res.rows[row]
                             .plan_off
                             .as_ref()
-                            .is_some_and(|p| p.status == "ok");
+                            .is_some_and(|p| p.status.is_ok());
                         if off_ok {
                             prepared.set_plan(None)?;
                             let t = prepared.time(cam, warm, reps);
@@ -510,7 +496,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                                 Ok(t) => slot.samples_off[j].push(&t, clock_name(t.clock)),
                                 Err(e) => {
                                     if let Some(p) = res.rows[row].plan_off.as_mut() {
-                                        p.status = render::gpu::status::status_of(&e);
+                                        p.status = RowStatus::of_error(&e);
                                     }
                                 }
                             }
@@ -518,7 +504,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                         Ok(())
                     })();
                     if let Err(e) = timed {
-                        row_status::set_failed(&mut res.rows[row], &e);
+                        res.rows[row].set_failed(&e);
                     }
                 }
             }
@@ -530,7 +516,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                 let s = &slot.samples[j];
                 if !r.ok() || s.render_ms.is_empty() {
                     if r.ok() {
-                        r.status = "failed: no timing round finished (interrupted)".into();
+                        r.status =
+                            RowStatus::Failed("no timing round finished (interrupted)".into());
                     }
                     continue;
                 }
@@ -541,7 +528,7 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     r.notes = p.build_info().notes;
                 }
                 let so = &slot.samples_off[j];
-                if let Some(p) = r.plan_off.as_mut().filter(|p| p.status == "ok") {
+                if let Some(p) = r.plan_off.as_mut().filter(|p| p.status.is_ok()) {
                     let m = so.round_medians();
                     p.render_median_ms = rounds::median_of_medians(&m);
                     p.render_iqr_ms = results::summary(&so.all_render()).3;
@@ -771,11 +758,11 @@ fn sweep(
     Ok(out)
 }
 
-fn clock_name(c: render::methods::Clock) -> &'static str {
+fn clock_name(c: render::renderer::Clock) -> &'static str {
     match c {
-        render::methods::Clock::Wall => "wall",
-        render::methods::Clock::GpuTimestamp => "gpu-timestamp",
-        render::methods::Clock::WallSubmitWait => "wall-submit-wait",
+        render::renderer::Clock::Wall => "wall",
+        render::renderer::Clock::GpuTimestamp => "gpu-timestamp",
+        render::renderer::Clock::WallSubmitWait => "wall-submit-wait",
     }
 }
 
@@ -796,8 +783,8 @@ fn plan_off_check(
         Ok(())
     })();
     p.status = match outcome {
-        Ok(()) => "ok".into(),
-        Err(e) => render::gpu::status::status_of(&e),
+        Ok(()) => RowStatus::Ok,
+        Err(e) => RowStatus::of_error(&e),
     };
     p
 }

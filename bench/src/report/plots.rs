@@ -282,16 +282,17 @@ enum Mark {
 }
 
 fn mark_of(p: &ErrPoint) -> Mark {
-    if p.method == "embree" {
-        Mark::Embree
-    } else if p.method.ends_with("-f64") {
-        Mark::Oracle
-    } else if p.method.ends_with("+watertight") {
-        Mark::Watertight
-    } else if p.family == "rasterizer" {
-        Mark::Raster
-    } else {
-        Mark::Caster
+    use render::accel::intersect::Isect;
+    match render::Method::parse(&p.method) {
+        Ok(render::Method::Embree) => Mark::Embree,
+        // the two forms of the f64 oracle
+        Ok(m) if m.is_reference() => Mark::Oracle,
+        Ok(m) if m.isect() == Some(Isect::Watertight) => Mark::Watertight,
+        Ok(m) if m.family().is_rasterizer() => Mark::Raster,
+        Ok(_) => Mark::Caster,
+        // a method no longer registered (an older results file): its family column
+        Err(_) if p.family == "rasterizer" => Mark::Raster,
+        Err(_) => Mark::Caster,
     }
 }
 
@@ -738,7 +739,7 @@ fn build_vs_render(res: &Results, path: &Path) -> Result<(String, String)> {
 /// over the same cases (those where both ran). `None` without stress rows.
 fn robustness_price(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
     // (base, [(ms, wrong + 1); 2])
-    let pairs: Vec<(String, [(f64, f64); 2])> = crate::stress::variant_pairs(&res.stress)
+    let pairs: Vec<(String, [(f64, f64); 2])> = super::stress_tables::variant_pairs(&res.stress)
         .into_iter()
         .map(|p| {
             let y = |k: usize| (p.errors[k] + p.leaks[k] + 1) as f64;
