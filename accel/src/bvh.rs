@@ -28,10 +28,12 @@
 
 use crate::geom::{Aabb, Triangles};
 use crate::intersect::{
-    pop_limit, prune_t, ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest,
+    ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest,
     Watertight, SLAB_GAMMA3,
 };
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
+use crate::stack::{ArrayStack, Stack};
+use crate::traverse::{traverse_ordered, BinaryNode, BinaryNodes};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
 use obvhs::bvh2::leaf_collapser::collapse;
@@ -42,6 +44,7 @@ use obvhs::faststack::{HeapStack, StackStack};
 use obvhs::ploc::PlocBuilder;
 use obvhs::ray::RayHit;
 use obvhs::BvhBuildParams;
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Entries of the fixed traversal stack, and so the deepest flat tree [`Bvh`] builds.
@@ -581,69 +584,41 @@ impl Bvh {
     /// hit in the ray's range (occlusion).
     pub fn trace_flat<T: TriangleTest, const ANY: bool>(&self, tris: &Triangles, ray: &Ray) -> Hit {
         let test = T::for_ray(ray);
-        let nodes = &self.tree.nodes;
         let mut best = Hit::start(ray);
-        let Some(root) = nodes.first() else {
-            return Hit::NONE;
-        };
-        if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
-            return Hit::NONE;
-        }
-        let mut stack = [(0u32, 0.0f32); STACK_SIZE];
-        let mut sp = 0usize;
-        let mut cur = 0usize;
-        loop {
-            let n = &nodes[cur];
-            let first = n.first as usize;
-            if n.kind() == NodeKind::Internal {
-                let (a, b) = (&nodes[first], &nodes[first + 1]);
-                let ta = ray_box(ray, a.bmin(), a.bmax(), prune_t(best.t));
-                let tb = ray_box(ray, b.bmin(), b.bmax(), prune_t(best.t));
-                match (ta, tb) {
-                    (Some(x), Some(y)) => {
-                        let (near, far, t_far) = if x <= y {
-                            (first, first + 1, y)
-                        } else {
-                            (first + 1, first, x)
-                        };
-                        stack[sp] = (far as u32, t_far);
-                        sp += 1;
-                        cur = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        cur = first;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            } else {
-                for &id in &self.tree.prims[first..first + n.count() as usize] {
-                    test.test(tris, id, ray, &mut best);
+        let mut stack = ArrayStack::<(u32, f32), STACK_SIZE>::default();
+        traverse_ordered(
+            self,
+            &mut stack,
+            &mut best,
+            |n: &Node, t_max| ray_box(ray, n.bmin(), n.bmax(), t_max),
+            |slots, best| {
+                for &id in &self.tree.prims[slots] {
+                    test.test(tris, id, ray, best);
                     if ANY && best.is_hit() {
-                        return best;
+                        return ControlFlow::Break(());
                     }
                 }
-            }
-            // Pop the next node that `ray_box(.., prune_t(best.t))` would still accept
-            // (`pop_limit`); a bare `entry <= best.t` could drop a tie sitting on the
-            // box face.
-            let limit = pop_limit(best.t);
-            loop {
-                if sp == 0 {
-                    return best.or_none();
-                }
-                sp -= 1;
-                let (node, entry) = stack[sp];
-                if entry <= limit {
-                    cur = node as usize;
-                    break;
-                }
-            }
+                ControlFlow::Continue(())
+            },
+        );
+        best.or_none()
+    }
+}
+
+/// The flat tree as [`traverse_ordered`] sees it: INTERNAL nodes have two children.
+impl BinaryNodes for Bvh {
+    type Node = Node;
+    #[inline(always)]
+    fn nodes(&self) -> &[Node] {
+        &self.tree.nodes
+    }
+    #[inline(always)]
+    fn node(n: &Node) -> BinaryNode {
+        let first = n.first as usize;
+        if n.kind() == NodeKind::Internal {
+            BinaryNode::Internal { first }
+        } else {
+            BinaryNode::Leaf(first..first + n.count() as usize)
         }
     }
 }
@@ -776,10 +751,7 @@ impl BvhObvhs {
     ) -> Hit {
         // A fixed stack where the tree fits it (one entry per level), else the heap.
         if (self.depth as usize) < STACK_SIZE {
-            let mut stack = ArrayStack {
-                a: [(0, 0.0); STACK_SIZE],
-                n: 0,
-            };
+            let mut stack = ArrayStack::<(u32, f32), STACK_SIZE>::default();
             self.robust_with_stack::<T, _, ANY>(tris, ray, &mut stack)
         } else {
             let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
@@ -787,7 +759,7 @@ impl BvhObvhs {
         }
     }
 
-    fn robust_with_stack<T: TriangleTest, S: EntryStack, const ANY: bool>(
+    fn robust_with_stack<T: TriangleTest, S: Stack<(u32, f32)>, const ANY: bool>(
         &self,
         tris: &Triangles,
         ray: &Ray,
@@ -795,101 +767,45 @@ impl BvhObvhs {
     ) -> Hit {
         let test = T::for_ray(ray);
         let mut best = Hit::start(ray);
-        let nodes = &self.tree.bvh.nodes;
-        let boxed = |n: &Bvh2Node, t_max: f32| {
-            let b = n.aabb();
-            ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
-        };
-        let Some(root) = nodes.first() else {
-            return Hit::NONE;
-        };
-        if boxed(root, prune_t(best.t)).is_none() {
-            return Hit::NONE;
-        }
-        let mut cur = 0usize;
-        loop {
-            let n = &nodes[cur];
-            if !n.is_leaf() {
-                let first = n.first_index as usize;
-                let ta = boxed(&nodes[first], prune_t(best.t));
-                let tb = boxed(&nodes[first + 1], prune_t(best.t));
-                match (ta, tb) {
-                    (Some(x), Some(y)) => {
-                        let (near, far, t_far) = if x <= y {
-                            (first, first + 1, y)
-                        } else {
-                            (first + 1, first, x)
-                        };
-                        stack.push((far as u32, t_far));
-                        cur = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        cur = first;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            } else {
-                for p in n.first_index..n.first_index + n.prim_count {
-                    let prim = self.tree.bvh.primitive_indices[p as usize];
-                    self.tree
-                        .for_each_triangle(prim, |id| test.test(tris, id, ray, &mut best));
+        let tree = &self.tree;
+        traverse_ordered(
+            tree,
+            stack,
+            &mut best,
+            |n: &Bvh2Node, t_max| {
+                let b = n.aabb();
+                ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
+            },
+            |slots, best| {
+                for &prim in &tree.bvh.primitive_indices[slots] {
+                    tree.for_each_triangle(prim, |id| test.test(tris, id, ray, best));
                     if ANY && best.is_hit() {
-                        return best;
+                        return ControlFlow::Break(());
                     }
                 }
-            }
-            let limit = pop_limit(best.t);
-            loop {
-                let Some((node, entry)) = stack.pop() else {
-                    return best.or_none();
-                };
-                if entry <= limit {
-                    cur = node as usize;
-                    break;
-                }
-            }
+                ControlFlow::Continue(())
+            },
+        );
+        best.or_none()
+    }
+}
+
+/// obvhs's BVH2 as [`traverse_ordered`] sees it: an inner node's children are
+/// `first_index` and the next, a leaf's slots index `primitive_indices`.
+impl BinaryNodes for ObvhsTree {
+    type Node = Bvh2Node;
+    #[inline(always)]
+    fn nodes(&self) -> &[Bvh2Node] {
+        &self.bvh.nodes
+    }
+    #[inline(always)]
+    fn node(n: &Bvh2Node) -> BinaryNode {
+        let first = n.first_index as usize;
+        if n.is_leaf() {
+            BinaryNode::Leaf(first..first + n.prim_count as usize)
+        } else {
+            BinaryNode::Internal { first }
         }
-    }
-}
-
-/// The (node, entry distance) stack of [`BvhObvhs::intersect_robust`].
-trait EntryStack {
-    fn push(&mut self, e: (u32, f32));
-    fn pop(&mut self) -> Option<(u32, f32)>;
-}
-
-impl EntryStack for Vec<(u32, f32)> {
-    #[inline(always)]
-    fn push(&mut self, e: (u32, f32)) {
-        Vec::push(self, e)
-    }
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        Vec::pop(self)
-    }
-}
-
-struct ArrayStack {
-    a: [(u32, f32); STACK_SIZE],
-    n: usize,
-}
-
-impl EntryStack for ArrayStack {
-    #[inline(always)]
-    fn push(&mut self, e: (u32, f32)) {
-        self.a[self.n] = e;
-        self.n += 1;
-    }
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        self.n = self.n.checked_sub(1)?;
-        Some(self.a[self.n])
     }
 }
 

@@ -19,14 +19,21 @@
 //! No safety factor is needed on the prune; the padding only keeps the box check of
 //! the triangle test from rejecting true hits.
 
-use crate::bvh::{Bvh, STACK_SIZE};
+use crate::bvh::Bvh;
 use crate::geom::Triangles;
 use crate::intersect::{Hit, Ray};
 use crate::layout::NodeKind;
 use crate::oracle::{verts_f64, BestF64, PaddedBox, RayF64};
+use crate::stack::ArrayStack;
 use crate::stats::BuildStats;
+use crate::traverse::{traverse_ordered, Best, BinaryNode, BinaryNodes};
 use glam::DVec3;
+use std::ops::ControlFlow;
 use std::time::Instant;
+
+/// Entries of the fixed traversal stack: the tree is [`Bvh`]'s, at most
+/// [`crate::bvh::STACK_SIZE`] deep, and the stack holds one entry per level.
+pub const STACK_SIZE: usize = crate::bvh::STACK_SIZE;
 
 /// A node: its padded f64 box, and `first`/`count` as in the flat layout.
 #[derive(Clone, Copy, Debug)]
@@ -123,132 +130,120 @@ impl BvhF64 {
     /// `brute_f64_in(tris, ray, t_min, t_max)`. Nearer child first, a stack of
     /// (node, entry distance).
     pub fn intersect_in(&self, tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> Hit {
-        let r = RayF64::new(ray);
-        let mut best = BestF64::NONE;
-        let Some(root) = self.nodes.first() else {
-            return Hit::NONE;
-        };
-        // Entry distance of a node that may hold a hit better than `bound`.
-        let accept = |b: &PaddedBox, bound: f64| -> Option<f64> {
-            let (enter, exit) = r.slab(b);
-            (enter <= exit && exit > t_min && enter <= bound).then_some(enter)
-        };
-        if accept(&root.b, t_max).is_none() {
+        // The root test bounds the entry by `t_max` itself; `Closest::box_limit` is
+        // `best.t.min(t_max)`, which for a NaN `t_max` is +inf (f64::min ignores NaN).
+        // The root rejects every ray then, and no triangle accepts a hit either.
+        if t_max.is_nan() {
             return Hit::NONE;
         }
-        let mut stack = [(0u32, 0.0f64); STACK_SIZE];
-        let mut sp = 0usize;
-        let mut cur = 0usize;
-        loop {
-            let n = &self.nodes[cur];
-            let first = n.first as usize;
-            if !n.leaf {
-                let bound = best.t.min(t_max);
-                let ta = accept(&self.nodes[first].b, bound);
-                let tb = accept(&self.nodes[first + 1].b, bound);
-                match (ta, tb) {
-                    (Some(x), Some(y)) => {
-                        let (near, far, t_far) = if x <= y {
-                            (first, first + 1, y)
-                        } else {
-                            (first + 1, first, x)
-                        };
-                        stack[sp] = (far as u32, t_far);
-                        sp += 1;
-                        cur = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        cur = first;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            } else {
-                for &id in &self.prims[first..first + n.count as usize] {
+        let r = RayF64::new(ray);
+        let mut best = Closest {
+            best: BestF64::NONE,
+            t_max,
+        };
+        let mut stack = ArrayStack::<(u32, f64), STACK_SIZE>::default();
+        traverse_ordered(
+            &Nodes(&self.nodes),
+            &mut stack,
+            &mut best,
+            // Entry distance of a node that may hold a hit better than `bound`.
+            |n: &NodeF64, bound: f64| {
+                let (enter, exit) = r.slab(&n.b);
+                (enter <= exit && exit > t_min && enter <= bound).then_some(enter)
+            },
+            |slots, best| {
+                for &id in &self.prims[slots] {
                     if let Some((t, u, v)) = r.triangle(verts_f64(tris, id as usize), t_min, t_max)
                     {
-                        best.offer(t, u, v, id);
+                        best.best.offer(t, u, v, id);
                     }
                 }
-            }
-            let bound = best.t.min(t_max);
-            loop {
-                if sp == 0 {
-                    return best.hit();
+                ControlFlow::Continue(())
+            },
+        );
+        best.best.hit()
+    }
+
+    /// Whether any triangle is hit with `t_min < t <= t_max`: the same answer as
+    /// `brute_f64_any_in` (every ancestor of a hit brute force accepts is entered
+    /// before `t_max`, by the argument of the module doc). A depth-first walk, first
+    /// child first (no distances on the stack), until a leaf holds a hit.
+    pub fn any_hit_in(&self, tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> bool {
+        let r = RayF64::new(ray);
+        let mut found = AnyHit(false);
+        let mut stack = ArrayStack::<(u32, ()), STACK_SIZE>::default();
+        traverse_ordered(
+            &Nodes(&self.nodes),
+            &mut stack,
+            &mut found,
+            |n: &NodeF64, ()| {
+                let (enter, exit) = r.slab(&n.b);
+                (enter <= exit && exit > t_min && enter <= t_max).then_some(())
+            },
+            |slots, found| {
+                if self.prims[slots].iter().any(|&id| {
+                    r.triangle(verts_f64(tris, id as usize), t_min, t_max)
+                        .is_some()
+                }) {
+                    found.0 = true;
+                    return ControlFlow::Break(());
                 }
-                sp -= 1;
-                let (node, enter) = stack[sp];
-                if enter <= bound {
-                    cur = node as usize;
-                    break;
-                }
-            }
+                ControlFlow::Continue(())
+            },
+        );
+        found.0
+    }
+}
+
+/// The nodes as [`traverse_ordered`] sees them: an internal node's children are
+/// `first` and `first + 1`.
+struct Nodes<'a>(&'a [NodeF64]);
+
+impl BinaryNodes for Nodes<'_> {
+    type Node = NodeF64;
+    #[inline(always)]
+    fn nodes(&self) -> &[NodeF64] {
+        self.0
+    }
+    #[inline(always)]
+    fn node(n: &NodeF64) -> BinaryNode {
+        let first = n.first as usize;
+        if n.leaf {
+            BinaryNode::Leaf(first..first + n.count as usize)
+        } else {
+            BinaryNode::Internal { first }
         }
     }
 }
 
-impl BvhF64 {
-    /// Whether any triangle is hit with `t_min < t <= t_max`: the same answer as
-    /// `brute_f64_any_in` (every ancestor of a hit brute force accepts is entered
-    /// before `t_max`, by the argument of the module doc).
-    pub fn any_hit_in(&self, tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> bool {
-        let r = RayF64::new(ray);
-        let accept = |b: &PaddedBox| {
-            let (enter, exit) = r.slab(b);
-            enter <= exit && exit > t_min && enter <= t_max
-        };
-        if self.nodes.is_empty() || !accept(&self.nodes[0].b) {
-            return false;
-        }
-        let mut stack = [0u32; STACK_SIZE];
-        let mut sp = 0usize;
-        let mut cur = 0usize;
-        loop {
-            let n = &self.nodes[cur];
-            let first = n.first as usize;
-            if n.leaf {
-                let ids = &self.prims[first..first + n.count as usize];
-                if ids.iter().any(|&id| {
-                    r.triangle(verts_f64(tris, id as usize), t_min, t_max)
-                        .is_some()
-                }) {
-                    return true;
-                }
-            } else {
-                let (a, b) = (
-                    accept(&self.nodes[first].b),
-                    accept(&self.nodes[first + 1].b),
-                );
-                match (a, b) {
-                    (true, true) => {
-                        stack[sp] = first as u32 + 1;
-                        sp += 1;
-                        cur = first;
-                        continue;
-                    }
-                    (true, false) => {
-                        cur = first;
-                        continue;
-                    }
-                    (false, true) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (false, false) => {}
-                }
-            }
-            if sp == 0 {
-                return false;
-            }
-            sp -= 1;
-            cur = stack[sp] as usize;
-        }
+/// The closest-hit search: nodes entered beyond the best `t` (or `t_max`) are dropped,
+/// ties at equal `t` kept (`enter <= bound`).
+struct Closest {
+    best: BestF64,
+    t_max: f64,
+}
+
+impl Best for Closest {
+    type T = f64;
+    #[inline(always)]
+    fn box_limit(&self) -> f64 {
+        self.best.t.min(self.t_max)
     }
+    #[inline(always)]
+    fn pop_limit(&self) -> f64 {
+        self.best.t.min(self.t_max)
+    }
+}
+
+/// The any-hit search: whether a hit was found; nothing is pruned by distance.
+struct AnyHit(bool);
+
+impl Best for AnyHit {
+    type T = ();
+    #[inline(always)]
+    fn box_limit(&self) {}
+    #[inline(always)]
+    fn pop_limit(&self) {}
 }
 
 #[cfg(test)]

@@ -19,8 +19,10 @@ pub mod octree_build;
 pub mod octree_seed;
 pub mod oracle;
 pub mod registry;
+pub mod stack;
 pub mod stats;
 pub mod structure;
+pub mod traverse;
 pub mod wide_bvh;
 
 pub use geom::{Aabb, Triangles};
