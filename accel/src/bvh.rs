@@ -28,14 +28,13 @@
 
 use crate::geom::{Aabb, Triangles};
 use crate::intersect::{
-    ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest,
-    Watertight, SLAB_GAMMA3,
+    ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight, SLAB_GAMMA3,
 };
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
 use crate::stack::{ArrayStack, Stack};
-use crate::traverse::{traverse_ordered, BinaryNode, BinaryNodes};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
+use crate::traverse::{traverse_ordered, BinaryNode, BinaryNodes};
 use obvhs::bvh2::leaf_collapser::collapse;
 use obvhs::bvh2::node::Bvh2Node;
 use obvhs::bvh2::reinsertion::ReinsertionOptimizer;
@@ -840,33 +839,10 @@ impl Accel for BvhObvhs {
 mod tests {
     use super::*;
     use crate::brute::intersect_all;
+    use crate::test_util::{uv_sphere, Quads};
     use glam::Vec3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    fn uv_sphere(center: Vec3, r: f32, stacks: u32, slices: u32) -> Triangles {
-        let mut pos = Vec::new();
-        for i in 0..=stacks {
-            let th = std::f32::consts::PI * i as f32 / stacks as f32;
-            for j in 0..slices {
-                let ph = 2.0 * std::f32::consts::PI * j as f32 / slices as f32;
-                let p = center + r * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
-                pos.push(p.to_array());
-            }
-        }
-        let mut idx = Vec::new();
-        for i in 0..stacks {
-            for j in 0..slices {
-                let a = i * slices + j;
-                let b = i * slices + (j + 1) % slices;
-                let c = a + slices;
-                let d = b + slices;
-                idx.push([a, b, d]);
-                idx.push([a, d, c]);
-            }
-        }
-        Triangles::from_indexed(&pos, &idx)
-    }
 
     fn soup(rng: &mut ChaCha8Rng, n: usize, extent: f32, size: f32) -> Triangles {
         let mut v = Vec::with_capacity(3 * n);
@@ -1023,8 +999,8 @@ mod tests {
     #[test]
     fn parallel_flatten_is_the_serial_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150);
-        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
         let copy = dup.v.clone();
         dup.v.extend_from_slice(&copy);
         for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup] {
@@ -1045,7 +1021,7 @@ mod tests {
 
     #[test]
     fn fast_preset_matches_brute() {
-        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60, Quads::Abd);
         assert!(check(&tris, &BvhParams::fast(), 4000, 31) > 1000);
         let mut rng = ChaCha8Rng::seed_from_u64(32);
         let small = soup(&mut rng, 3000, 1.0, 0.05);
@@ -1058,7 +1034,7 @@ mod tests {
     /// Reported stages add up to no more than the build time.
     #[test]
     fn stages_are_timed() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80, Quads::Abd);
         for preset in BvhPreset::ALL {
             let bvh = Bvh::build_with(&tris, &BvhParams::preset(preset));
             let s = bvh.stats();
@@ -1073,7 +1049,7 @@ mod tests {
 
     #[test]
     fn sphere_matches_brute() {
-        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60, Quads::Abd);
         let hits = check(&tris, &BvhParams::default(), 5000, 1);
         // The registry builds the same structures.
         let mut rng = ChaCha8Rng::seed_from_u64(17);
@@ -1099,7 +1075,7 @@ mod tests {
 
     #[test]
     fn other_presets_match_brute() {
-        let tris = uv_sphere(Vec3::ZERO, 2.0, 20, 30);
+        let tris = uv_sphere(Vec3::ZERO, 2.0, 20, 30, Quads::Abd);
         for build in [
             BvhBuildParams::fastest_build(),
             BvhBuildParams::fast_build(),
@@ -1158,7 +1134,7 @@ mod tests {
     #[test]
     fn duplicated_mesh() {
         // Every triangle twice (ids i and i + n): ties in t, the lower id wins.
-        let mut tris = uv_sphere(Vec3::new(0.1, 0.2, 0.3), 1.0, 20, 30);
+        let mut tris = uv_sphere(Vec3::new(0.1, 0.2, 0.3), 1.0, 20, 30, Quads::Abd);
         let copy = tris.v.clone();
         tris.v.extend_from_slice(&copy);
         assert!(BvhObvhs::build(&tris).obvhs().groups.is_some());
@@ -1188,14 +1164,14 @@ mod tests {
         let tris = Triangles::from_indexed(&p, &vec![[0, 0, 0]; 1000]);
         assert_eq!(check(&tris, &BvhParams::default(), 500, 8), 0);
         // Mixed with a real mesh, the point cluster must not disturb the rest.
-        let mut mixed = uv_sphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 10, 12);
+        let mut mixed = uv_sphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 10, 12, Quads::Abd);
         mixed.v.extend_from_slice(&tris.v);
         assert!(check(&mixed, &BvhParams::default(), 1000, 9) > 100);
     }
 
     #[test]
     fn large_offset() {
-        let tris = uv_sphere(Vec3::new(1.0e6, -1.0e6, 1.0e6), 3.0, 20, 30);
+        let tris = uv_sphere(Vec3::new(1.0e6, -1.0e6, 1.0e6), 3.0, 20, 30, Quads::Abd);
         assert!(check(&tris, &BvhParams::default(), 3000, 10) > 500);
     }
 
@@ -1273,7 +1249,7 @@ mod tests {
     /// Build figures on a 100k-triangle sphere (printed; run with --nocapture).
     #[test]
     fn stats_100k() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 200, 250);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 200, 250, Quads::Abd);
         assert_eq!(tris.len(), 100_000);
         let bvh = Bvh::build(&tris);
         bvh.tree()

@@ -22,6 +22,8 @@ pub mod registry;
 pub mod stack;
 pub mod stats;
 pub mod structure;
+#[cfg(test)]
+mod test_util;
 pub mod traverse;
 pub mod wide_bvh;
 

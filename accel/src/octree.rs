@@ -233,7 +233,7 @@ impl Accel for Octree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::octree_build::testutil::*;
+    use crate::test_util::*;
     use glam::Vec3;
 
     fn build_checked(tris: &Triangles, p: &OctreeParams) -> Octree {
@@ -282,7 +282,7 @@ mod tests {
     #[test]
     fn sphere_and_clutter_match_brute_force() {
         let tris = concat(
-            &uv_sphere(Vec3::new(0.5, 0.4, 0.5), 0.35, 24, 48),
+            &uv_sphere(Vec3::new(0.5, 0.4, 0.5), 0.35, 24, 48, Quads::Acb),
             &random_tris(600, 0.03, 1),
         );
         let o = build_checked(&tris, &OctreeParams::default());
@@ -373,7 +373,7 @@ mod tests {
 
     #[test]
     fn far_from_origin() {
-        let tris = uv_sphere(Vec3::splat(1.0e6), 3.0, 16, 32);
+        let tris = uv_sphere(Vec3::splat(1.0e6), 3.0, 16, 32, Quads::Acb);
         let o = build_checked(
             &tris,
             &OctreeParams {
@@ -397,7 +397,7 @@ mod tests {
 
     #[test]
     fn wired_into_structure_build() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16, Quads::Acb);
         let a = crate::registry::build(StructureKind::Octree, &tris);
         assert_eq!(a.kind(), StructureKind::Octree);
         a.flat()
@@ -411,7 +411,7 @@ mod tests {
     #[test]
     fn stats_on_100k_mesh() {
         let tris = concat(
-            &uv_sphere(Vec3::splat(0.5), 0.4, 200, 200),
+            &uv_sphere(Vec3::splat(0.5), 0.4, 200, 200, Quads::Acb),
             &random_tris(20_000, 0.004, 14),
         );
         let o = build_checked(&tris, &OctreeParams::default());

@@ -23,12 +23,12 @@ pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::octree_build::testutil::uv_sphere;
+    use crate::test_util::{uv_sphere, Quads};
     use glam::Vec3;
 
     #[test]
     fn every_kind_builds_itself() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 8, 16, Quads::Acb);
         for kind in StructureKind::ALL {
             let a = build(kind, &tris);
             assert_eq!(a.kind(), kind);

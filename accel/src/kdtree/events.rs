@@ -1,0 +1,99 @@
+//! The build's events and their packed `u64` key.
+//!
+//! Per axis, every reference box gives a *start* and an *end* event at its minimum and
+//! maximum on that axis, or one *planar* event when it is flat there. An event is one
+//! `u64`:
+//!
+//! ```text
+//!  63                  32 31  30 29                        0
+//! +----------------------+------+---------------------------+
+//! | position (ord bits)  | kind |       triangle id         |
+//! +----------------------+------+---------------------------+
+//! ```
+//!
+//! - bits 32..64: the position, an `f32` mapped by [`ord_bits`] to a `u32` whose
+//!   unsigned order is the float order (positives get the sign bit set, negatives have
+//!   every bit inverted; `-0.0` is first folded into `+0.0`, so the two are one
+//!   position). [`from_ord`] maps it back.
+//! - bits 30..32: the kind, [`END`] 0 < [`PLANAR`] 1 < [`START`] 2.
+//! - bits 0..30: the triangle id ([`TRI_BITS`] bits, so at most 2^30 triangles:
+//!   [`super::MAX_TRIANGLES`]).
+//!
+//! So sorting the keys as integers sorts the events by position, then end before
+//! planar before start, then by triangle id: the order the SAH sweep needs (at one
+//! position, ends and planars leave the right side before starts join the left).
+
+use crate::geom::Aabb;
+
+pub(super) const TRI_BITS: u32 = 30;
+pub(super) const TRI_MASK: u64 = (1 << TRI_BITS) - 1;
+pub(super) const END: u64 = 0;
+pub(super) const PLANAR: u64 = 1;
+pub(super) const START: u64 = 2;
+
+#[inline(always)]
+pub(super) fn ord_bits(x: f32) -> u32 {
+    let b = (x + 0.0).to_bits(); // -0.0 becomes +0.0: one position, one group
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+#[inline(always)]
+pub(super) fn from_ord(o: u32) -> f32 {
+    f32::from_bits(if o & 0x8000_0000 != 0 {
+        o & 0x7fff_ffff
+    } else {
+        !o
+    })
+}
+#[inline(always)]
+pub(super) fn event(pos: f32, kind: u64, tri: u32) -> u64 {
+    ((ord_bits(pos) as u64) << 32) | (kind << TRI_BITS) | tri as u64
+}
+#[inline(always)]
+pub(super) fn ev_pos(e: u64) -> f32 {
+    from_ord((e >> 32) as u32)
+}
+#[inline(always)]
+pub(super) fn ev_kind(e: u64) -> u64 {
+    (e >> TRI_BITS) & 3
+}
+#[inline(always)]
+pub(super) fn ev_tri(e: u64) -> usize {
+    (e & TRI_MASK) as usize
+}
+
+pub(super) type Events = [Vec<u64>; 3];
+
+pub(super) fn push_events(b: &Aabb, tri: u32, ev: &mut Events) {
+    for (k, list) in ev.iter_mut().enumerate() {
+        if b.min[k] == b.max[k] {
+            list.push(event(b.min[k], PLANAR, tri));
+        } else {
+            list.push(event(b.min[k], START, tri));
+            list.push(event(b.max[k], END, tri));
+        }
+    }
+}
+
+/// Merges the sorted `b` into the sorted `v`, from the back, in place.
+pub(super) fn merge_into(v: &mut Vec<u64>, b: &[u64]) {
+    if b.is_empty() {
+        return;
+    }
+    let (mut i, mut j) = (v.len(), b.len());
+    v.resize(i + j, 0);
+    let mut o = v.len();
+    while j > 0 {
+        o -= 1;
+        if i > 0 && v[i - 1] > b[j - 1] {
+            i -= 1;
+            v[o] = v[i];
+        } else {
+            j -= 1;
+            v[o] = b[j];
+        }
+    }
+}

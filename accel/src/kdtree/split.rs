@@ -1,0 +1,172 @@
+//! A node's split into its two children: the node as a work item ([`Work`]), the
+//! chosen plane ([`Split`]), which side each reference goes to ([`Side`]), and the
+//! distribution of the node's events to the children, with the straddling triangles
+//! clipped to each child cell ([`super::clip`]).
+
+use super::clip::clipped_bounds;
+use super::events::{ev_kind, ev_pos, ev_tri, merge_into, push_events, Events, END, START};
+use crate::geom::{Aabb, Triangles};
+
+/// A node to build: its slot, cell, depth, references (as events) and budget.
+pub(super) struct Work {
+    pub(super) node: u32,
+    pub(super) cell: Aabb,
+    pub(super) depth: u32,
+    /// References in this node.
+    pub(super) n: usize,
+    /// Extra references (duplicates) this node's subtree may still create.
+    pub(super) budget: usize,
+    pub(super) ev: Events,
+}
+
+/// A split plane: `axis`, position `pos`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Split {
+    pub(super) axis: usize,
+    pub(super) pos: f32,
+    /// Where references lying in the plane go (`Left` or `Right`).
+    pub(super) planar: Side,
+}
+
+/// Which child a reference goes to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub(super) enum Side {
+    /// Both: it straddles the plane, and is clipped to each child cell.
+    #[default]
+    Both,
+    /// The child below the plane.
+    Left,
+    /// The child above the plane.
+    Right,
+}
+
+/// Buffers reused by every split.
+#[derive(Default)]
+pub(super) struct Scratch {
+    /// Side of each triangle in the node being split (indexed by triangle id).
+    pub(super) side: Vec<Side>,
+    pub(super) straddlers: Vec<u32>,
+    pub(super) new_l: Events,
+    pub(super) new_r: Events,
+}
+
+/// Distributes the node's events to the two children (node indices `first`,
+/// `first + 1`), clipping the straddling triangles to each child cell. The left child
+/// reuses the node's buffers (a stable in-place compaction), the right one gets buffers
+/// of the exact size; the straddlers' new events are sorted and merged in from the back.
+pub(super) fn split_node(
+    tris: &Triangles,
+    w: Work,
+    s: &Split,
+    first: u32,
+    sc: &mut Scratch,
+) -> (Work, Work) {
+    let (k, p) = (s.axis, s.pos);
+    let mut lcell = w.cell;
+    lcell.max[k] = p;
+    let mut rcell = w.cell;
+    rcell.min[k] = p;
+    let side = &mut sc.side;
+
+    // Classify by the split axis' events: a box ending on the plane is left only, one
+    // starting on it right only, planar ones on it go where the SAH put them. One pass:
+    // a box's start comes before its end in the sorted list.
+    let list = &w.ev[k];
+    for &e in list {
+        let pos = ev_pos(e);
+        let t = ev_tri(e);
+        match ev_kind(e) {
+            END => {
+                if pos <= p {
+                    side[t] = Side::Left;
+                }
+            }
+            START => side[t] = if pos >= p { Side::Right } else { Side::Both },
+            _ => {
+                side[t] = if pos < p || (pos == p && s.planar == Side::Left) {
+                    Side::Left
+                } else {
+                    Side::Right
+                }
+            }
+        }
+    }
+    let (mut nl, mut nr) = (0usize, 0usize);
+    sc.straddlers.clear();
+    for &e in list {
+        if ev_kind(e) == END {
+            continue;
+        }
+        match side[ev_tri(e)] {
+            Side::Left => nl += 1,
+            Side::Right => nr += 1,
+            Side::Both => sc.straddlers.push(ev_tri(e) as u32),
+        }
+    }
+
+    let nr_only = nr;
+    for a in 0..3 {
+        sc.new_l[a].clear();
+        sc.new_r[a].clear();
+    }
+    for &t in &sc.straddlers {
+        if let Some(b) = clipped_bounds(tris, t as usize, &lcell) {
+            push_events(&b, t, &mut sc.new_l);
+            nl += 1;
+        }
+        if let Some(b) = clipped_bounds(tris, t as usize, &rcell) {
+            push_events(&b, t, &mut sc.new_r);
+            nr += 1;
+        }
+    }
+
+    let mut lev = w.ev;
+    let mut rev: Events = Default::default();
+    for a in 0..3 {
+        let v = &mut lev[a];
+        let r = &mut rev[a];
+        // At most two events per reference.
+        r.reserve_exact(2 * nr_only + sc.new_r[a].len());
+        let mut wl = 0;
+        for i in 0..v.len() {
+            let e = v[i];
+            match side[ev_tri(e)] {
+                Side::Left => {
+                    v[wl] = e;
+                    wl += 1;
+                }
+                Side::Right => r.push(e),
+                Side::Both => {}
+            }
+        }
+        v.truncate(wl);
+        sc.new_l[a].sort_unstable();
+        sc.new_r[a].sort_unstable();
+        merge_into(v, &sc.new_l[a]);
+        merge_into(r, &sc.new_r[a]);
+    }
+    let depth = w.depth + 1;
+    // What is left of the budget after this split's duplicates, shared by reference
+    // count (floors: the children's budgets never add up to more).
+    let left_over = w.budget.saturating_sub((nl + nr).saturating_sub(w.n));
+    let share = |k: usize| (left_over as u128 * k as u128 / (nl + nr).max(1) as u128) as usize;
+    (
+        Work {
+            node: first,
+            cell: lcell,
+            depth,
+            n: nl,
+            budget: share(nl),
+            ev: lev,
+        },
+        Work {
+            node: first + 1,
+            cell: rcell,
+            depth,
+            n: nr,
+            budget: share(nr),
+            ev: rev,
+        },
+    )
+}
