@@ -29,7 +29,7 @@ pub const fn octree_stack_size(max_depth: u32) -> u32 {
 }
 
 /// The CPU traversal's fixed stack, enough for any tree the builder makes.
-const STACK: usize = octree_stack_size(OCTREE_DEPTH_LIMIT) as usize;
+pub const STACK_SIZE: usize = octree_stack_size(OCTREE_DEPTH_LIMIT) as usize;
 
 /// Build parameters of the improved octree.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -166,7 +166,7 @@ pub fn trace_octree<T: TriangleTest, const ANY: bool>(
     };
     let oct = ray.octant();
     // (node, entry distance of its box when it was pushed)
-    let mut stack = [(0u32, 0f32); STACK];
+    let mut stack = [(0u32, 0f32); STACK_SIZE];
     stack[0] = (0, t_root);
     let mut top = 1usize;
     while top > 0 {
@@ -276,7 +276,7 @@ mod tests {
         if nodes.len() > 1 {
             assert_eq!(deepest, o.max_depth());
         }
-        assert!(o.stack_size() as usize <= STACK);
+        assert!(o.stack_size() as usize <= STACK_SIZE);
     }
 
     #[test]

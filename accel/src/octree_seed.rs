@@ -45,7 +45,7 @@ pub const fn seed_stack_size(max_depth: u32) -> u32 {
 }
 
 /// The CPU traversal's fixed stack, enough for any tree the builder makes.
-const STACK: usize = seed_stack_size(OCTREE_DEPTH_LIMIT) as usize;
+pub const STACK_SIZE: usize = seed_stack_size(OCTREE_DEPTH_LIMIT) as usize;
 
 /// Build parameters of the seed octree.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -185,7 +185,7 @@ pub fn trace_seed<T: TriangleTest, const ANY: bool>(
         return Hit::NONE;
     }
     // (node, next child to hand out)
-    let mut stack = [(0u32, 0u32); STACK];
+    let mut stack = [(0u32, 0u32); STACK_SIZE];
     let mut top = 1usize;
     while top > 0 {
         let (index, next) = stack[top - 1];
@@ -288,7 +288,7 @@ mod tests {
         if nodes.len() > 1 {
             assert_eq!(deepest, o.max_depth());
         }
-        assert!(o.stack_size() as usize <= STACK);
+        assert!(o.stack_size() as usize <= STACK_SIZE);
     }
 
     #[test]
