@@ -13,18 +13,18 @@
 use super::collapse::{WideTree, LEAF};
 use super::lanes::Lanes;
 use super::packet::PacketTest;
-use crate::bvh::STACK_SIZE;
+use crate::bvh::STACK_SIZE as BVH2_STACK_SIZE;
 use crate::intersect::{pop_limit, prune_t, ray_box, Hit, Ray};
 use std::mem::MaybeUninit;
 
-/// Stack entries: `N - 1` siblings per level of a tree at most `STACK_SIZE` deep
-/// (collapse.rs), for `N` up to 8.
-const WIDE_STACK: usize = STACK_SIZE * 7 + 1;
+/// Stack entries: `N - 1` siblings per level of a tree at most
+/// [`crate::bvh::STACK_SIZE`] deep (collapse.rs), for `N` up to 8.
+pub const STACK_SIZE: usize = BVH2_STACK_SIZE * 7 + 1;
 
 /// Fixed stack of (child reference, entry distance), left uninitialised: zeroing 3.6 KB
 /// per ray would cost about as much as a few node visits.
 struct Stack {
-    a: [MaybeUninit<(u32, f32)>; WIDE_STACK],
+    a: [MaybeUninit<(u32, f32)>; STACK_SIZE],
     n: usize,
 }
 
@@ -32,7 +32,7 @@ impl Stack {
     #[inline(always)]
     fn new() -> Stack {
         Stack {
-            a: [const { MaybeUninit::uninit() }; WIDE_STACK],
+            a: [const { MaybeUninit::uninit() }; STACK_SIZE],
             n: 0,
         }
     }
