@@ -1,4 +1,4 @@
-//! `gpu-cast:bvh` against `gpu-cast:cwbvh` (issue 16): GPU time per frame (timestamps
+//! `gpu-cast:bvh` against `gpu-cast:cwbvh`: GPU time per frame (timestamps
 //! through `Renderer::time`), errors against Embree, and in the debug-counter mode the
 //! node loads, triangle tests and bytes per ray; optionally over several workgroup
 //! shapes (the traversal experiment).

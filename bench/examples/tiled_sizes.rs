@@ -1,4 +1,4 @@
-//! The effect of the bin and tile sizes of `gpu-raster-tiled` (issue 5): every
+//! The effect of the bin and tile sizes of `gpu-raster-tiled`: every
 //! (bin, tile) pair on each scene and view, timed (GPU timestamps where the adapter has
 //! trustworthy ones), its per-stage split, and a check that the HitBuffer is the same in
 //! every bit as with the default sizes (128 / 8) and has no errors against Embree.

@@ -1,4 +1,4 @@
-//! Scene analysis (issue 8): what a scene and view need, measured in one pass over the
+//! Scene analysis: what a scene and view need, measured in one pass over the
 //! triangles, and the stage plan derived from it.
 //!
 //! [`SceneAnalysis::of`] costs O(n log n) for n triangles (a sort of the edges and one of

@@ -1,4 +1,4 @@
-//! The `auto` method (issue 8): analyses the scene for the camera, predicts each
+//! The `auto` method: analyses the scene for the camera, predicts each
 //! candidate method's render time with the shipped cost model
 //! (`assets/cost_model.json`, see [`crate::analysis::CostModel`]) and delegates to the
 //! one predicted fastest.

@@ -1,4 +1,4 @@
-//! How the stage plan reaches the renderers (issue 8, part 2), and what each one leaves
+//! How the stage plan reaches the renderers, and what each one leaves
 //! out with it.
 //!
 //! **Flow.** The plan is per scene *and* view: the caller computes it once with

@@ -1,4 +1,4 @@
-//! Stress cases for numerical robustness (issue 7): built-in, generated and seeded
+//! Stress cases for numerical robustness: built-in, generated and seeded
 //! scenes with their cameras, and the figures of every method on them (errors and ties
 //! against the f64 oracle and against Embree, leaks, non-finite values, run time, and
 //! failures, panics included). `bench stress` and the tests both run [`run_case`].

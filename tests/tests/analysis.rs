@@ -1,4 +1,4 @@
-//! Issue 8, first part: scene analysis, the stage plan, and the `auto` method.
+//! Scene analysis, the stage plan, and the `auto` method.
 
 use glam::Vec3;
 use render::analysis::{SceneAnalysis, StagePlan, BIN_SIZE, STRUCTURE_THRESHOLD};

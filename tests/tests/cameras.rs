@@ -1,4 +1,4 @@
-//! Issue 14: cameras placed by hand and camera files (`render::camera_spec`): parsing,
+//! Cameras placed by hand and camera files (`render::camera_spec`): parsing,
 //! every refusal naming its file or flag, the built-in views unchanged, and a free
 //! camera rendering the same pixels in a ray caster, a rasterizer and Embree.
 

@@ -1,4 +1,4 @@
-//! Issue 3: every `cpu-cast:<structure>` returns exactly the bits of `cpu-cast:brute`
+//! Every `cpu-cast:<structure>` returns exactly the bits of `cpu-cast:brute`
 //! (triangle id, t, u, v per pixel) on the built-in scenes and, when the assets folder
 //! exists, on the real models, both views; and agrees with Embree up to ties (and the
 //! documented crack pixels of f32 Möller–Trumbore at shared edges).

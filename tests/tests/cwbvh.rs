@@ -1,4 +1,4 @@
-//! Issue 16: the compressed wide BVH (`cwbvh`). Its quantized boxes are conservative (a
+//! The compressed wide BVH (`cwbvh`). Its quantized boxes are conservative (a
 //! decoded box contains every vertex of every triangle below it), every triangle sits
 //! in exactly one leaf slot, and the GPU kernel's debug counters equal the CPU twin's
 //! node and triangle visits ray for ray (summed over the image). Bit-identity with

@@ -1,4 +1,4 @@
-//! Issue 14: mesh formats. PLY (ASCII, binary little and big endian) and glTF (.gltf
+//! Mesh formats. PLY (ASCII, binary little and big endian) and glTF (.gltf
 //! with embedded or external buffers, .glb; node transforms and instancing) of the same
 //! triangles give the same scene as the OBJ; every bad input is an error naming the
 //! file and the problem; faces with fewer than 3 vertices are skipped and counted.

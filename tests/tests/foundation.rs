@@ -1,4 +1,4 @@
-//! Issue 2: scenes, OBJ errors, cameras, HitBuffer comparison, the two oracles.
+//! Scenes, OBJ errors, cameras, HitBuffer comparison, the two oracles.
 
 use render::scene::SceneError;
 use render::{compare, load_scene, Method};

@@ -1,4 +1,4 @@
-//! Issue 4: `gpu-cast:<structure>` (WGSL compute on lavapipe in CI) against
+//! `gpu-cast:<structure>` (WGSL compute on lavapipe in CI) against
 //! `cpu-cast:<structure>` and Embree, pixel for pixel; the stack overflow path; timing.
 
 use render::accel::StructureKind;

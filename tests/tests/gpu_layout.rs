@@ -1,4 +1,4 @@
-//! Issue 4: the WGSL structs read by the GPU kernels have the size and member offsets
+//! The WGSL structs read by the GPU kernels have the size and member offsets
 //! of their Rust twins (read from the WGSL source with naga), and every kernel, with
 //! its stack size written in, is valid WGSL.
 

@@ -1,4 +1,4 @@
-//! Issue 8, part 2: the renderers read the stage plan (`render::plan`) and leave out what
+//! The renderers read the stage plan (`render::plan`) and leave out what
 //! a scene and view do not need, with the same HitBuffer bits as with the plan off.
 //!
 //! Plan off is `Method::prepare` / `set_plan(None)`: every frustum stage, no culling,

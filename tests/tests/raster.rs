@@ -1,4 +1,4 @@
-//! Issue 5 (part): `cpu-raster` and `gpu-raster-triangle`, and the shared clipping and
+//! `cpu-raster` and `gpu-raster-triangle`, and the shared clipping and
 //! setup code in `render::raster`.
 
 use glam::{Vec2, Vec3, Vec4};

@@ -1,4 +1,4 @@
-//! Issue 5 (part): `hw-raster` (the GPU's own rasterizer) and `gpu-raster-tiled`
+//! `hw-raster` (the GPU's own rasterizer) and `gpu-raster-tiled`
 //! (Laine–Karras style compute pipeline), against Embree on lavapipe in CI.
 
 use glam::Vec3;

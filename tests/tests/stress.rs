@@ -1,4 +1,4 @@
-//! Issue 7 (first part): the stress cases build, every method survives them (no panic,
+//! The stress cases build, every method survives them (no panic,
 //! no error, no NaN/inf in a HitBuffer), and the leak figure means what it says.
 
 use render::stress::{self, StressCase, StressRow};

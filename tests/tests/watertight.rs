@@ -1,4 +1,4 @@
-//! Issue 7: the watertight ray/triangle test (Woop, Benthin and Wald 2013) in every CPU
+//! The watertight ray/triangle test (Woop, Benthin and Wald 2013) in every CPU
 //! and GPU ray caster (`+watertight`), with the conservative traversal of Ize (2013).
 //!
 //! - On rays aimed exactly at shared edges and vertices of a jittered fan, the

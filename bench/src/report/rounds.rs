@@ -4,7 +4,7 @@
 //! A scene's methods are timed in `rounds` rounds. Each round runs every method's
 //! warm-up and timed frames once, in an order rotated from round to round, so that no
 //! method is always the first GPU row after CPU work (the rows that read several times
-//! slow on the device machine, issue 12). A row's figure is the median of its round
+//! slow on the device machine). A row's figure is the median of its round
 //! medians; its spread is the largest round median over the smallest.
 
 /// The order of `n` methods in round `round` of `rounds`: the list rotated by
