@@ -31,7 +31,7 @@ use crate::intersect::{
     ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight, SLAB_GAMMA3,
 };
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
-use crate::stack::{ArrayStack, Stack};
+use crate::stack::Stack;
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
 use crate::traverse::{traverse_ordered, BinaryNode, BinaryNodes};
@@ -584,7 +584,7 @@ impl Bvh {
     pub fn trace_flat<T: TriangleTest, const ANY: bool>(&self, tris: &Triangles, ray: &Ray) -> Hit {
         let test = T::for_ray(ray);
         let mut best = Hit::start(ray);
-        let mut stack = ArrayStack::<(u32, f32), STACK_SIZE>::default();
+        let mut stack = [(0u32, 0.0f32); STACK_SIZE];
         traverse_ordered(
             self,
             &mut stack,
@@ -750,7 +750,7 @@ impl BvhObvhs {
     ) -> Hit {
         // A fixed stack where the tree fits it (one entry per level), else the heap.
         if (self.depth as usize) < STACK_SIZE {
-            let mut stack = ArrayStack::<(u32, f32), STACK_SIZE>::default();
+            let mut stack = [(0u32, 0.0f32); STACK_SIZE];
             self.robust_with_stack::<T, _, ANY>(tris, ray, &mut stack)
         } else {
             let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);

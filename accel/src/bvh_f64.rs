@@ -24,7 +24,6 @@ use crate::geom::Triangles;
 use crate::intersect::{Hit, Ray};
 use crate::layout::NodeKind;
 use crate::oracle::{verts_f64, BestF64, PaddedBox, RayF64};
-use crate::stack::ArrayStack;
 use crate::stats::BuildStats;
 use crate::traverse::{traverse_ordered, Best, BinaryNode, BinaryNodes};
 use glam::DVec3;
@@ -141,7 +140,7 @@ impl BvhF64 {
             best: BestF64::NONE,
             t_max,
         };
-        let mut stack = ArrayStack::<(u32, f64), STACK_SIZE>::default();
+        let mut stack = [(0u32, 0.0f64); STACK_SIZE];
         traverse_ordered(
             &Nodes(&self.nodes),
             &mut stack,
@@ -171,7 +170,7 @@ impl BvhF64 {
     pub fn any_hit_in(&self, tris: &Triangles, ray: &Ray, t_min: f64, t_max: f64) -> bool {
         let r = RayF64::new(ray);
         let mut found = AnyHit(false);
-        let mut stack = ArrayStack::<(u32, ()), STACK_SIZE>::default();
+        let mut stack = [(0u32, ()); STACK_SIZE];
         traverse_ordered(
             &Nodes(&self.nodes),
             &mut stack,

@@ -4,7 +4,7 @@
 //! [`traverse_ordered`] is generic over
 //! - the tree ([`BinaryNodes`]): nodes in one array, root first, an internal node's two
 //!   children contiguous, a leaf a range of primitive slots;
-//! - the stack ([`Stack`] of `(node, entry distance)`), fixed or on the heap;
+//! - the stack ([`Stack`] of `(node, entry distance)`): a fixed array or a `Vec`;
 //! - the best hit so far ([`Best`]): the bound a box test is given and the bound a
 //!   popped entry must meet;
 //! - the box test (`enter`: entry distance of a node that may hold a better hit, or
@@ -63,7 +63,8 @@ impl Best for Hit {
 /// Visits the tree nearer child first (module docs). `enter(node, best.box_limit())`
 /// is the box test (the root's included), `leaf(slots, best)` the leaf test; it stops
 /// the traversal by returning `Break`. An empty tree, or a root the box test rejects,
-/// leaves `best` as it was.
+/// leaves `best` as it was. `stack` starts empty whatever it holds (the count is a local
+/// here, [`crate::stack`]); a fixed one needs a slot per level of the tree.
 #[inline(always)]
 pub fn traverse_ordered<V, B, S>(
     tree: &V,
@@ -84,6 +85,7 @@ pub fn traverse_ordered<V, B, S>(
         return;
     }
     let mut cur = 0usize;
+    let mut sp = 0usize;
     loop {
         match V::node(&nodes[cur]) {
             BinaryNode::Internal { first } => {
@@ -97,7 +99,8 @@ pub fn traverse_ordered<V, B, S>(
                         } else {
                             (first + 1, first, x)
                         };
-                        stack.push((far as u32, t_far));
+                        stack.put(sp, (far as u32, t_far));
+                        sp += 1;
                         cur = near;
                         continue;
                     }
@@ -122,9 +125,11 @@ pub fn traverse_ordered<V, B, S>(
         // a bare `entry <= best.t` could drop a tie sitting on the box face.
         let limit = best.pop_limit();
         loop {
-            let Some((node, entry)) = stack.pop() else {
+            if sp == 0 {
                 return;
-            };
+            }
+            sp -= 1;
+            let (node, entry) = stack.get(sp);
             if entry <= limit {
                 cur = node as usize;
                 break;
