@@ -19,9 +19,10 @@
 //! - bits 0..30: the triangle id ([`TRI_BITS`] bits, so at most 2^30 triangles:
 //!   [`super::MAX_TRIANGLES`]).
 //!
-//! So sorting the keys as integers sorts the events by position, then end before
-//! planar before start, then by triangle id: the order the SAH sweep needs (at one
-//! position, ends and planars leave the right side before starts join the left).
+//! So sorting the keys as integers sorts the events by position (the SAH sweep takes
+//! the events at one position as one group; a box's start comes before its end, which
+//! the one-pass classification of a split relies on), then end < planar < start, then
+//! triangle id (one fixed order, so the build is deterministic).
 
 use crate::geom::Aabb;
 

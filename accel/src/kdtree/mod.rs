@@ -74,7 +74,7 @@
 //!
 //! # Modules
 //!
-//! [`traverse`](self::traverse) the stack traversal; `build` the builder (work list,
+//! `traverse` the stack traversal; `build` the builder (work list,
 //! parallel subtrees, stored boxes); `events` the packed event key and its lists;
 //! `sah` the SAH sweep that picks a plane; `split` a node's split into its children
 //! (which side each reference goes to); `clip` the clipped boxes of straddling
@@ -87,7 +87,7 @@ mod sah;
 mod split;
 #[cfg(test)]
 mod tests;
-pub mod traverse;
+mod traverse;
 
 pub use traverse::{intersect_tree, intersect_tree_with, trace_tree};
 
