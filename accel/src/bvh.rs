@@ -28,12 +28,13 @@
 
 use crate::geom::{Aabb, Triangles};
 use crate::intersect::{
-    pop_limit, prune_t, ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest,
-    Watertight, SLAB_GAMMA3,
+    ray_box, test_triangle, Hit, Isect, MollerTrumbore, Ray, TriangleTest, Watertight, SLAB_GAMMA3,
 };
 use crate::layout::{FlatTree, Node, NodeKind, Promises};
+use crate::stack::Stack;
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
+use crate::traverse::{traverse_ordered, BinaryNode, BinaryNodes};
 use obvhs::bvh2::leaf_collapser::collapse;
 use obvhs::bvh2::node::Bvh2Node;
 use obvhs::bvh2::reinsertion::ReinsertionOptimizer;
@@ -42,6 +43,7 @@ use obvhs::faststack::{HeapStack, StackStack};
 use obvhs::ploc::PlocBuilder;
 use obvhs::ray::RayHit;
 use obvhs::BvhBuildParams;
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Entries of the fixed traversal stack, and so the deepest flat tree [`Bvh`] builds.
@@ -581,69 +583,41 @@ impl Bvh {
     /// hit in the ray's range (occlusion).
     pub fn trace_flat<T: TriangleTest, const ANY: bool>(&self, tris: &Triangles, ray: &Ray) -> Hit {
         let test = T::for_ray(ray);
-        let nodes = &self.tree.nodes;
         let mut best = Hit::start(ray);
-        let Some(root) = nodes.first() else {
-            return Hit::NONE;
-        };
-        if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
-            return Hit::NONE;
-        }
         let mut stack = [(0u32, 0.0f32); STACK_SIZE];
-        let mut sp = 0usize;
-        let mut cur = 0usize;
-        loop {
-            let n = &nodes[cur];
-            let first = n.first as usize;
-            if n.kind() == NodeKind::Internal {
-                let (a, b) = (&nodes[first], &nodes[first + 1]);
-                let ta = ray_box(ray, a.bmin(), a.bmax(), prune_t(best.t));
-                let tb = ray_box(ray, b.bmin(), b.bmax(), prune_t(best.t));
-                match (ta, tb) {
-                    (Some(x), Some(y)) => {
-                        let (near, far, t_far) = if x <= y {
-                            (first, first + 1, y)
-                        } else {
-                            (first + 1, first, x)
-                        };
-                        stack[sp] = (far as u32, t_far);
-                        sp += 1;
-                        cur = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        cur = first;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            } else {
-                for &id in &self.tree.prims[first..first + n.count() as usize] {
-                    test.test(tris, id, ray, &mut best);
+        traverse_ordered(
+            self,
+            &mut stack,
+            &mut best,
+            |n: &Node, t_max| ray_box(ray, n.bmin(), n.bmax(), t_max),
+            |slots, best| {
+                for &id in &self.tree.prims[slots] {
+                    test.test(tris, id, ray, best);
                     if ANY && best.is_hit() {
-                        return best;
+                        return ControlFlow::Break(());
                     }
                 }
-            }
-            // Pop the next node that `ray_box(.., prune_t(best.t))` would still accept
-            // (`pop_limit`); a bare `entry <= best.t` could drop a tie sitting on the
-            // box face.
-            let limit = pop_limit(best.t);
-            loop {
-                if sp == 0 {
-                    return best.or_none();
-                }
-                sp -= 1;
-                let (node, entry) = stack[sp];
-                if entry <= limit {
-                    cur = node as usize;
-                    break;
-                }
-            }
+                ControlFlow::Continue(())
+            },
+        );
+        best.or_none()
+    }
+}
+
+/// The flat tree as [`traverse_ordered`] sees it: INTERNAL nodes have two children.
+impl BinaryNodes for Bvh {
+    type Node = Node;
+    #[inline(always)]
+    fn nodes(&self) -> &[Node] {
+        &self.tree.nodes
+    }
+    #[inline(always)]
+    fn node(n: &Node) -> BinaryNode {
+        let first = n.first as usize;
+        if n.kind() == NodeKind::Internal {
+            BinaryNode::Internal { first }
+        } else {
+            BinaryNode::Leaf(first..first + n.count() as usize)
         }
     }
 }
@@ -776,10 +750,7 @@ impl BvhObvhs {
     ) -> Hit {
         // A fixed stack where the tree fits it (one entry per level), else the heap.
         if (self.depth as usize) < STACK_SIZE {
-            let mut stack = ArrayStack {
-                a: [(0, 0.0); STACK_SIZE],
-                n: 0,
-            };
+            let mut stack = [(0u32, 0.0f32); STACK_SIZE];
             self.robust_with_stack::<T, _, ANY>(tris, ray, &mut stack)
         } else {
             let mut stack: Vec<(u32, f32)> = Vec::with_capacity(self.depth as usize + 1);
@@ -787,7 +758,7 @@ impl BvhObvhs {
         }
     }
 
-    fn robust_with_stack<T: TriangleTest, S: EntryStack, const ANY: bool>(
+    fn robust_with_stack<T: TriangleTest, S: Stack<(u32, f32)>, const ANY: bool>(
         &self,
         tris: &Triangles,
         ray: &Ray,
@@ -795,101 +766,45 @@ impl BvhObvhs {
     ) -> Hit {
         let test = T::for_ray(ray);
         let mut best = Hit::start(ray);
-        let nodes = &self.tree.bvh.nodes;
-        let boxed = |n: &Bvh2Node, t_max: f32| {
-            let b = n.aabb();
-            ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
-        };
-        let Some(root) = nodes.first() else {
-            return Hit::NONE;
-        };
-        if boxed(root, prune_t(best.t)).is_none() {
-            return Hit::NONE;
-        }
-        let mut cur = 0usize;
-        loop {
-            let n = &nodes[cur];
-            if !n.is_leaf() {
-                let first = n.first_index as usize;
-                let ta = boxed(&nodes[first], prune_t(best.t));
-                let tb = boxed(&nodes[first + 1], prune_t(best.t));
-                match (ta, tb) {
-                    (Some(x), Some(y)) => {
-                        let (near, far, t_far) = if x <= y {
-                            (first, first + 1, y)
-                        } else {
-                            (first + 1, first, x)
-                        };
-                        stack.push((far as u32, t_far));
-                        cur = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        cur = first;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        cur = first + 1;
-                        continue;
-                    }
-                    (None, None) => {}
-                }
-            } else {
-                for p in n.first_index..n.first_index + n.prim_count {
-                    let prim = self.tree.bvh.primitive_indices[p as usize];
-                    self.tree
-                        .for_each_triangle(prim, |id| test.test(tris, id, ray, &mut best));
+        let tree = &self.tree;
+        traverse_ordered(
+            tree,
+            stack,
+            &mut best,
+            |n: &Bvh2Node, t_max| {
+                let b = n.aabb();
+                ray_box(ray, glam::Vec3::from(b.min), glam::Vec3::from(b.max), t_max)
+            },
+            |slots, best| {
+                for &prim in &tree.bvh.primitive_indices[slots] {
+                    tree.for_each_triangle(prim, |id| test.test(tris, id, ray, best));
                     if ANY && best.is_hit() {
-                        return best;
+                        return ControlFlow::Break(());
                     }
                 }
-            }
-            let limit = pop_limit(best.t);
-            loop {
-                let Some((node, entry)) = stack.pop() else {
-                    return best.or_none();
-                };
-                if entry <= limit {
-                    cur = node as usize;
-                    break;
-                }
-            }
+                ControlFlow::Continue(())
+            },
+        );
+        best.or_none()
+    }
+}
+
+/// obvhs's BVH2 as [`traverse_ordered`] sees it: an inner node's children are
+/// `first_index` and the next, a leaf's slots index `primitive_indices`.
+impl BinaryNodes for ObvhsTree {
+    type Node = Bvh2Node;
+    #[inline(always)]
+    fn nodes(&self) -> &[Bvh2Node] {
+        &self.bvh.nodes
+    }
+    #[inline(always)]
+    fn node(n: &Bvh2Node) -> BinaryNode {
+        let first = n.first_index as usize;
+        if n.is_leaf() {
+            BinaryNode::Leaf(first..first + n.prim_count as usize)
+        } else {
+            BinaryNode::Internal { first }
         }
-    }
-}
-
-/// The (node, entry distance) stack of [`BvhObvhs::intersect_robust`].
-trait EntryStack {
-    fn push(&mut self, e: (u32, f32));
-    fn pop(&mut self) -> Option<(u32, f32)>;
-}
-
-impl EntryStack for Vec<(u32, f32)> {
-    #[inline(always)]
-    fn push(&mut self, e: (u32, f32)) {
-        Vec::push(self, e)
-    }
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        Vec::pop(self)
-    }
-}
-
-struct ArrayStack {
-    a: [(u32, f32); STACK_SIZE],
-    n: usize,
-}
-
-impl EntryStack for ArrayStack {
-    #[inline(always)]
-    fn push(&mut self, e: (u32, f32)) {
-        self.a[self.n] = e;
-        self.n += 1;
-    }
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        self.n = self.n.checked_sub(1)?;
-        Some(self.a[self.n])
     }
 }
 
@@ -924,33 +839,10 @@ impl Accel for BvhObvhs {
 mod tests {
     use super::*;
     use crate::brute::intersect_all;
+    use crate::test_util::{uv_sphere, Quads};
     use glam::Vec3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    fn uv_sphere(center: Vec3, r: f32, stacks: u32, slices: u32) -> Triangles {
-        let mut pos = Vec::new();
-        for i in 0..=stacks {
-            let th = std::f32::consts::PI * i as f32 / stacks as f32;
-            for j in 0..slices {
-                let ph = 2.0 * std::f32::consts::PI * j as f32 / slices as f32;
-                let p = center + r * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
-                pos.push(p.to_array());
-            }
-        }
-        let mut idx = Vec::new();
-        for i in 0..stacks {
-            for j in 0..slices {
-                let a = i * slices + j;
-                let b = i * slices + (j + 1) % slices;
-                let c = a + slices;
-                let d = b + slices;
-                idx.push([a, b, d]);
-                idx.push([a, d, c]);
-            }
-        }
-        Triangles::from_indexed(&pos, &idx)
-    }
 
     fn soup(rng: &mut ChaCha8Rng, n: usize, extent: f32, size: f32) -> Triangles {
         let mut v = Vec::with_capacity(3 * n);
@@ -1107,8 +999,8 @@ mod tests {
     #[test]
     fn parallel_flatten_is_the_serial_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150);
-        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
         let copy = dup.v.clone();
         dup.v.extend_from_slice(&copy);
         for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup] {
@@ -1129,7 +1021,7 @@ mod tests {
 
     #[test]
     fn fast_preset_matches_brute() {
-        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60, Quads::Abd);
         assert!(check(&tris, &BvhParams::fast(), 4000, 31) > 1000);
         let mut rng = ChaCha8Rng::seed_from_u64(32);
         let small = soup(&mut rng, 3000, 1.0, 0.05);
@@ -1142,7 +1034,7 @@ mod tests {
     /// Reported stages add up to no more than the build time.
     #[test]
     fn stages_are_timed() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80, Quads::Abd);
         for preset in BvhPreset::ALL {
             let bvh = Bvh::build_with(&tris, &BvhParams::preset(preset));
             let s = bvh.stats();
@@ -1157,7 +1049,7 @@ mod tests {
 
     #[test]
     fn sphere_matches_brute() {
-        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60);
+        let tris = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 40, 60, Quads::Abd);
         let hits = check(&tris, &BvhParams::default(), 5000, 1);
         // The registry builds the same structures.
         let mut rng = ChaCha8Rng::seed_from_u64(17);
@@ -1183,7 +1075,7 @@ mod tests {
 
     #[test]
     fn other_presets_match_brute() {
-        let tris = uv_sphere(Vec3::ZERO, 2.0, 20, 30);
+        let tris = uv_sphere(Vec3::ZERO, 2.0, 20, 30, Quads::Abd);
         for build in [
             BvhBuildParams::fastest_build(),
             BvhBuildParams::fast_build(),
@@ -1242,7 +1134,7 @@ mod tests {
     #[test]
     fn duplicated_mesh() {
         // Every triangle twice (ids i and i + n): ties in t, the lower id wins.
-        let mut tris = uv_sphere(Vec3::new(0.1, 0.2, 0.3), 1.0, 20, 30);
+        let mut tris = uv_sphere(Vec3::new(0.1, 0.2, 0.3), 1.0, 20, 30, Quads::Abd);
         let copy = tris.v.clone();
         tris.v.extend_from_slice(&copy);
         assert!(BvhObvhs::build(&tris).obvhs().groups.is_some());
@@ -1272,14 +1164,14 @@ mod tests {
         let tris = Triangles::from_indexed(&p, &vec![[0, 0, 0]; 1000]);
         assert_eq!(check(&tris, &BvhParams::default(), 500, 8), 0);
         // Mixed with a real mesh, the point cluster must not disturb the rest.
-        let mut mixed = uv_sphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 10, 12);
+        let mut mixed = uv_sphere(Vec3::new(0.5, -0.25, 2.0), 1.0, 10, 12, Quads::Abd);
         mixed.v.extend_from_slice(&tris.v);
         assert!(check(&mixed, &BvhParams::default(), 1000, 9) > 100);
     }
 
     #[test]
     fn large_offset() {
-        let tris = uv_sphere(Vec3::new(1.0e6, -1.0e6, 1.0e6), 3.0, 20, 30);
+        let tris = uv_sphere(Vec3::new(1.0e6, -1.0e6, 1.0e6), 3.0, 20, 30, Quads::Abd);
         assert!(check(&tris, &BvhParams::default(), 3000, 10) > 500);
     }
 
@@ -1357,7 +1249,7 @@ mod tests {
     /// Build figures on a 100k-triangle sphere (printed; run with --nocapture).
     #[test]
     fn stats_100k() {
-        let tris = uv_sphere(Vec3::ZERO, 1.0, 200, 250);
+        let tris = uv_sphere(Vec3::ZERO, 1.0, 200, 250, Quads::Abd);
         assert_eq!(tris.len(), 100_000);
         let bvh = Bvh::build(&tris);
         bvh.tree()
