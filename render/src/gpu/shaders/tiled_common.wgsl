@@ -8,7 +8,7 @@ const TILE_SIZE: u32 = 8u;
 // tiles along one side of a bin
 const BIN_TILES: u32 = BIN_SIZE / TILE_SIZE;
 
-// raster::tiled::TiledUniform, 192 bytes.
+// raster::tiled::layout::TiledUniform, 192 bytes.
 struct TiledUniform {
     raster: RasterParams,
     bins_x: u32,
