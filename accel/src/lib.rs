@@ -13,6 +13,7 @@ pub mod geom;
 pub mod intersect;
 pub mod kdtree;
 pub mod layout;
+pub mod lbvh;
 pub mod obvhs_tree;
 pub mod octree;
 pub mod octree_build;
