@@ -25,6 +25,9 @@ pub enum Method {
     /// GPU ray casting (WGSL compute, one thread per pixel) over a flat structure, with
     /// the chosen triangle test (`gpu-cast:<structure>[+watertight]`).
     GpuCast(StructureKind, Isect),
+    /// `gpu-cast:bvh-gpubuild`: the `gpu-cast:bvh` kernel over an LBVH built on the GPU
+    /// (`gpu::build`); build time is the GPU's.
+    GpuCastBvhGpuBuild,
     /// The GPU's own rasterizer (wgpu render pipeline) plus a resolve pass, `raster::hw`.
     HwRaster,
     /// Laine–Karras style tiled rasterizer in WGSL compute (setup, bin, coarse, fine),
@@ -58,6 +61,7 @@ impl Method {
                     .map(|&k| Method::GpuCast(k, isect)),
             );
         }
+        v.push(Method::GpuCastBvhGpuBuild);
         v.push(Method::HwRaster);
         v.push(Method::GpuRasterTiled);
         v.push(Method::Auto);
@@ -73,6 +77,7 @@ impl Method {
             Method::CpuRaster => "cpu-raster".into(),
             Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
             Method::GpuCast(k, i) => format!("gpu-cast:{}{}", k.name(), i.suffix()),
+            Method::GpuCastBvhGpuBuild => "gpu-cast:bvh-gpubuild".into(),
             Method::HwRaster => "hw-raster".into(),
             Method::GpuRasterTiled => "gpu-raster-tiled".into(),
             Method::Auto => "auto".into(),
@@ -113,6 +118,7 @@ impl Method {
             _ => matches!(
                 self,
                 Method::GpuCast(..)
+                    | Method::GpuCastBvhGpuBuild
                     | Method::HwRaster
                     | Method::GpuRasterTriangle
                     | Method::GpuRasterTiled

@@ -46,6 +46,7 @@ impl Method {
             Method::GpuCast(kind, isect) => {
                 Box::new(crate::gpu::cast::GpuCastRenderer::new(scene, kind, isect)?)
             }
+            Method::GpuCastBvhGpuBuild => Box::new(crate::gpu::build::renderer(scene)?),
             Method::HwRaster => Box::new(crate::raster::hw::HwRasterRenderer::new(scene)?),
             Method::GpuRasterTiled => Box::new(crate::raster::tiled::TiledRenderer::new(scene)?),
             Method::Auto => Box::new(crate::auto::AutoRenderer::new(scene)?),

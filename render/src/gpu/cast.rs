@@ -210,9 +210,32 @@ struct Frame {
     bind_group: wgpu::BindGroup,
 }
 
+/// What [`GpuCastRenderer::from_parts`] needs: a tree on the GPU and its figures.
+pub struct Parts {
+    /// The kernel to run (the tree's layout).
+    pub kind: StructureKind,
+    /// The structure's name in messages (`gpu-cast:<label>`).
+    pub label: String,
+    /// Triangles (3 `vec4f` each), nodes, leaf triangle ids: STORAGE buffers.
+    pub tris: wgpu::Buffer,
+    pub nodes: wgpu::Buffer,
+    pub prims: wgpu::Buffer,
+    pub n_tris: u32,
+    pub n_nodes: u32,
+    /// Depth of the deepest leaf (root 0): sets the stack.
+    pub tree_depth: u32,
+    pub build_ms: f64,
+    pub upload_ms: f64,
+    pub stats: accel::BuildStats,
+    /// How the tree was built, first words of [`BuildInfo::notes`].
+    pub build_notes: String,
+}
+
 pub struct GpuCastRenderer {
     ctx: &'static GpuContext,
     kind: StructureKind,
+    label: String,
+    build_notes: String,
     opts: CastOptions,
     stack_size: u32,
     tree_depth: u32,
@@ -301,67 +324,6 @@ impl GpuCastRenderer {
         } else {
             0
         };
-        let stack_size = opts
-            .stack_size
-            .unwrap_or_else(|| stack_size_for(kind, tree_depth));
-
-        let (wx, wy) = opts.workgroup;
-        let lim = &ctx.limits;
-        if wx == 0
-            || wy == 0
-            || wx * wy > lim.max_compute_invocations_per_workgroup
-            || wx > lim.max_compute_workgroup_size_x
-            || wy > lim.max_compute_workgroup_size_y
-        {
-            bail!(
-                "gpu-cast: workgroup {wx}x{wy} is outside the adapter's limits on {}",
-                ctx.info.name
-            );
-        }
-
-        let device = &ctx.device;
-        if opts.pixel_order == PixelOrder::Morton && (wx != wy || !wx.is_power_of_two()) {
-            bail!(
-                "gpu-cast: Morton pixel order needs a square power-of-two workgroup, not {wx}x{wy}"
-            );
-        }
-        let src = kernel_wgsl_with(
-            kind,
-            stack_size,
-            opts.isect,
-            opts.count_visits,
-            opts.pixel_order,
-        )?;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(&format!("gpu-cast:{}", kind.name())),
-            source: wgpu::ShaderSource::Wgsl(src.into()),
-        });
-        let layout = buffers::compute_layout(ctx, "gpu-cast", "urrrww");
-        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("gpu-cast"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let constants = [("WG_X", wx as f64), ("WG_Y", wy as f64)];
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(&format!("gpu-cast:{}", kind.name())),
-            layout: Some(&pl),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &constants,
-                zero_initialize_workgroup_memory: false,
-            },
-            cache: None,
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            bail!(
-                "gpu-cast:{}: pipeline creation failed on {}: {e}",
-                kind.name(),
-                ctx.info.name
-            );
-        }
 
         // Upload: the buffers, then an empty submit and wait so the copies are done.
         let t1 = Instant::now();
@@ -393,6 +355,103 @@ impl GpuCastRenderer {
         ctx.wait()?;
         let upload_ms = t1.elapsed().as_secs_f64() * 1e3;
 
+        Self::from_parts(
+            Parts {
+                kind,
+                label: kind.name().to_string(),
+                tris: tris_buf,
+                nodes: nodes_buf,
+                prims: prims_buf,
+                n_tris: tris.len() as u32,
+                n_nodes: n_nodes as u32,
+                tree_depth,
+                build_ms,
+                upload_ms,
+                stats,
+                build_notes: format!("{} with default parameters", kind.name()),
+            },
+            opts,
+        )
+    }
+
+    /// The renderer over a tree already on the GPU (`parts`: its buffers, its depth, how
+    /// long its build took), e.g. the one `gpu::build` made: the kernel of `parts.kind`.
+    pub fn from_parts(parts: Parts, opts: CastOptions) -> Result<GpuCastRenderer> {
+        let ctx = GpuContext::shared()?;
+        let Parts {
+            kind,
+            label,
+            tris: tris_buf,
+            nodes: nodes_buf,
+            prims: prims_buf,
+            n_tris,
+            n_nodes,
+            tree_depth,
+            build_ms,
+            upload_ms,
+            stats,
+            build_notes,
+        } = parts;
+        let stack_size = opts
+            .stack_size
+            .unwrap_or_else(|| stack_size_for(kind, tree_depth));
+        let (wx, wy) = opts.workgroup;
+        let lim = &ctx.limits;
+        if wx == 0
+            || wy == 0
+            || wx * wy > lim.max_compute_invocations_per_workgroup
+            || wx > lim.max_compute_workgroup_size_x
+            || wy > lim.max_compute_workgroup_size_y
+        {
+            bail!(
+                "gpu-cast: workgroup {wx}x{wy} is outside the adapter's limits on {}",
+                ctx.info.name
+            );
+        }
+
+        let device = &ctx.device;
+        if opts.pixel_order == PixelOrder::Morton && (wx != wy || !wx.is_power_of_two()) {
+            bail!(
+                "gpu-cast: Morton pixel order needs a square power-of-two workgroup, not {wx}x{wy}"
+            );
+        }
+        let src = kernel_wgsl_with(
+            kind,
+            stack_size,
+            opts.isect,
+            opts.count_visits,
+            opts.pixel_order,
+        )?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(&format!("gpu-cast:{label}")),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        });
+        let layout = buffers::compute_layout(ctx, "gpu-cast", "urrrww");
+        let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("gpu-cast"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let constants = [("WG_X", wx as f64), ("WG_Y", wy as f64)];
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&format!("gpu-cast:{label}")),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            bail!(
+                "gpu-cast:{label}: pipeline creation failed on {}: {e}",
+                ctx.info.name
+            );
+        }
+
         let params = buffers::uniform::<CastParams>(ctx, "gpu-cast params");
         let counters = buffers::storage(
             ctx,
@@ -406,8 +465,10 @@ impl GpuCastRenderer {
             opts,
             stack_size,
             tree_depth,
-            n_tris: tris.len() as u32,
-            n_nodes: n_nodes as u32,
+            n_tris,
+            n_nodes,
+            label,
+            build_notes,
             pipeline,
             layout,
             params,
@@ -582,7 +643,7 @@ impl GpuCastRenderer {
 
     /// The error of the last frame's counters, if any pixel stopped early.
     fn stop_error(&self) -> Option<KernelStopped> {
-        let method = format!("gpu-cast:{}{}", self.kind.name(), self.opts.isect.suffix());
+        let method = format!("gpu-cast:{}{}", self.label, self.opts.isect.suffix());
         let adapter = self.ctx.info.name.clone();
         if self.last_overflows > 0 {
             return Some(KernelStopped {
@@ -711,8 +772,8 @@ impl Renderer for GpuCastRenderer {
             structure_bytes: self.stats.bytes,
             stats: has_tree.then(|| (&self.stats).into()),
             notes: format!(
-                "{} with default parameters, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy} ({:?} pixel order), {stack}; overflowed pixels in the last run: {}; loop-cut pixels in the last run: {}; {}",
-                self.kind.name(),
+                "{}, {}, WGSL compute one thread per pixel, workgroup {wx}x{wy} ({:?} pixel order), {stack}; overflowed pixels in the last run: {}; loop-cut pixels in the last run: {}; {}",
+                self.build_notes,
                 match self.opts.isect {
                     Isect::MollerTrumbore => "Möller–Trumbore",
                     Isect::Watertight => "watertight triangle test (Woop et al. 2013, FMA difference of products)",

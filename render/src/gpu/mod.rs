@@ -4,6 +4,7 @@
 //! prepended by `shader_source`.
 
 pub mod buffers;
+pub mod build;
 pub mod calibrate;
 pub mod cast;
 pub mod clock;
