@@ -50,6 +50,7 @@
 //! `-0.0 == +0.0` and is otherwise bit for bit.
 
 use crate::geom::{Aabb, Triangles};
+use crate::intersect::{pop_limit, prune_t, ray_box, Hit, MollerTrumbore, Ray, TriangleTest};
 use crate::layout::{FlatTree, Node, NodeKind};
 
 /// Bit 31 of a child reference in [`Lbvh::children`]: the child is a leaf.
@@ -286,6 +287,71 @@ pub fn build(tris: &Triangles) -> Lbvh {
     out
 }
 
+/// Closest hit over a flat BVH of two-child nodes (the LBVH's, or any `bvh` tree):
+/// the traversal of `accel::bvh::Bvh::trace_flat` (nearer child first, conservative
+/// pruning), so the result is brute force's. For `bench build`'s trace rate.
+pub fn intersect(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
+    let test = MollerTrumbore::for_ray(ray);
+    let nodes = &tree.nodes;
+    let mut best = Hit::start(ray);
+    let Some(root) = nodes.first() else {
+        return Hit::NONE;
+    };
+    if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
+        return Hit::NONE;
+    }
+    let mut stack = [(0u32, 0.0f32); MAX_DEPTH as usize + 1];
+    let mut sp = 0usize;
+    let mut cur = 0usize;
+    loop {
+        let n = &nodes[cur];
+        let first = n.first as usize;
+        if n.kind() == NodeKind::Internal {
+            let (a, b) = (&nodes[first], &nodes[first + 1]);
+            let ta = ray_box(ray, a.bmin(), a.bmax(), prune_t(best.t));
+            let tb = ray_box(ray, b.bmin(), b.bmax(), prune_t(best.t));
+            match (ta, tb) {
+                (Some(x), Some(y)) => {
+                    let (near, far, t_far) = if x <= y {
+                        (first, first + 1, y)
+                    } else {
+                        (first + 1, first, x)
+                    };
+                    stack[sp] = (far as u32, t_far);
+                    sp += 1;
+                    cur = near;
+                    continue;
+                }
+                (Some(_), None) => {
+                    cur = first;
+                    continue;
+                }
+                (None, Some(_)) => {
+                    cur = first + 1;
+                    continue;
+                }
+                (None, None) => {}
+            }
+        } else {
+            for &id in &tree.prims[first..first + n.count() as usize] {
+                test.test(tris, id, ray, &mut best);
+            }
+        }
+        let limit = pop_limit(best.t);
+        loop {
+            if sp == 0 {
+                return best.or_none();
+            }
+            sp -= 1;
+            let (node, entry) = stack[sp];
+            if entry <= limit {
+                cur = node as usize;
+                break;
+            }
+        }
+    }
+}
+
 /// Node `a` and node `b` are the same bits, with `-0.0` taken equal to `+0.0`.
 pub fn same_bits(a: &Node, b: &Node) -> bool {
     let z = |x: f32| if x == 0.0 { 0u32 } else { x.to_bits() };
@@ -348,6 +414,27 @@ mod tests {
             let stats = crate::BuildStats::from_tree(&l.tree, 0.0);
             assert_eq!(stats.max_leaf_depth, l.depth, "n {n}");
             assert!(l.depth <= MAX_DEPTH);
+        }
+    }
+
+    #[test]
+    fn traversal_equals_brute_force() {
+        let tris = random_tris(500, 11);
+        let l = build(&tris);
+        let mut s = 5u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 40) as f32) / (1u64 << 24) as f32
+        };
+        for _ in 0..2000 {
+            let o = glam::Vec3::new(r() * 12.0 - 1.0, r() * 12.0 - 1.0, -5.0);
+            let d = glam::Vec3::new(r() - 0.5, r() - 0.5, 1.0);
+            let ray = Ray::new(o, d);
+            let a = intersect(&l.tree, &tris, &ray);
+            let b = crate::brute::intersect_all(&tris, &ray);
+            assert_eq!((a.prim, a.t.to_bits()), (b.prim, b.t.to_bits()));
         }
     }
 

@@ -77,6 +77,30 @@ fn structure_row(
     }
 }
 
+/// The GPU LBVH (`render::gpu::build`): its build time by the GPU's clock (timestamps,
+/// or the wall clock around submit and wait on lavapipe), after one warm-up build; the
+/// tree read back for its statistics and the CPU trace rate (`accel::lbvh::intersect`).
+fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray]) -> Result<Row> {
+    let buf = render::gpu::build::upload_triangles(tris)?;
+    let b = render::gpu::build::GpuLbvh::new(&buf, tris.len() as u32)?;
+    b.build()?;
+    let t = b.build()?;
+    let tree = b.download()?;
+    let mut stats = BuildStats::from_tree(&tree, t.ms());
+    stats.stages = vec![("gpu lbvh", t.ms()), ("wall submit-wait", t.wall_ms)];
+    let validate = match tree.validate(tris.len(), |i| tris.bounds_of(i), accel::bvh::PROMISES) {
+        Ok(()) => "ok".to_string(),
+        Err(e) => format!("INVALID: {e}"),
+    };
+    Ok(Row {
+        structure: "bvh-gpubuild".into(),
+        build_ms: t.ms(),
+        stats: Some(stats),
+        validate,
+        trace_mrays: trace_rate(rays, |r| accel::lbvh::intersect(&tree, tris, r).is_hit()),
+    })
+}
+
 pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
     let tris = scene.triangles();
     let n = tris.len();
@@ -121,6 +145,11 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
                 ));
             }
         }
+    }
+    // The LBVH built on the GPU (`gpu-cast:bvh-gpubuild`'s tree), where an adapter opens.
+    match gpu_lbvh_row(&tris, &rays) {
+        Ok(r) => rows.push(r),
+        Err(e) => eprintln!("bvh-gpubuild: not run: {e:#}"),
     }
     let embree_ms = rows[0].build_ms;
     let mtris = |ms: f64| if ms > 0.0 { n as f64 / ms / 1e3 } else { 0.0 };
@@ -223,7 +252,7 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
     println!(
         "(x embr = Embree's build time over this one, i.e. the build rate relative to Embree's; trace = Mrays/s of one thread over one 320x180 frame of \
          primary rays, base view, best of 3; embree = rtcCommitScene \
-         with the reference's robust flag; bvh = the {} preset; SAH cost relative to the root box, traversal 1, \
+         with the reference's robust flag; bvh = the {} preset; bvh-gpubuild = the LBVH built on the GPU, timed by its clock; SAH cost relative to the root box, traversal 1, \
          intersection 1; refs = primitive references in leaves; {} threads)",
         DEFAULT_PRESET.name(),
         rayon::current_num_threads()

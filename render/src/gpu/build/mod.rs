@@ -476,6 +476,17 @@ pub fn upload_triangles(tris: &accel::Triangles) -> Result<wgpu::Buffer> {
     Ok(b)
 }
 
+/// A flat tree's nodes and prims in STORAGE buffers, uploaded and waited for.
+pub fn upload_tree(tree: &accel::FlatTree) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
+    let ctx = GpuContext::shared()?;
+    let none = wgpu::BufferUsages::empty();
+    let nodes = buffers::storage_init(ctx, "nodes", bytemuck::cast_slice(&tree.nodes), none)?;
+    let prims = buffers::storage_init(ctx, "prims", bytemuck::cast_slice(&tree.prims), none)?;
+    ctx.queue.submit([]);
+    ctx.wait()?;
+    Ok((nodes, prims))
+}
+
 /// `gpu-cast:bvh-gpubuild`: uploads the triangles, builds the LBVH on the GPU (once to
 /// warm up, then the timed build that [`crate::renderer::BuildInfo::build_ms`]
 /// reports), and returns the `gpu-cast:bvh` kernel over it. The tree is read back

@@ -1,0 +1,263 @@
+//! The GPU LBVH builder (`render::gpu::build`) against the CPU `bvh` with the fast
+//! preset (`BvhParams::fast()`): build time and Mtris/s, and the same `gpu-cast:bvh`
+//! kernel timed over both trees.
+//!
+//! ```text
+//! cargo run --release -p bench --example gpu_build_time -- [--sizes 100000,1000000,10000000]
+//!     [--reps 10] [--size 1920x1080] [--trace-reps 10] [--no-check] [--out FILE.json]
+//! ```
+//! `sphere:N` takes any N (the built-in generator). Per size: the GPU build once to warm
+//! up, then the median of `--reps` builds (GPU timestamps where the adapter has trusted
+//! ones, else the wall clock around submit and wait); the CPU build, median of up to 3;
+//! with `--check` (the default) the GPU tree against its CPU twin (`accel::lbvh`) node
+//! for node, and the two images against each other; the kernel's time per frame over
+//! each tree (median of `--trace-reps`, base view) and, from a counting run, node loads
+//! and triangle tests per ray.
+
+use accel::bvh::{Bvh, BvhParams};
+use accel::{Accel, StructureKind};
+use anyhow::{Context, Result};
+use render::gpu::build::{upload_tree, upload_triangles, GpuLbvh};
+use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
+use render::{camera_for, compare, Renderer, View};
+use std::time::Instant;
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// A cast renderer over a tree already in GPU buffers.
+fn caster(parts: &Parts, count: bool) -> Result<GpuCastRenderer> {
+    GpuCastRenderer::from_parts(
+        Parts {
+            kind: parts.kind,
+            label: parts.label.clone(),
+            tris: parts.tris.clone(),
+            nodes: parts.nodes.clone(),
+            prims: parts.prims.clone(),
+            n_tris: parts.n_tris,
+            n_nodes: parts.n_nodes,
+            tree_depth: parts.tree_depth,
+            build_ms: parts.build_ms,
+            upload_ms: parts.upload_ms,
+            stats: parts.stats.clone(),
+            build_notes: parts.build_notes.clone(),
+        },
+        CastOptions {
+            count_visits: count,
+            ..Default::default()
+        },
+    )
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let flag = |name: &str| args.iter().any(|a| a == name);
+    let sizes: Vec<usize> = arg("--sizes")
+        .unwrap_or_else(|| "100000,1000000,10000000".into())
+        .split(',')
+        .map(|s| s.parse().with_context(|| format!("--sizes: {s}")))
+        .collect::<Result<_>>()?;
+    let reps: usize = arg("--reps").map(|s| s.parse()).transpose()?.unwrap_or(10);
+    let trace_reps: usize = arg("--trace-reps")
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(10);
+    let size = arg("--size").unwrap_or_else(|| "1920x1080".into());
+    let (w, h) = size.split_once('x').context("--size WxH")?;
+    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
+    let check = !flag("--no-check");
+    let out = arg("--out");
+    let ctx = render::gpu::GpuContext::shared()?;
+    eprintln!(
+        "adapter: {}; max_storage_buffer_binding_size {} MiB; {w}x{h}",
+        ctx.describe(),
+        ctx.limits.max_storage_buffer_binding_size / 1048576
+    );
+    println!(
+        "{:>9} {:<14} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>8} {:>8} {:>8}  {}",
+        "tris",
+        "tree",
+        "build ms",
+        "Mtris/s",
+        "SAH",
+        "depth",
+        "MB",
+        "trace ms",
+        "x bvh",
+        "nodes/r",
+        "tris/r",
+        "check"
+    );
+    let mut rows = Vec::new();
+    for &n in &sizes {
+        let scene = render::builtin::sphere(n);
+        let tris = scene.triangles();
+        let nt = tris.len();
+        let cam = camera_for(&scene, View::Base, w, h);
+        let rays = w as f64 * h as f64;
+
+        // the CPU tree, fast preset
+        let cpu_reps = reps.clamp(1, 3);
+        let mut cpu_ms = Vec::new();
+        let mut cpu = None;
+        for _ in 0..cpu_reps {
+            let t0 = Instant::now();
+            let b = Bvh::build_with(&tris, &BvhParams::fast());
+            cpu_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            cpu = Some(b);
+        }
+        let cpu = cpu.unwrap();
+        let cpu_build = median(&cpu_ms);
+
+        // the GPU tree
+        let t0 = Instant::now();
+        let tris_buf = upload_triangles(&tris)?;
+        let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let g = GpuLbvh::new(&tris_buf, nt as u32)?;
+        let first = g.build()?;
+        let mut gpu_ms = Vec::new();
+        let mut wall_ms = Vec::new();
+        let mut clock = first.clock();
+        for _ in 0..reps {
+            let t = g.build()?;
+            gpu_ms.push(t.ms());
+            wall_ms.push(t.wall_ms);
+            clock = t.clock();
+        }
+        let gpu_build = median(&gpu_ms);
+        let gtree = g.download()?;
+        let gstats = accel::BuildStats::from_tree(&gtree, gpu_build);
+        let depth = g.depth()?;
+        let check_msg = if check {
+            let twin = accel::lbvh::build(&tris);
+            let bad = gtree
+                .nodes
+                .iter()
+                .zip(&twin.tree.nodes)
+                .filter(|(a, b)| !accel::lbvh::same_bits(a, b))
+                .count()
+                + gtree.nodes.len().abs_diff(twin.tree.nodes.len());
+            let prims_ok = gtree.prims == twin.ids;
+            let valid = gtree
+                .validate(nt, |i| tris.bounds_of(i), accel::bvh::PROMISES)
+                .err();
+            format!(
+                "twin: {bad} nodes differ, prims {}, validate {}",
+                if prims_ok { "same" } else { "DIFFER" },
+                valid.unwrap_or_else(|| "ok".into())
+            )
+        } else {
+            "not checked".into()
+        };
+        drop(gtree);
+
+        // the same kernel over both trees
+        let cs = cpu.stats().clone();
+        let cpu_tree = cpu.tree();
+        let (cpu_nodes, cpu_prims) = upload_tree(cpu_tree)?;
+        let parts_cpu = Parts {
+            kind: StructureKind::Bvh,
+            label: "bvh:fast".into(),
+            tris: tris_buf.clone(),
+            nodes: cpu_nodes,
+            prims: cpu_prims,
+            n_tris: nt as u32,
+            n_nodes: cpu_tree.nodes.len() as u32,
+            tree_depth: cs.max_leaf_depth,
+            build_ms: cpu_build,
+            upload_ms,
+            stats: cs.clone(),
+            build_notes: "bvh, fast preset (CPU)".into(),
+        };
+        let parts_gpu = Parts {
+            kind: StructureKind::Bvh,
+            label: "bvh-gpubuild".into(),
+            tris: tris_buf.clone(),
+            nodes: g.nodes().clone(),
+            prims: g.prims().clone(),
+            n_tris: nt as u32,
+            n_nodes: g.n_nodes(),
+            tree_depth: depth,
+            build_ms: gpu_build,
+            upload_ms,
+            stats: gstats.clone(),
+            build_notes: "LBVH on the GPU".into(),
+        };
+        let mut images = Vec::new();
+        let mut trace = Vec::new();
+        for (parts, stats) in [(&parts_cpu, &cs), (&parts_gpu, &gstats)] {
+            let mut counted = caster(parts, true)?;
+            let img = counted.render(&cam)?;
+            let v = counted.last_visits().context("counting mode")?;
+            drop(counted);
+            let mut r = caster(parts, false)?;
+            let t = r.time(&cam, 2, trace_reps)?;
+            images.push(img);
+            trace.push((
+                median(&t.render_ms),
+                v,
+                format!("{:?}", t.clock),
+                stats.clone(),
+            ));
+        }
+        let diff = compare(&images[1], &images[0]);
+        let base_trace = trace[0].0;
+        for (i, (name, build_ms)) in [("bvh:fast (CPU)", cpu_build), ("lbvh (GPU)", gpu_build)]
+            .into_iter()
+            .enumerate()
+        {
+            let (tms, v, tclock, st) = &trace[i];
+            let line_check = if i == 1 {
+                format!(
+                    "{check_msg}; image vs bvh:fast: {} errors, {} ties",
+                    diff.errors,
+                    diff.ties()
+                )
+            } else {
+                String::new()
+            };
+            println!(
+                "{:>9} {:<14} {:>10.3} {:>9.1} {:>8.2} {:>6} {:>8.1} {:>10.4} {:>8.3} {:>8.1} {:>8.2}  {}",
+                nt,
+                name,
+                build_ms,
+                nt as f64 / build_ms / 1e3,
+                st.sah_cost,
+                st.max_leaf_depth,
+                st.bytes as f64 / 1e6,
+                tms,
+                tms / base_trace,
+                v.node_loads as f64 / rays,
+                v.tri_tests as f64 / rays,
+                line_check
+            );
+            rows.push(serde_json::json!({
+                "triangles": nt, "tree": name, "build_ms": build_ms,
+                "build_ms_all": if i == 1 { gpu_ms.clone() } else { cpu_ms.clone() },
+                "build_wall_ms_all": if i == 1 { wall_ms.clone() } else { cpu_ms.clone() },
+                "build_clock": if i == 1 { clock } else { "cpu-wall" },
+                "mtris_per_s": nt as f64 / build_ms / 1e3,
+                "sah": st.sah_cost, "depth": st.max_leaf_depth, "nodes": st.nodes, "bytes": st.bytes,
+                "trace_ms_median": tms, "trace_clock": tclock, "trace_vs_cpu_bvh": tms / base_trace,
+                "node_loads_per_ray": v.node_loads as f64 / rays, "tri_tests_per_ray": v.tri_tests as f64 / rays,
+                "bytes_per_ray": v.bytes_per_ray(rays as u64),
+                "width": w, "height": h, "check": if i == 1 { line_check.clone() } else { String::new() },
+                "adapter": ctx.describe(),
+            }));
+        }
+    }
+    if let Some(p) = out {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("cannot write {p}"))?;
+    }
+    Ok(())
+}
