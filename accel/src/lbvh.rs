@@ -26,17 +26,23 @@
 //! 5. **Boxes.** Leaf: its triangle's box; internal: `min(left, right)`,
 //!    `max(left, right)` per component (exact). On the GPU one thread per leaf climbs,
 //!    the second arrival at a node computes it.
-//! 6. **Output order.** The flat layout needs the two children of a node contiguous and
-//!    after it. Internal nodes are ranked by their prefix length `delta` (ties by
-//!    index: a stable counting sort, one more radix pass on the GPU). A child's prefix
-//!    is strictly longer than its parent's (the parent's range splits at its first
-//!    differing bit, which the child's keys then share), so this rank is a topological
-//!    order, root first (the only node of the smallest prefix). The children of
-//!    internal node `i` are written at `1 + 2 rank(i)` and `2 + 2 rank(i)` (left,
-//!    right); the root is node 0. A child `j` lands at `1 + 2 rank(parent) + side`
-//!    and its own children at `1 + 2 rank(j) > ` that, so children follow parents.
-//!    The order is a breadth-by-prefix order, not depth first (the `bvh` kernel reads
-//!    either: it follows `first` and never assumes an order).
+//! 6. **Output order** ([`Order`]). The flat layout needs the two children of a node
+//!    contiguous and after it. Internal nodes are first sorted by their prefix length
+//!    `delta` (ties by index: a stable counting sort, two more radix passes on the
+//!    GPU). A child's prefix is strictly longer than its parent's (the parent's range
+//!    splits at its first differing bit, which the child's keys then share), so this is
+//!    a topological order, root first (the only node of the smallest prefix).
+//!    - [`Order::DepthFirst`] (the default, `bvh`'s own order): the root's children at
+//!      1 and 2; the pair of a left child right after its parent's pair (`pair + 2`),
+//!      the pair of a right child after the left subtree (`pair + 2 leaves(left)`). On
+//!      the GPU this is computed top down, one dispatch per prefix length (at most 64),
+//!      each over the nodes of that length, whose parents an earlier dispatch placed.
+//!    - [`Order::Prefix`]: the children of internal node `i` at `1 + 2 rank(i)` (rank
+//!      in the prefix order). A child `j` lands at `1 + 2 rank(parent) + side` and its
+//!      own children at `1 + 2 rank(j)`, beyond that.
+//!
+//!    Either way children follow parents, and the root is node 0; the `bvh` kernel
+//!    reads either (it follows `first` and assumes no order).
 //! 7. **Leaves** hold one triangle: LEAF, `first = k`, count 1, and `prims[k]` = the
 //!    k-th sorted triangle id (the triangle buffer itself stays in scene order).
 //!
@@ -75,6 +81,10 @@ pub struct Lbvh {
     pub delta: Vec<u32>,
     /// Per internal node: its position in the prefix order (root 0).
     pub rank: Vec<u32>,
+    /// Per internal node: leaves under its left child.
+    pub left_leaves: Vec<u32>,
+    /// Per internal node: where its pair of children is in `tree.nodes` ([`Order`]).
+    pub pair: Vec<u32>,
     /// Per internal node: its box.
     pub boxes: Vec<Aabb>,
     /// The output, in the flat layout (`nodes.len() == 2n - 1`, `prims == ids`).
@@ -182,6 +192,39 @@ pub fn karras_node(codes: &[u32], i: usize) -> ([u32; 2], u32) {
     ([left, right], dnode as u32)
 }
 
+/// Leaves under the left child `left` of internal node `i`: its range is
+/// `[min(i, j), gamma]`, and `gamma` is `left` (leaf or internal index alike).
+fn left_leaves(codes: &[u32], i: usize, left: u32) -> u32 {
+    let gamma = left & !LEAF_BIT;
+    let (lo, _) = range(codes, i);
+    gamma - lo + 1
+}
+
+/// The range `[lo, hi]` of sorted leaves under internal node `i` (Karras's `i` and `j`).
+pub fn range(codes: &[u32], i: usize) -> (u32, u32) {
+    let ii = i as i64;
+    let d: i64 = if delta(codes, ii, ii + 1) - delta(codes, ii, ii - 1) >= 0 {
+        1
+    } else {
+        -1
+    };
+    let dmin = delta(codes, ii, ii - d);
+    let mut lmax: i64 = 2;
+    while delta(codes, ii, ii + lmax * d) > dmin {
+        lmax *= 2;
+    }
+    let mut l: i64 = 0;
+    let mut t = lmax / 2;
+    while t >= 1 {
+        if delta(codes, ii, ii + (l + t) * d) > dmin {
+            l += t;
+        }
+        t /= 2;
+    }
+    let j = ii + l * d;
+    (ii.min(j) as u32, ii.max(j) as u32)
+}
+
 fn union(a: &Aabb, b: &Aabb) -> Aabb {
     Aabb {
         min: a.min.min(b.min),
@@ -189,8 +232,35 @@ fn union(a: &Aabb, b: &Aabb) -> Aabb {
     }
 }
 
-/// The whole build (module docs).
+/// Where the output puts each internal node's pair of children (module docs, step 6).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Order {
+    /// Depth first, left subtree first: the pair of the root's children at 1; the left
+    /// child's pair right after its parent's (`pair + 2`), the right child's after the
+    /// left subtree (`pair + 2 * leaves(left)`). The order of `bvh`'s flat tree.
+    #[default]
+    DepthFirst,
+    /// By prefix length (a topological order), ties by node index: `1 + 2 rank`.
+    Prefix,
+}
+
+impl Order {
+    pub const ALL: [Order; 2] = [Order::DepthFirst, Order::Prefix];
+    pub fn name(&self) -> &'static str {
+        match self {
+            Order::DepthFirst => "dfs",
+            Order::Prefix => "prefix",
+        }
+    }
+}
+
+/// The whole build (module docs), in the default [`Order`].
 pub fn build(tris: &Triangles) -> Lbvh {
+    build_with(tris, Order::default())
+}
+
+/// The whole build, with the children pairs in `order`.
+pub fn build_with(tris: &Triangles, order_kind: Order) -> Lbvh {
     let n = tris.len();
     let mut out = Lbvh::default();
     if n == 0 {
@@ -234,6 +304,7 @@ pub fn build(tris: &Triangles) -> Lbvh {
         let (c, d) = karras_node(&out.codes, i);
         out.children.push(c);
         out.delta.push(d);
+        out.left_leaves.push(left_leaves(&out.codes, i, c[0]));
     }
     // Prefix order: stable by delta, then index.
     let mut order: Vec<u32> = (0..m as u32).collect();
@@ -260,10 +331,29 @@ pub fn build(tris: &Triangles) -> Lbvh {
         height[i] = 1 + hl.max(hr);
     }
     out.depth = height[0];
+    out.pair = match order_kind {
+        Order::Prefix => out.rank.iter().map(|r| 1 + 2 * r).collect(),
+        Order::DepthFirst => {
+            // top down in prefix order (parents first)
+            let mut pair = vec![0u32; m];
+            pair[0] = 1;
+            for &i in &order {
+                let i = i as usize;
+                let [l, r] = out.children[i];
+                if l & LEAF_BIT == 0 {
+                    pair[l as usize] = pair[i] + 2;
+                }
+                if r & LEAF_BIT == 0 {
+                    pair[r as usize] = pair[i] + 2 * out.left_leaves[i];
+                }
+            }
+            pair
+        }
+    };
     let mut nodes = vec![Node::default(); 2 * n - 1];
-    nodes[0] = Node::new(&out.boxes[0], NodeKind::Internal, 1 + 2 * out.rank[0], 2, 0);
+    nodes[0] = Node::new(&out.boxes[0], NodeKind::Internal, out.pair[0], 2, 0);
     for i in 0..m {
-        let base = 1 + 2 * out.rank[i] as usize;
+        let base = out.pair[i] as usize;
         for side in 0..2 {
             let c = out.children[i][side];
             nodes[base + side] = if c & LEAF_BIT != 0 {
@@ -276,7 +366,7 @@ pub fn build(tris: &Triangles) -> Lbvh {
                 )
             } else {
                 let j = c as usize;
-                Node::new(&out.boxes[j], NodeKind::Internal, 1 + 2 * out.rank[j], 2, 0)
+                Node::new(&out.boxes[j], NodeKind::Internal, out.pair[j], 2, 0)
             };
         }
     }
@@ -397,9 +487,12 @@ mod tests {
 
     #[test]
     fn valid_trees() {
-        for n in [1usize, 2, 3, 7, 100, 1000] {
+        for (n, order) in [1usize, 2, 3, 7, 100, 1000]
+            .into_iter()
+            .flat_map(|n| Order::ALL.map(|o| (n, o)))
+        {
             let tris = random_tris(n, n as u64);
-            let l = build(&tris);
+            let l = build_with(&tris, order);
             assert_eq!(l.tree.nodes.len(), 2 * n - 1);
             l.tree
                 .validate(

@@ -4,7 +4,8 @@
 //!
 //! ```text
 //! cargo run --release -p bench --example gpu_build_time -- [--sizes 100000,1000000,10000000]
-//!     [--reps 10] [--size 1920x1080] [--trace-reps 10] [--no-check] [--out FILE.json]
+//!     [--reps 10] [--size 1920x1080] [--trace-reps 10] [--orders dfs,prefix]
+//!     [--no-check] [--out FILE.json]
 //! ```
 //! `sphere:N` takes any N (the built-in generator). Per size: the GPU build once to warm
 //! up, then the median of `--reps` builds (GPU timestamps where the adapter has trusted
@@ -17,7 +18,7 @@
 use accel::bvh::{Bvh, BvhParams};
 use accel::{Accel, StructureKind};
 use anyhow::{Context, Result};
-use render::gpu::build::{upload_tree, upload_triangles, GpuLbvh};
+use render::gpu::build::{upload_tree, upload_triangles, GpuLbvh, Order};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
 use render::{camera_for, compare, Renderer, View};
 use std::time::Instant;
@@ -52,6 +53,17 @@ fn caster(parts: &Parts, count: bool) -> Result<GpuCastRenderer> {
     )
 }
 
+/// One tree to trace: its buffers and figures (and the builder that owns a GPU tree).
+struct Tree {
+    name: String,
+    parts: Parts,
+    build_all: Vec<f64>,
+    wall_all: Vec<f64>,
+    clock: &'static str,
+    check: String,
+    _builder: Option<GpuLbvh>,
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str| {
@@ -75,6 +87,16 @@ fn main() -> Result<()> {
     let (w, h) = size.split_once('x').context("--size WxH")?;
     let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
     let check = !flag("--no-check");
+    let orders: Vec<Order> = arg("--orders")
+        .unwrap_or_else(|| "dfs,prefix".into())
+        .split(',')
+        .map(|o| {
+            Order::ALL
+                .into_iter()
+                .find(|x| x.name() == o)
+                .with_context(|| format!("--orders: dfs or prefix, not {o}"))
+        })
+        .collect::<Result<_>>()?;
     let out = arg("--out");
     let ctx = render::gpu::GpuContext::shared()?;
     eprintln!(
@@ -83,7 +105,7 @@ fn main() -> Result<()> {
         ctx.limits.max_storage_buffer_binding_size / 1048576
     );
     println!(
-        "{:>9} {:<14} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>8} {:>8} {:>8}  {}",
+        "{:>9} {:<18} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>8} {:>8} {:>8}  {}",
         "tris",
         "tree",
         "build ms",
@@ -118,141 +140,155 @@ fn main() -> Result<()> {
         let cpu = cpu.unwrap();
         let cpu_build = median(&cpu_ms);
 
-        // the GPU tree
+        // the CPU tree in GPU buffers
         let t0 = Instant::now();
         let tris_buf = upload_triangles(&tris)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let g = GpuLbvh::new(&tris_buf, nt as u32)?;
-        let first = g.build()?;
-        let mut gpu_ms = Vec::new();
-        let mut wall_ms = Vec::new();
-        let mut clock = first.clock();
-        for _ in 0..reps {
-            let t = g.build()?;
-            gpu_ms.push(t.ms());
-            wall_ms.push(t.wall_ms);
-            clock = t.clock();
-        }
-        let gpu_build = median(&gpu_ms);
-        let gtree = g.download()?;
-        let gstats = accel::BuildStats::from_tree(&gtree, gpu_build);
-        let depth = g.depth()?;
-        let check_msg = if check {
-            let twin = accel::lbvh::build(&tris);
-            let bad = gtree
-                .nodes
-                .iter()
-                .zip(&twin.tree.nodes)
-                .filter(|(a, b)| !accel::lbvh::same_bits(a, b))
-                .count()
-                + gtree.nodes.len().abs_diff(twin.tree.nodes.len());
-            let prims_ok = gtree.prims == twin.ids;
-            let valid = gtree
-                .validate(nt, |i| tris.bounds_of(i), accel::bvh::PROMISES)
-                .err();
-            format!(
-                "twin: {bad} nodes differ, prims {}, validate {}",
-                if prims_ok { "same" } else { "DIFFER" },
-                valid.unwrap_or_else(|| "ok".into())
-            )
-        } else {
-            "not checked".into()
-        };
-        drop(gtree);
-
-        // the same kernel over both trees
         let cs = cpu.stats().clone();
         let cpu_tree = cpu.tree();
         let (cpu_nodes, cpu_prims) = upload_tree(cpu_tree)?;
-        let parts_cpu = Parts {
-            kind: StructureKind::Bvh,
-            label: "bvh:fast".into(),
-            tris: tris_buf.clone(),
-            nodes: cpu_nodes,
-            prims: cpu_prims,
-            n_tris: nt as u32,
-            n_nodes: cpu_tree.nodes.len() as u32,
-            tree_depth: cs.max_leaf_depth,
-            build_ms: cpu_build,
-            upload_ms,
-            stats: cs.clone(),
-            build_notes: "bvh, fast preset (CPU)".into(),
-        };
-        let parts_gpu = Parts {
-            kind: StructureKind::Bvh,
-            label: "bvh-gpubuild".into(),
-            tris: tris_buf.clone(),
-            nodes: g.nodes().clone(),
-            prims: g.prims().clone(),
-            n_tris: nt as u32,
-            n_nodes: g.n_nodes(),
-            tree_depth: depth,
-            build_ms: gpu_build,
-            upload_ms,
-            stats: gstats.clone(),
-            build_notes: "LBVH on the GPU".into(),
-        };
-        let mut images = Vec::new();
-        let mut trace = Vec::new();
-        for (parts, stats) in [(&parts_cpu, &cs), (&parts_gpu, &gstats)] {
-            let mut counted = caster(parts, true)?;
+        let mut trees = vec![Tree {
+            name: "bvh:fast (CPU)".into(),
+            parts: Parts {
+                kind: StructureKind::Bvh,
+                label: "bvh:fast".into(),
+                tris: tris_buf.clone(),
+                nodes: cpu_nodes,
+                prims: cpu_prims,
+                n_tris: nt as u32,
+                n_nodes: cpu_tree.nodes.len() as u32,
+                tree_depth: cs.max_leaf_depth,
+                build_ms: cpu_build,
+                upload_ms,
+                stats: cs.clone(),
+                build_notes: "bvh, fast preset (CPU)".into(),
+            },
+            build_all: cpu_ms.clone(),
+            wall_all: cpu_ms.clone(),
+            clock: "cpu-wall",
+            check: String::new(),
+            _builder: None,
+        }];
+        // the GPU trees
+        for &order in &orders {
+            let g = GpuLbvh::new_with(&tris_buf, nt as u32, order)?;
+            let first = g.build()?;
+            let mut gpu_ms = Vec::new();
+            let mut wall_ms = Vec::new();
+            let mut clock = first.clock();
+            for _ in 0..reps {
+                let t = g.build()?;
+                gpu_ms.push(t.ms());
+                wall_ms.push(t.wall_ms);
+                clock = t.clock();
+            }
+            let gpu_build = median(&gpu_ms);
+            let gtree = g.download()?;
+            let gstats = accel::BuildStats::from_tree(&gtree, gpu_build);
+            let depth = g.depth()?;
+            let check_msg = if check {
+                let twin = accel::lbvh::build_with(&tris, order);
+                let bad = gtree
+                    .nodes
+                    .iter()
+                    .zip(&twin.tree.nodes)
+                    .filter(|(a, b)| !accel::lbvh::same_bits(a, b))
+                    .count()
+                    + gtree.nodes.len().abs_diff(twin.tree.nodes.len());
+                let prims_ok = gtree.prims == twin.ids;
+                let valid = gtree
+                    .validate(nt, |i| tris.bounds_of(i), accel::bvh::PROMISES)
+                    .err();
+                format!(
+                    "twin: {bad} nodes differ, prims {}, validate {}",
+                    if prims_ok { "same" } else { "DIFFER" },
+                    valid.unwrap_or_else(|| "ok".into())
+                )
+            } else {
+                "not checked".into()
+            };
+            drop(gtree);
+            trees.push(Tree {
+                name: format!("lbvh:{} (GPU)", order.name()),
+                parts: Parts {
+                    kind: StructureKind::Bvh,
+                    label: "bvh-gpubuild".into(),
+                    tris: tris_buf.clone(),
+                    nodes: g.nodes().clone(),
+                    prims: g.prims().clone(),
+                    n_tris: nt as u32,
+                    n_nodes: g.n_nodes(),
+                    tree_depth: depth,
+                    build_ms: gpu_build,
+                    upload_ms,
+                    stats: gstats,
+                    build_notes: "LBVH on the GPU".into(),
+                },
+                build_all: gpu_ms,
+                wall_all: wall_ms,
+                clock,
+                check: check_msg,
+                _builder: Some(g),
+            });
+        }
+
+        // the same kernel over every tree
+        let mut base: Option<(f64, render::HitBuffer)> = None;
+        for t in &trees {
+            let mut counted = caster(&t.parts, true)?;
             let img = counted.render(&cam)?;
             let v = counted.last_visits().context("counting mode")?;
             drop(counted);
-            let mut r = caster(parts, false)?;
-            let t = r.time(&cam, 2, trace_reps)?;
-            images.push(img);
-            trace.push((
-                median(&t.render_ms),
-                v,
-                format!("{:?}", t.clock),
-                stats.clone(),
-            ));
-        }
-        let diff = compare(&images[1], &images[0]);
-        let base_trace = trace[0].0;
-        for (i, (name, build_ms)) in [("bvh:fast (CPU)", cpu_build), ("lbvh (GPU)", gpu_build)]
-            .into_iter()
-            .enumerate()
-        {
-            let (tms, v, tclock, st) = &trace[i];
-            let line_check = if i == 1 {
-                format!(
-                    "{check_msg}; image vs bvh:fast: {} errors, {} ties",
-                    diff.errors,
-                    diff.ties()
-                )
-            } else {
-                String::new()
+            let mut r = caster(&t.parts, false)?;
+            let tt = r.time(&cam, 2, trace_reps)?;
+            drop(r);
+            let tms = median(&tt.render_ms);
+            let (base_ms, diff) = match &base {
+                None => (tms, None),
+                Some((ms, im)) => (*ms, Some(compare(&img, im))),
+            };
+            let st = &t.parts.stats;
+            let build_ms = t.parts.build_ms;
+            let line_check = match diff {
+                Some(d) => format!(
+                    "{}; image vs bvh:fast: {} errors, {} ties",
+                    t.check,
+                    d.errors,
+                    d.ties()
+                ),
+                None => String::new(),
             };
             println!(
-                "{:>9} {:<14} {:>10.3} {:>9.1} {:>8.2} {:>6} {:>8.1} {:>10.4} {:>8.3} {:>8.1} {:>8.2}  {}",
+                "{:>9} {:<18} {:>10.3} {:>9.1} {:>8.2} {:>6} {:>8.1} {:>10.4} {:>8.3} {:>8.1} {:>8.2}  {}",
                 nt,
-                name,
+                t.name,
                 build_ms,
                 nt as f64 / build_ms / 1e3,
                 st.sah_cost,
                 st.max_leaf_depth,
                 st.bytes as f64 / 1e6,
                 tms,
-                tms / base_trace,
+                tms / base_ms,
                 v.node_loads as f64 / rays,
                 v.tri_tests as f64 / rays,
                 line_check
             );
             rows.push(serde_json::json!({
-                "triangles": nt, "tree": name, "build_ms": build_ms,
-                "build_ms_all": if i == 1 { gpu_ms.clone() } else { cpu_ms.clone() },
-                "build_wall_ms_all": if i == 1 { wall_ms.clone() } else { cpu_ms.clone() },
-                "build_clock": if i == 1 { clock } else { "cpu-wall" },
+                "triangles": nt, "tree": t.name, "build_ms": build_ms,
+                "build_ms_all": t.build_all, "build_wall_ms_all": t.wall_all,
+                "build_clock": t.clock,
                 "mtris_per_s": nt as f64 / build_ms / 1e3,
                 "sah": st.sah_cost, "depth": st.max_leaf_depth, "nodes": st.nodes, "bytes": st.bytes,
-                "trace_ms_median": tms, "trace_clock": tclock, "trace_vs_cpu_bvh": tms / base_trace,
+                "trace_ms_median": tms, "trace_ms_all": tt.render_ms, "trace_clock": format!("{:?}", tt.clock),
+                "gpu_clock_mhz": tt.gpu_clock_mhz, "trace_vs_cpu_bvh": tms / base_ms,
                 "node_loads_per_ray": v.node_loads as f64 / rays, "tri_tests_per_ray": v.tri_tests as f64 / rays,
                 "bytes_per_ray": v.bytes_per_ray(rays as u64),
-                "width": w, "height": h, "check": if i == 1 { line_check.clone() } else { String::new() },
+                "width": w, "height": h, "check": line_check,
                 "adapter": ctx.describe(),
             }));
+            if base.is_none() {
+                base = Some((tms, img));
+            }
         }
     }
     if let Some(p) = out {

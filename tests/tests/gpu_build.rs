@@ -5,13 +5,13 @@
 
 use accel::lbvh;
 use accel::Triangles;
-use render::gpu::build::{kernel_sources, upload_triangles, GpuLbvh};
+use render::gpu::build::{kernel_sources, upload_triangles, GpuLbvh, Order};
 use render::{compare, load_scene, Method};
 use tests::*;
 
-fn gpu_build(tris: &Triangles) -> (GpuLbvh, accel::FlatTree) {
+fn gpu_build(tris: &Triangles, order: Order) -> (GpuLbvh, accel::FlatTree) {
     let buf = upload_triangles(tris).expect("a GPU adapter (lavapipe in CI)");
-    let b = GpuLbvh::new(&buf, tris.len() as u32).unwrap();
+    let b = GpuLbvh::new_with(&buf, tris.len() as u32, order).unwrap();
     b.build().unwrap();
     let tree = b.download().unwrap();
     (b, tree)
@@ -25,11 +25,18 @@ fn zero_canon(x: f32) -> u32 {
     }
 }
 
-/// Checks the GPU build of `tris` against the twin and the layout's invariants.
+/// Checks the GPU build of `tris` against the twin and the layout's invariants, in
+/// both output orders.
 fn check(name: &str, tris: &Triangles) {
+    for order in Order::ALL {
+        check_order(&format!("{name} ({})", order.name()), tris, order);
+    }
+}
+
+fn check_order(name: &str, tris: &Triangles, order: Order) {
     let n = tris.len();
-    let twin = lbvh::build(tris);
-    let (b, tree) = gpu_build(tris);
+    let twin = lbvh::build_with(tris, order);
+    let (b, tree) = gpu_build(tris, order);
     let (codes, bounds) = b.download_codes().unwrap();
     if n > 0 {
         for k in 0..6 {

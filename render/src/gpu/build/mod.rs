@@ -14,7 +14,8 @@
 //! | `emit` | Karras's hierarchy, delta with the index tie-break; parents; (prefix, index) pairs |
 //! | `fit` | leaves climb, the second arrival computes the box (workgroup-uniform steps with device-scope fences) |
 //! | `radix` x 2 | the internal nodes sorted by prefix length (6 bits) |
-//! | `output` (`rank`, `main`) | each node's rank, then the children pairs at `1 + 2 rank` |
+//! | `dfs` (`levels`, `main` x 64) | depth first ([`Order::DepthFirst`], the default): each level's range, then the pairs top down, one dispatch per prefix length |
+//! | `output` (`rank`, `main`) | prefix order ([`Order::Prefix`]): pairs at `1 + 2 rank`; then every node written at its pair |
 //!
 //! Every dispatch is in one compute pass (wgpu orders the dispatches by their buffer
 //! uses), bracketed by timestamps where the adapter has trusted ones
@@ -32,6 +33,8 @@ use super::GpuContext;
 use anyhow::{bail, Result};
 use std::time::Instant;
 
+pub use accel::lbvh::Order;
+
 const COMMON: &str = include_str!("../shaders/gpu_build_common.wgsl");
 const TRIBOX: &str = include_str!("../shaders/gpu_build_tribox.wgsl");
 const BOUNDS: &str = include_str!("../shaders/gpu_build_bounds.wgsl");
@@ -40,6 +43,7 @@ const RADIX: &str = include_str!("../shaders/gpu_build_radix.wgsl");
 const EMIT: &str = include_str!("../shaders/gpu_build_emit.wgsl");
 const FIT: &str = include_str!("../shaders/gpu_build_fit.wgsl");
 const OUTPUT: &str = include_str!("../shaders/gpu_build_output.wgsl");
+const DFS: &str = include_str!("../shaders/gpu_build_dfs.wgsl");
 
 /// Every kernel's full WGSL, `(name, source)` (for naga validation in the tests).
 pub fn kernel_sources() -> Vec<(&'static str, String)> {
@@ -50,6 +54,7 @@ pub fn kernel_sources() -> Vec<(&'static str, String)> {
         ("emit", EMIT),
         ("fit", FIT),
         ("output", OUTPUT),
+        ("dfs", DFS),
     ]
     .into_iter()
     .map(|(n, k)| (n, kernel(k)))
@@ -92,13 +97,17 @@ struct Pipelines {
     fit: wgpu::ComputePipeline,
     rank: wgpu::ComputePipeline,
     output: wgpu::ComputePipeline,
-    layouts: [wgpu::BindGroupLayout; 6],
+    levels: wgpu::ComputePipeline,
+    dfs: wgpu::ComputePipeline,
+    layouts: [wgpu::BindGroupLayout; 7],
 }
 
 fn pipelines(ctx: &GpuContext) -> Result<Pipelines> {
     let device = &ctx.device;
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let kinds = ["urw", "urrww", "urrwww", "urwwww", "urrrrww", "urrrrrww"];
+    let kinds = [
+        "urw", "urrww", "urrwww", "urwwwww", "urrrrww", "urrrrrww", "urrrw",
+    ];
     let layouts = kinds.map(|k| buffers::compute_layout(ctx, "gpu-build", k));
     let make = |src: &str, layout: &wgpu::BindGroupLayout, entry: &str| {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -129,6 +138,8 @@ fn pipelines(ctx: &GpuContext) -> Result<Pipelines> {
         fit: make(FIT, &layouts[4], "main"),
         rank: make(OUTPUT, &layouts[5], "rank_main"),
         output: make(OUTPUT, &layouts[5], "main"),
+        levels: make(DFS, &layouts[6], "levels_main"),
+        dfs: make(DFS, &layouts[6], "dfs_main"),
         layouts,
     };
     if let Some(e) = pollster::block_on(scope.pop()) {
@@ -167,6 +178,8 @@ impl BuildTime {
 pub struct GpuLbvh {
     ctx: &'static GpuContext,
     n: u32,
+    order: Order,
+    pair: wgpu::Buffer,
     p: Pipelines,
     bounds: wgpu::Buffer,
     flags: wgpu::Buffer,
@@ -197,9 +210,17 @@ fn dispatch(pass: &mut wgpu::ComputePass, (x, y): (u32, u32)) {
 
 impl GpuLbvh {
     /// Pipelines and buffers for building over `tris` (`n` triangles, 3 `vec4f` each,
-    /// a STORAGE buffer).
+    /// a STORAGE buffer), in the default [`Order`].
     pub fn new(tris: &wgpu::Buffer, n: u32) -> Result<GpuLbvh> {
+        Self::new_with(tris, n, Order::default())
+    }
+
+    /// [`GpuLbvh::new`] with the children pairs in `order`.
+    pub fn new_with(tris: &wgpu::Buffer, n: u32, order: Order) -> Result<GpuLbvh> {
         let ctx = GpuContext::shared()?;
+        if n >= 1 << 26 {
+            bail!("gpu-build: {n} triangles; at most 2^26 - 1 (the left-leaf count's 26 bits)");
+        }
         let p = pipelines(ctx)?;
         let n64 = n as u64;
         let m64 = n64.saturating_sub(1);
@@ -219,7 +240,8 @@ impl GpuLbvh {
         let parent = st("gpu-build parents", 4 * (m64 + n64))?;
         let flags = st("gpu-build arrival flags", 4 * m64)?;
         let boxes = st("gpu-build boxes", 32 * m64)?;
-        let rank = st("gpu-build rank", 4 * m64)?;
+        let info = st("gpu-build prefix and left leaves", 4 * m64)?;
+        let pair = st("gpu-build pairs", 4 * (128 + m64))?;
         let nodes = st("gpu-build nodes", 32 * (2 * n64).saturating_sub(1))?;
 
         // uniforms: [main, morton passes.., prefix passes..]
@@ -285,7 +307,7 @@ impl GpuLbvh {
         }
         groups.push(bg(
             &l[3],
-            &[u0, &keys_a, &children, &parent, &dkeys, &dvals],
+            &[u0, &keys_a, &children, &parent, &dkeys, &dvals, &info],
         ));
         groups.push(bg(
             &l[4],
@@ -301,11 +323,29 @@ impl GpuLbvh {
         }
         groups.push(bg(
             &l[5],
-            &[u0, tris, &vals_a, &children, &boxes, &dvals, &rank, &nodes],
+            &[u0, tris, &vals_a, &children, &boxes, &dvals, &pair, &nodes],
         ));
+        // depth first: levels (main params), then one per prefix length
+        groups.push(bg(&l[6], &[u0, &children, &dvals, &info, &pair]));
+        for level in 0..64u32 {
+            let b = buffers::uniform::<BuildParams>(ctx, "gpu-build level");
+            ctx.queue.write_buffer(
+                &b,
+                0,
+                bytemuck::bytes_of(&BuildParams {
+                    n_tris: n,
+                    n_items: n.saturating_sub(1),
+                    shift: level,
+                    num_tiles: 0,
+                }),
+            );
+            groups.push(bg(&l[6], &[&b, &children, &dvals, &info, &pair]));
+        }
         Ok(GpuLbvh {
             ctx,
             n,
+            order,
+            pair,
             p,
             bounds,
             flags,
@@ -316,6 +356,11 @@ impl GpuLbvh {
             groups,
             timer: GpuTimer::new(ctx, 1),
         })
+    }
+
+    /// Where the children pairs go.
+    pub fn order(&self) -> Order {
+        self.order
     }
 
     /// Triangles of the scene.
@@ -357,6 +402,7 @@ impl GpuLbvh {
         enc.clear_buffer(&self.bounds, 0, None);
         if m > 0 {
             enc.clear_buffer(&self.flags, 0, None);
+            enc.clear_buffer(&self.pair, 0, Some(512));
         }
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -401,8 +447,19 @@ impl GpuLbvh {
                 }
             }
             let out = g.next().unwrap();
+            let levels = g.next().unwrap();
             if m > 0 {
-                run(&mut pass, &p.rank, out, grid(ctx, m, 256));
+                match self.order {
+                    Order::Prefix => run(&mut pass, &p.rank, out, grid(ctx, m, 256)),
+                    Order::DepthFirst => {
+                        run(&mut pass, &p.levels, levels, grid(ctx, m, 256));
+                        // a fixed grid striding over each level's nodes
+                        let wg = (m.div_ceil(256).min(1024), 1);
+                        for bg in g.by_ref().take(64) {
+                            run(&mut pass, &p.dfs, bg, wg);
+                        }
+                    }
+                }
             }
             run(&mut pass, &p.output, out, grid(ctx, m.max(1), 256));
         }

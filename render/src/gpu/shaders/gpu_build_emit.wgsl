@@ -1,7 +1,8 @@
 // Step 4: Karras's hierarchy (accel::lbvh::karras_node), one invocation per internal
 // node, over the sorted codes; delta(i, j) is the common prefix of code << 32 | index.
-// Writes the children, the parents (internal nodes at [0, m), leaves at [m, m + n))
-// and the (prefix length, index) pairs of the prefix-order sort.
+// Writes the children, the parents (internal nodes at [0, m), leaves at [m, m + n)),
+// the (prefix length, index) pairs of the prefix-order sort, and per node its prefix
+// length and the leaves under its left child (the depth-first order's offsets).
 
 @group(0) @binding(0) var<uniform> params: BuildParams;
 @group(0) @binding(1) var<storage, read> codes: array<u32>;
@@ -9,6 +10,8 @@
 @group(0) @binding(3) var<storage, read_write> parent: array<u32>;
 @group(0) @binding(4) var<storage, read_write> dkeys: array<u32>;
 @group(0) @binding(5) var<storage, read_write> dvals: array<u32>;
+// per internal node: prefix length << 26 | leaves under the left child
+@group(0) @binding(6) var<storage, read_write> info: array<u32>;
 
 fn delta(i: i32, j: i32) -> i32 {
     if j < 0 || j >= i32(params.n_tris) {
@@ -73,6 +76,7 @@ fn main(@builtin(workgroup_id) wg_id: vec3u, @builtin(num_workgroups) num_wg: ve
     children[2u * ui] = left;
     children[2u * ui + 1u] = right;
     dkeys[ui] = u32(dnode);
+    info[ui] = (u32(dnode) << 26u) | u32(gamma - min(i, j) + 1);
     dvals[ui] = ui;
     if ui == 0u {
         parent[0] = NONE;

@@ -1,7 +1,9 @@
-// Steps 6 and 7: the rank of each internal node in the prefix order (`rank_main`,
-// from the sorted (prefix, index) pairs), then the flat layout (`main`): the children
-// of internal node i at 1 + 2 rank(i) (left) and 2 + 2 rank(i) (right), the root at 0;
-// a leaf is LEAF, first = its sorted position, count 1 (accel::layout::Node).
+// Steps 6 and 7: in the prefix order, the position of each internal node's pair of
+// children, 1 + 2 rank (`rank_main`, from the sorted (prefix, index) pairs; the
+// depth-first order computes them in gpu_build_dfs.wgsl instead), then the flat layout
+// (`main`): the children of internal node i at pair(i) (left) and pair(i) + 1 (right),
+// the root at 0; a leaf is LEAF, first = its sorted position, count 1
+// (accel::layout::Node).
 
 @group(0) @binding(0) var<uniform> params: BuildParams;
 @group(0) @binding(1) var<storage, read> tris: array<vec4f>;
@@ -9,15 +11,19 @@
 @group(0) @binding(3) var<storage, read> children: array<u32>;
 @group(0) @binding(4) var<storage, read> boxes: array<u32>;
 @group(0) @binding(5) var<storage, read> sorted_nodes: array<u32>;
-@group(0) @binding(6) var<storage, read_write> rank: array<u32>;
+// [0, 128): the prefix levels' start and end (gpu_build_dfs.wgsl); [128, 128 + m): per
+// internal node the position of its pair of children
+@group(0) @binding(6) var<storage, read_write> pair: array<u32>;
 // accel::layout::Node as 8 words: min xyz, first, max xyz, meta
 @group(0) @binding(7) var<storage, read_write> nodes: array<u32>;
+
+const PAIR_BASE: u32 = 128u;
 
 @compute @workgroup_size(256)
 fn rank_main(@builtin(workgroup_id) wg_id: vec3u, @builtin(num_workgroups) num_wg: vec3u, @builtin(local_invocation_index) local: u32) {
     let r = linear_id(wg_id, num_wg, local, 256u);
     if r < params.n_tris - 1u {
-        rank[sorted_nodes[r]] = r;
+        pair[PAIR_BASE + sorted_nodes[r]] = 1u + 2u * r;
     }
 }
 
@@ -50,7 +56,7 @@ fn write_child(at: u32, c: u32) {
         let k = c & ~LEAF_BIT;
         write_node(at, tri_box(ids[k]), k, META_LEAF1);
     } else {
-        write_node(at, internal_box(c), 1u + 2u * rank[c], META_INTERNAL2);
+        write_node(at, internal_box(c), pair[PAIR_BASE + c], META_INTERNAL2);
     }
 }
 
@@ -67,7 +73,7 @@ fn main(@builtin(workgroup_id) wg_id: vec3u, @builtin(num_workgroups) num_wg: ve
     if i >= n - 1u {
         return;
     }
-    let base = 1u + 2u * rank[i];
+    let base = pair[PAIR_BASE + i];
     write_child(base, children[2u * i]);
     write_child(base + 1u, children[2u * i + 1u]);
     if i == 0u {
