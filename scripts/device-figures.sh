@@ -26,6 +26,10 @@ timeout -k 10 "$cwbvh_s" ./.dev/cwbvh_time --size 1920x1080 --reps 10 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh,gpu-cast:cwbvh+watertight --wg 8x8,8x4,16x16 \
   --order row,morton --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
+# the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
+timeout -k 10 "${GPUBUILD_S:-240}" ./.dev/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
+  --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
+echo "gpu_build rc $?" >> "$out/machine.txt"
 for n in 100000:20 1000000:40 10000000:100; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"

@@ -10,12 +10,13 @@ cd "$(dirname "$0")/.."
 case "${1:-}" in
 pack)
   cargo build --release -p bench
-  cargo build --release -p bench --example tiled_sizes --example cwbvh_time
+  cargo build --release -p bench --example tiled_sizes --example cwbvh_time --example gpu_build_time
   mkdir -p .dev .assets
   cp ../shared/assets/*.obj .assets/
   strip -o .dev/bench target/release/bench
   strip -o .dev/tiled_sizes target/release/examples/tiled_sizes
   strip -o .dev/cwbvh_time target/release/examples/cwbvh_time
+  strip -o .dev/gpu_build_time target/release/examples/gpu_build_time
   tar -cJf .dev/embree.tar.xz .embree
   tar -cJf .dev/assets.tar.xz .assets
   cp /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf .dev/
