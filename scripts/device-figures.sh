@@ -27,6 +27,10 @@ timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --scenes dragon,sphere:1000000,sphere:10000000 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
+# the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
+timeout -k 10 "${GPUBUILD_S:-60}" ./.dev/bin/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
+  --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
+echo "gpu_build rc $?" >> "$out/machine.txt"
 for v in avx avx16; do
   t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi

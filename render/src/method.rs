@@ -28,6 +28,9 @@ pub enum Method {
     /// GPU ray casting (WGSL compute, one thread per pixel) over a flat structure, with
     /// the chosen triangle test (`gpu-cast:<structure>[+watertight]`).
     GpuCast(StructureKind, Isect),
+    /// `gpu-cast:bvh-gpubuild`: the `gpu-cast:bvh` kernel over an LBVH built on the GPU
+    /// (`gpu::build`); build time is the GPU's.
+    GpuCastBvhGpuBuild,
     /// The GPU's own rasterizer (wgpu render pipeline) plus a resolve pass, `raster::hw`.
     HwRaster,
     /// Laine–Karras style tiled rasterizer in WGSL compute (setup, bin, coarse, fine),
@@ -104,6 +107,7 @@ impl Method {
                     .map(|&k| Method::GpuCast(k, isect)),
             );
         }
+        v.push(Method::GpuCastBvhGpuBuild);
         v.push(Method::HwRaster);
         v.push(Method::GpuRasterTiled);
         v.push(Method::Auto);
@@ -119,6 +123,7 @@ impl Method {
             Method::CpuRaster => "cpu-raster".into(),
             Method::GpuRasterTriangle => "gpu-raster-triangle".into(),
             Method::GpuCast(k, i) => format!("gpu-cast:{}{}", k.name(), i.suffix()),
+            Method::GpuCastBvhGpuBuild => "gpu-cast:bvh-gpubuild".into(),
             Method::HwRaster => "hw-raster".into(),
             Method::GpuRasterTiled => "gpu-raster-tiled".into(),
             Method::Auto => "auto".into(),
@@ -147,7 +152,7 @@ impl Method {
             Method::CpuCast(..) | Method::CpuCastBruteF64 | Method::CpuCastBvhF64 => {
                 Family::CpuCast
             }
-            Method::GpuCast(..) => Family::GpuCast,
+            Method::GpuCast(..) | Method::GpuCastBvhGpuBuild => Family::GpuCast,
             Method::CpuRaster => Family::CpuRaster,
             Method::GpuRasterTriangle | Method::HwRaster | Method::GpuRasterTiled => {
                 Family::GpuRaster
@@ -209,6 +214,10 @@ impl Method {
             }
             Method::GpuCast(k, i) if k != StructureKind::Brute => {
                 Method::GpuCast(StructureKind::Brute, i)
+            }
+            // the LBVH is traced with the Möller–Trumbore bvh kernel
+            Method::GpuCastBvhGpuBuild => {
+                Method::GpuCast(StructureKind::Brute, Isect::MollerTrumbore)
             }
             _ => return None,
         };
