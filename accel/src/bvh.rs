@@ -152,28 +152,25 @@ impl std::hash::Hasher for KeyHasher {
     }
 }
 
-/// One box per distinct triangle box, and the groups when any box repeats.
-fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
+/// The exact key of a box: its six coordinates' bits.
+fn box_key(b: &Aabb) -> (u64, u64, u64) {
+    let pack = |a: f32, b: f32| (a.to_bits() as u64) << 32 | b.to_bits() as u64;
+    (
+        pack(b.min.x, b.min.y),
+        pack(b.min.z, b.max.x),
+        pack(b.max.y, b.max.z),
+    )
+}
+
+/// Triangle ids sorted by a 64-bit hash of their box key (then by id), in parallel.
+fn hashed_order(boxes: &[Aabb]) -> Vec<(u64, u32)> {
     use rayon::prelude::*;
     use std::hash::Hasher;
-    let n = tris.len();
-    let pack = |a: f32, b: f32| (a.to_bits() as u64) << 32 | b.to_bits() as u64;
-    let key = |b: &Aabb| {
-        (
-            pack(b.min.x, b.min.y),
-            pack(b.min.z, b.max.x),
-            pack(b.max.y, b.max.z),
-        )
-    };
-    let boxes: Vec<Aabb> = (0..n).into_par_iter().map(|i| tris.bounds_of(i)).collect();
-    // Triangle ids sorted by a 64-bit hash of their box key, in parallel. No repeated
-    // hash means no repeated box (the usual mesh). Otherwise each run of one hash is
-    // split by the exact key (collisions), and every key is a group.
     let mut order: Vec<(u64, u32)> = boxes
         .par_iter()
         .enumerate()
         .map(|(i, b)| {
-            let (x, y, z) = key(b);
+            let (x, y, z) = box_key(b);
             let mut h = KeyHasher::default();
             h.write_u64(x);
             h.write_u64(y);
@@ -182,9 +179,55 @@ fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
         })
         .collect();
     order.par_sort_unstable();
+    order
+}
+
+/// One box per distinct triangle box, and the groups when any box repeats.
+fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
+    use rayon::prelude::*;
+    let n = tris.len();
+    let key = box_key;
+    let boxes: Vec<Aabb> = (0..n).into_par_iter().map(|i| tris.bounds_of(i)).collect();
+    // No repeated hash means no repeated box (the usual mesh). Otherwise each run of
+    // one hash is split by the exact key (collisions), and every key is a group.
+    let order = hashed_order(&boxes);
     if order.par_windows(2).all(|w| w[0].0 != w[1].0) {
         return (boxes, None);
     }
+    // Repeated boxes (a quad's two triangles often share one, on grids and UV spheres).
+    // Without a hash collision every run of one hash is one key: the groups are the
+    // runs, ids ascending within each (the sort is by hash, then id), computed in
+    // parallel; the same groups, in the same order, as the serial split below, which
+    // remains for the (64-bit, so very rare) collision.
+    let one_key_per_run = (1..n).into_par_iter().all(|i| {
+        order[i].0 != order[i - 1].0
+            || key(&boxes[order[i].1 as usize]) == key(&boxes[order[i - 1].1 as usize])
+    });
+    if one_key_per_run {
+        let mut start: Vec<u32> = (0..n)
+            .into_par_iter()
+            .filter(|&i| i == 0 || order[i].0 != order[i - 1].0)
+            .map(|i| i as u32)
+            .collect();
+        let distinct: Vec<Aabb> = start
+            .par_iter()
+            .map(|&s| boxes[order[s as usize].1 as usize])
+            .collect();
+        start.push(n as u32);
+        let ids: Vec<u32> = order.par_iter().map(|&(_, id)| id).collect();
+        return (distinct, Some(BoxGroups { start, ids }));
+    }
+    serial_groups(&boxes, &order, key)
+}
+
+/// The groups of [`distinct_boxes`] when some run of one hash holds several keys: each
+/// run split by the exact key.
+fn serial_groups<K: Ord + Copy>(
+    boxes: &[Aabb],
+    order: &[(u64, u32)],
+    key: impl Fn(&Aabb) -> K,
+) -> (Vec<Aabb>, Option<BoxGroups>) {
+    let n = order.len();
     let mut distinct = Vec::new();
     let mut start = vec![0u32];
     let mut ids = Vec::with_capacity(n);
@@ -286,10 +329,12 @@ fn build_obvhs_stages(
         out: stages,
         t: Instant::now(),
     };
+    use rayon::prelude::*;
     let (boxes, groups) = distinct_boxes(tris);
+    // serial: with a NaN coordinate the union's result depends on the order
     let scene = boxes.iter().fold(Aabb::EMPTY, |s, b| s.union(b));
     let aabbs: Vec<obvhs::aabb::Aabb> = boxes
-        .iter()
+        .par_iter()
         .map(|b| obvhs::aabb::Aabb::new(b.min.into(), b.max.into()))
         .collect();
     let indices: Vec<u32> = (0..aabbs.len() as u32).collect();
@@ -1016,6 +1061,54 @@ mod tests {
                         == bytemuck::cast_slice::<_, u8>(&par.nodes)
                 );
             }
+        }
+    }
+
+    /// The parallel grouping of repeated boxes gives the serial split's groups, in the
+    /// same order (UV sphere: a quad's two triangles often share a box; plus coincident
+    /// triangles).
+    #[test]
+    fn parallel_box_groups_equal_serial_ones() {
+        let sphere = uv_sphere(Vec3::ZERO, 1.0, 40, 60, Quads::Abd);
+        let mut pos: Vec<[f32; 3]> = (0..sphere.len())
+            .flat_map(|i| sphere.verts(i).map(|v| v.to_array()))
+            .collect();
+        let mut idx: Vec<[u32; 3]> = (0..sphere.len() as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect();
+        let base = pos.len() as u32;
+        pos.extend([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]);
+        idx.extend(std::iter::repeat_n([base, base + 1, base + 2], 50));
+        // an axis-aligned grid: both triangles of a quad have the quad's box
+        let g = pos.len() as u32;
+        for j in 0..=30 {
+            for i in 0..=30 {
+                pos.push([i as f32 * 0.1, j as f32 * 0.1, 2.0]);
+            }
+        }
+        for j in 0..30 {
+            for i in 0..30 {
+                let a = g + j * 31 + i;
+                idx.push([a, a + 1, a + 32]);
+                idx.push([a, a + 32, a + 31]);
+            }
+        }
+        let tris = Triangles::from_indexed(&pos, &idx);
+        let (distinct, groups) = distinct_boxes(&tris);
+        let groups = groups.expect("this mesh repeats boxes");
+        let boxes: Vec<Aabb> = (0..tris.len()).map(|i| tris.bounds_of(i)).collect();
+        let (d2, g2) = serial_groups(&boxes, &hashed_order(&boxes), box_key);
+        let g2 = g2.unwrap();
+        assert!(
+            distinct.len() <= tris.len() - 49 - 900,
+            "{} distinct",
+            distinct.len()
+        );
+        assert_eq!(groups.start, g2.start);
+        assert_eq!(groups.ids, g2.ids);
+        assert_eq!(distinct.len(), d2.len());
+        for (a, b) in distinct.iter().zip(&d2) {
+            assert_eq!(box_key(a), box_key(b));
         }
     }
 
