@@ -7,7 +7,9 @@
 //!     [--size 1920x1080] [--workloads primary,diffuse] [--kinds bvh8,bvh4]
 //!     [--chunk 4096] [--passes 3] [--threads 1]
 //!
-//! `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
+//! `embree-robust-packet8` is Embree's packet API (`rtcIntersect8`) on the same rays, 8
+//! consecutive rays a call (8 pixels of a row for primary rays; the same hits as
+//! `rtcIntersect1`, tested in `render::embree`). `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
 //! Each method's figure is the sum over chunks of its per-chunk median over the passes.
 
 use accel::intersect::Isect;
@@ -82,8 +84,11 @@ fn main() -> Result<()> {
         for &wl in &workloads {
             let rays = workload::generate(&scene, &cam, wl, 1592590355)?;
             let rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
-            // method 0: Embree; then each structure with Möller–Trumbore
-            let n_methods = 1 + structures.len();
+            // method 0: Embree rtcIntersect1; 1: Embree rtcIntersect8 over 8 consecutive
+            // rays (8 pixels of a row, for primary rays); then each structure with
+            // Möller–Trumbore
+            const SINGLE_REFS: usize = 2;
+            let n_methods = SINGLE_REFS + structures.len();
             let mut secs = vec![0.0f64; n_methods];
             let mut hits = vec![0usize; n_methods];
             let mut samples = vec![0.0f64; passes];
@@ -92,12 +97,22 @@ fn main() -> Result<()> {
                     let mut h = 0;
                     for s in samples.iter_mut() {
                         let trace = |rays: &[accel::Ray]| -> usize {
+                            if m == 1 {
+                                let mut out = [accel::Hit::NONE; 8];
+                                return rays
+                                    .chunks(8)
+                                    .map(|c| {
+                                        embree.intersect8(c, &mut out);
+                                        out[..c.len()].iter().filter(|h| h.is_hit()).count()
+                                    })
+                                    .sum();
+                            }
                             rays.iter()
                                 .map(|r| {
                                     let hit = if m == 0 {
                                         embree.intersect(r)
                                     } else {
-                                        structures[m - 1].intersect_with(
+                                        structures[m - SINGLE_REFS].intersect_with(
                                             &tris,
                                             r,
                                             Isect::MollerTrumbore,
@@ -122,10 +137,10 @@ fn main() -> Result<()> {
                 }
             }
             for m in 0..n_methods {
-                let label = if m == 0 {
-                    "embree-robust".to_string()
-                } else {
-                    kinds[m - 1].name().to_string()
+                let label = match m {
+                    0 => "embree-robust".to_string(),
+                    1 => "embree-robust-packet8".to_string(),
+                    _ => kinds[m - SINGLE_REFS].name().to_string(),
                 };
                 let mrays = rays.len() as f64 / secs[m] / 1e6;
                 println!(

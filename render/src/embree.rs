@@ -30,6 +30,42 @@ struct RayHit {
 #[repr(C, align(16))]
 struct Ray16(sys::RTCRay);
 
+/// Embree's `RTCRayHit8` (rtcore_ray.h), which `embree4-sys` 0.0.10 does not bind: eight
+/// rays SoA, 32-byte aligned, then the hit with Embree 4.4's `instPrimID` and spare room
+/// after it (as for [`RayHit`]).
+#[repr(C, align(32))]
+struct RayHit8 {
+    org: [[f32; 8]; 3],
+    tnear: [f32; 8],
+    dir: [[f32; 8]; 3],
+    time: [f32; 8],
+    tfar: [f32; 8],
+    mask: [u32; 8],
+    id: [u32; 8],
+    flags: [u32; 8],
+    ng: [[f32; 8]; 3],
+    u: [f32; 8],
+    v: [f32; 8],
+    prim_id: [u32; 8],
+    geom_id: [u32; 8],
+    inst_id: [u32; 8],
+    inst_prim_id: [u32; 8],
+    _spare: [u32; 16],
+}
+
+/// The lanes of a packet call (`-1` valid, `0` not), 32-byte aligned as Embree wants.
+#[repr(C, align(32))]
+struct Valid8([i32; 8]);
+
+extern "C" {
+    fn rtcIntersect8(
+        valid: *const i32,
+        scene: sys::RTCScene,
+        rayhit: *mut RayHit8,
+        args: *mut sys::RTCIntersectArguments,
+    );
+}
+
 /// A committed Embree scene, ready for rays.
 pub struct EmbreeScene {
     device: sys::RTCDevice,
@@ -182,6 +218,56 @@ impl EmbreeScene {
         }
     }
 
+    /// Closest hits of up to 8 rays in one packet call (`rtcIntersect8`, Embree's
+    /// packet API; the same scene and flags as [`EmbreeScene::intersect`]). `out[i]` is
+    /// ray `i`'s hit; lanes past `rays.len()` are left alone.
+    pub fn intersect8(&self, rays: &[accel::Ray], out: &mut [accel::Hit]) {
+        assert!(rays.len() <= 8 && out.len() >= rays.len());
+        let mut p = RayHit8 {
+            org: [[0.0; 8]; 3],
+            tnear: [0.0; 8],
+            dir: [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 8], [1.0; 8]],
+            time: [0.0; 8],
+            tfar: [0.0; 8],
+            mask: [u32::MAX; 8],
+            id: [0; 8],
+            flags: [0; 8],
+            ng: [[0.0; 8]; 3],
+            u: [0.0; 8],
+            v: [0.0; 8],
+            prim_id: [sys::RTC_INVALID_GEOMETRY_ID; 8],
+            geom_id: [sys::RTC_INVALID_GEOMETRY_ID; 8],
+            inst_id: [sys::RTC_INVALID_GEOMETRY_ID; 8],
+            inst_prim_id: [sys::RTC_INVALID_GEOMETRY_ID; 8],
+            _spare: [0; 16],
+        };
+        let mut valid = Valid8([0; 8]);
+        for (i, r) in rays.iter().enumerate() {
+            for k in 0..3 {
+                p.org[k][i] = r.origin[k];
+                p.dir[k][i] = r.dir[k];
+            }
+            p.tnear[i] = r.t_min;
+            p.tfar[i] = r.t_max;
+            valid.0[i] = -1;
+        }
+        // SAFETY: both structs are 32-byte aligned and laid out as Embree 4.4 reads
+        // them (with spare room); the scene is committed.
+        unsafe { rtcIntersect8(valid.0.as_ptr(), self.scene, &mut p, null_mut()) };
+        for i in 0..rays.len() {
+            out[i] = if p.geom_id[i] != sys::RTC_INVALID_GEOMETRY_ID {
+                accel::Hit {
+                    t: p.tfar[i],
+                    u: p.u[i],
+                    v: p.v[i],
+                    prim: p.prim_id[i],
+                }
+            } else {
+                accel::Hit::NONE
+            };
+        }
+    }
+
     /// Whether anything lies in the ray's range (`rtcOccluded1`, which sets `tfar` to
     /// `-inf` when it finds a hit).
     #[inline]
@@ -225,6 +311,50 @@ impl EmbreeScene {
                     .collect();
                 Traced::Any(Occlusion::from_bools(bits))
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rays::RayBuffer;
+
+    /// `rtcIntersect8` returns `rtcIntersect1`'s hits bit for bit, on camera rays (8
+    /// consecutive pixels a packet, the last packet partial) and on rays with a finite
+    /// range.
+    #[test]
+    fn packet_call_equals_single_rays() {
+        for name in ["sphere:2000", "knot:3000", "cornell"] {
+            let scene = crate::load_scene(name, None).unwrap();
+            let es = EmbreeScene::new(&scene, true).unwrap();
+            let cam = crate::camera_for(&scene, crate::View::Base, 61, 37);
+            let mut rays: Vec<accel::Ray> = RayBuffer::primary(&cam)
+                .rays
+                .iter()
+                .map(|e| e.ray())
+                .collect();
+            for (i, r) in rays.iter_mut().enumerate() {
+                if i % 3 == 0 {
+                    r.t_max = 1.5;
+                    r.t_min = 0.1;
+                }
+            }
+            let mut hits = 0;
+            let mut out = [accel::Hit::NONE; 8];
+            for c in rays.chunks(8) {
+                es.intersect8(c, &mut out);
+                for (r, h) in c.iter().zip(&out) {
+                    let one = es.intersect(r);
+                    assert_eq!(
+                        (h.prim, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()),
+                        (one.prim, one.t.to_bits(), one.u.to_bits(), one.v.to_bits()),
+                        "{name} {r:?}"
+                    );
+                    hits += one.is_hit() as usize;
+                }
+            }
+            assert!(hits > 100, "{name}: only {hits} hits");
         }
     }
 }
