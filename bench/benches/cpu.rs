@@ -1,6 +1,7 @@
 //! criterion benches of the CPU kernels: structure build, and single-threaded traversal
-//! of one frame of primary rays per structure with Embree on the same rays, so rays/s
-//! read as a ratio to Embree from one run. Scene: the dragon when the assets folder is
+//! of one frame of primary rays per structure with Embree on the same rays (`rtcIntersect1`,
+//! and the packet API `rtcIntersect8` as a second reference), so rays/s read as a ratio to
+//! Embree from one run. Scene: the dragon when the assets folder is
 //! found, else the built-in sphere:100000.
 //!
 //!   cargo bench -p bench --bench cpu -- --warm-up-time 1 --measurement-time 3
@@ -91,6 +92,23 @@ fn traversal(c: &mut Criterion) {
             })
         });
     }
+    // Embree's packet API on the same rays, 8 consecutive rays (8 pixels of a row) a call
+    let e = render::embree::EmbreeScene::new(&s, true).unwrap();
+    g.bench_with_input(
+        BenchmarkId::from_parameter("embree-robust-packet8"),
+        &rays,
+        |b, rays| {
+            let mut out = [accel::Hit::NONE; 8];
+            b.iter(|| {
+                let mut hits = 0u32;
+                for c in rays.chunks(8) {
+                    e.intersect8(c, &mut out);
+                    hits += out[..c.len()].iter().filter(|h| h.is_hit()).count() as u32;
+                }
+                black_box(hits)
+            })
+        },
+    );
     g.finish();
 }
 
