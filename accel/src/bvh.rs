@@ -631,7 +631,7 @@ impl Bvh {
         let mut best = Hit::start(ray);
         let mut stack = [(0u32, 0.0f32); STACK_SIZE];
         traverse_ordered(
-            self,
+            &self.tree,
             &mut stack,
             &mut best,
             |n: &Node, t_max| ray_box(ray, n.bmin(), n.bmax(), t_max),
@@ -649,12 +649,13 @@ impl Bvh {
     }
 }
 
-/// The flat tree as [`traverse_ordered`] sees it: INTERNAL nodes have two children.
-impl BinaryNodes for Bvh {
+/// A flat BVH (INTERNAL and LEAF nodes: `bvh`'s tree, the LBVH's) as
+/// [`traverse_ordered`] sees it: INTERNAL nodes have two children.
+impl BinaryNodes for FlatTree {
     type Node = Node;
     #[inline(always)]
     fn nodes(&self) -> &[Node] {
-        &self.tree.nodes
+        &self.nodes
     }
     #[inline(always)]
     fn node(n: &Node) -> BinaryNode {

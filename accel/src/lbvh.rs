@@ -56,8 +56,10 @@
 //! `-0.0 == +0.0` and is otherwise bit for bit.
 
 use crate::geom::{Aabb, Triangles};
-use crate::intersect::{pop_limit, prune_t, ray_box, Hit, MollerTrumbore, Ray, TriangleTest};
+use crate::intersect::{ray_box, Hit, MollerTrumbore, Ray, TriangleTest};
 use crate::layout::{FlatTree, Node, NodeKind};
+use crate::traverse::traverse_ordered;
+use std::ops::ControlFlow;
 
 /// Bit 31 of a child reference in [`Lbvh::children`]: the child is a leaf.
 pub const LEAF_BIT: u32 = 1 << 31;
@@ -378,68 +380,25 @@ pub fn build_with(tris: &Triangles, order_kind: Order) -> Lbvh {
 }
 
 /// Closest hit over a flat BVH of two-child nodes (the LBVH's, or any `bvh` tree):
-/// the traversal of `accel::bvh::Bvh::trace_flat` (nearer child first, conservative
+/// [`traverse_ordered`], as `accel::bvh::Bvh::trace_flat` runs it (nearer child first, conservative
 /// pruning), so the result is brute force's. For `bench build`'s trace rate.
 pub fn intersect(tree: &FlatTree, tris: &Triangles, ray: &Ray) -> Hit {
     let test = MollerTrumbore::for_ray(ray);
-    let nodes = &tree.nodes;
     let mut best = Hit::start(ray);
-    let Some(root) = nodes.first() else {
-        return Hit::NONE;
-    };
-    if ray_box(ray, root.bmin(), root.bmax(), prune_t(best.t)).is_none() {
-        return Hit::NONE;
-    }
     let mut stack = [(0u32, 0.0f32); MAX_DEPTH as usize + 1];
-    let mut sp = 0usize;
-    let mut cur = 0usize;
-    loop {
-        let n = &nodes[cur];
-        let first = n.first as usize;
-        if n.kind() == NodeKind::Internal {
-            let (a, b) = (&nodes[first], &nodes[first + 1]);
-            let ta = ray_box(ray, a.bmin(), a.bmax(), prune_t(best.t));
-            let tb = ray_box(ray, b.bmin(), b.bmax(), prune_t(best.t));
-            match (ta, tb) {
-                (Some(x), Some(y)) => {
-                    let (near, far, t_far) = if x <= y {
-                        (first, first + 1, y)
-                    } else {
-                        (first + 1, first, x)
-                    };
-                    stack[sp] = (far as u32, t_far);
-                    sp += 1;
-                    cur = near;
-                    continue;
-                }
-                (Some(_), None) => {
-                    cur = first;
-                    continue;
-                }
-                (None, Some(_)) => {
-                    cur = first + 1;
-                    continue;
-                }
-                (None, None) => {}
+    traverse_ordered(
+        tree,
+        &mut stack,
+        &mut best,
+        |n: &Node, t_max| ray_box(ray, n.bmin(), n.bmax(), t_max),
+        |slots, best| {
+            for &id in &tree.prims[slots] {
+                test.test(tris, id, ray, best);
             }
-        } else {
-            for &id in &tree.prims[first..first + n.count() as usize] {
-                test.test(tris, id, ray, &mut best);
-            }
-        }
-        let limit = pop_limit(best.t);
-        loop {
-            if sp == 0 {
-                return best.or_none();
-            }
-            sp -= 1;
-            let (node, entry) = stack[sp];
-            if entry <= limit {
-                cur = node as usize;
-                break;
-            }
-        }
-    }
+            ControlFlow::Continue(())
+        },
+    );
+    best.or_none()
 }
 
 /// Node `a` and node `b` are the same bits, with `-0.0` taken equal to `+0.0`.

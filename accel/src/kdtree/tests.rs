@@ -383,10 +383,11 @@ fn mesh_100k_build_and_rays() {
     assert!(hits > 100);
 }
 
-/// `cargo test -p accel --release kdtree::tests::mesh_1m -- --ignored --nocapture`
+/// Builds at 10^6 triangles (a UV sphere and a soup) stay within the bounds
+/// `build_checked` asserts and agree with brute force on random rays (about 14 s in
+/// release on 2 cores); `--nocapture` prints the build statistics.
 #[test]
-#[ignore]
-fn mesh_1m_build_time() {
+fn mesh_1m_build_and_rays() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for tris in [
         uv_sphere(Vec3::ZERO, 1.0, 708, 708, Quads::AbcNoPoles),

@@ -118,7 +118,8 @@ pub unsafe fn trace8<T: PacketTest, const ANY: bool>(tree: &WideTree<L8>, ray: &
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::wide_bvh::lanes::tests::{random_children, random_ray};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
     #[target_feature(enable = "avx")]
@@ -142,59 +143,21 @@ mod tests {
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let grid = |rng: &mut ChaCha8Rng| (rng.gen_range(-8i32..8) as f32) * 0.25;
         let mut accepted = 0;
         for _ in 0..50_000 {
-            let mut c = [[[0.0f32; 8]; 3]; 2];
-            for i in 0..8 {
-                for k in 0..3 {
-                    let (a, b) = (grid(&mut rng), grid(&mut rng));
-                    c[0][k][i] = a.min(b);
-                    c[1][k][i] = a.max(b);
-                    if rng.gen_bool(0.01) {
-                        c[rng.gen_range(0..2)][k][i] = f32::NAN;
-                    }
-                }
-                if rng.gen_bool(0.05) {
-                    for k in 0..3 {
-                        c[0][k][i] = f32::NEG_INFINITY;
-                        c[1][k][i] = f32::INFINITY;
-                    }
-                }
-            }
-            let mut o = glam::Vec3::new(grid(&mut rng), grid(&mut rng), grid(&mut rng));
-            let mut d = glam::Vec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+            let (lo, hi) = random_children(&mut rng, 8, true);
+            let (ray, t_max) = random_ray(&mut rng);
+            let col =
+                |v: &[[f32; 3]], k: usize| f32x8::from_array(std::array::from_fn(|i| v[i][k]));
+            let (lo, hi) = (
+                [0, 1, 2].map(|k| col(&lo, k)),
+                [0, 1, 2].map(|k| col(&hi, k)),
             );
-            for k in 0..3 {
-                if rng.gen_bool(0.3) {
-                    d[k] = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
-                } else if rng.gen_bool(0.05) {
-                    // subnormal: `1/dir` is infinite, the `Either` axis without a zero
-                    d[k] = if rng.gen_bool(0.5) { 1e-40 } else { -1e-40 };
-                }
-                if o[k] == 0.0 && rng.gen_bool(0.5) {
-                    o[k] = -0.0;
-                }
-            }
-            if rng.gen_bool(0.02) {
-                o.y = f32::NEG_INFINITY;
-            }
-            let ray = Ray::new(o, d);
-            let t_max = if rng.gen_bool(0.5) {
-                f32::INFINITY
-            } else {
-                rng.gen_range(0.0..3.0)
-            };
-            let lo = c[0].map(f32x8::from_array);
-            let hi = c[1].map(f32x8::from_array);
             let r = L8::splat_ray(&ray);
             let want = L8::hit(&r, &ray, &lo, &hi, t_max);
             // SAFETY: AVX checked above.
             let got = unsafe { hit_avx(&r, &ray, &lo, &hi, t_max) };
-            assert_eq!(got.0, want.0, "mask, {ray:?} t_max {t_max} {c:?}");
+            assert_eq!(got.0, want.0, "mask, {ray:?} t_max {t_max} {lo:?} {hi:?}");
             for i in 0..8 {
                 if want.0 >> i & 1 == 1 {
                     assert_eq!(

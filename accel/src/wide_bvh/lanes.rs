@@ -250,65 +250,90 @@ fn scalar_hit<const N: usize, F>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Random child boxes on a quarter grid (`lo`, `hi` per child): signed zeros on
+    /// either plane (the octant form's zero case), 5% infinite boxes, and with `nan` a
+    /// NaN coordinate in 1% of them.
+    pub(in crate::wide_bvh) fn random_children(
+        rng: &mut ChaCha8Rng,
+        n: usize,
+        nan: bool,
+    ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+        let grid = |rng: &mut ChaCha8Rng| (rng.gen_range(-8i32..8) as f32) * 0.25;
+        let mut lo = vec![[0.0f32; 3]; n];
+        let mut hi = vec![[0.0f32; 3]; n];
+        for i in 0..n {
+            for k in 0..3 {
+                let (a, b) = (grid(rng), grid(rng));
+                lo[i][k] = a.min(b);
+                hi[i][k] = a.max(b);
+                if lo[i][k] == 0.0 && rng.gen_bool(0.5) {
+                    lo[i][k] = -0.0;
+                }
+                if hi[i][k] == 0.0 && rng.gen_bool(0.5) {
+                    hi[i][k] = -0.0;
+                }
+                if nan && rng.gen_bool(0.01) {
+                    if rng.gen_bool(0.5) {
+                        lo[i][k] = f32::NAN;
+                    } else {
+                        hi[i][k] = f32::NAN;
+                    }
+                }
+            }
+            if rng.gen_bool(0.05) {
+                lo[i] = [f32::NEG_INFINITY; 3];
+                hi[i] = [f32::INFINITY; 3];
+            }
+        }
+        (lo, hi)
+    }
+
+    /// A random ray from the grid and its `t_max`: zero direction components of either
+    /// sign (30%), subnormal ones (`1/dir` infinite without a zero), signed-zero
+    /// origins, 2% non-finite origins, half the rays with a finite `t_max`.
+    pub(in crate::wide_bvh) fn random_ray(rng: &mut ChaCha8Rng) -> (Ray, f32) {
+        let grid = |rng: &mut ChaCha8Rng| (rng.gen_range(-8i32..8) as f32) * 0.25;
+        let mut o = Vec3::new(grid(rng), grid(rng), grid(rng));
+        let mut d = Vec3::new(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        );
+        for k in 0..3 {
+            if rng.gen_bool(0.3) {
+                d[k] = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
+            } else if rng.gen_bool(0.05) {
+                d[k] = if rng.gen_bool(0.5) { 1e-40 } else { -1e-40 };
+            }
+            if o[k] == 0.0 && rng.gen_bool(0.5) {
+                o[k] = -0.0;
+            }
+        }
+        if rng.gen_bool(0.02) {
+            o.x = f32::INFINITY;
+        }
+        let t_max = if rng.gen_bool(0.5) {
+            f32::INFINITY
+        } else {
+            rng.gen_range(0.0..3.0)
+        };
+        (Ray::new(o, d), t_max)
+    }
 
     /// Lane results equal the scalar `ray_box` on random boxes and rays, including zero
     /// direction components with the origin on a box plane, degenerate (flat) boxes,
     /// infinite boxes and finite `t_max`.
     fn lanes_equal_scalar<L: Lanes>() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let grid = |rng: &mut ChaCha8Rng| (rng.gen_range(-8i32..8) as f32) * 0.25;
         let mut accepted = 0;
         for _ in 0..20_000 {
-            let mut lo = vec![[0.0f32; 3]; L::N];
-            let mut hi = vec![[0.0f32; 3]; L::N];
-            for i in 0..L::N {
-                for k in 0..3 {
-                    let (a, b) = (grid(&mut rng), grid(&mut rng));
-                    lo[i][k] = a.min(b);
-                    hi[i][k] = a.max(b);
-                    // signed zeros on either plane (the octant form's zero case)
-                    if lo[i][k] == 0.0 && rng.gen_bool(0.5) {
-                        lo[i][k] = -0.0;
-                    }
-                    if hi[i][k] == 0.0 && rng.gen_bool(0.5) {
-                        hi[i][k] = -0.0;
-                    }
-                }
-                if rng.gen_bool(0.05) {
-                    lo[i] = [f32::NEG_INFINITY; 3];
-                    hi[i] = [f32::INFINITY; 3];
-                }
-            }
-            let mut o = Vec3::new(grid(&mut rng), grid(&mut rng), grid(&mut rng));
-            let mut d = Vec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-            );
-            for k in 0..3 {
-                if rng.gen_bool(0.3) {
-                    d[k] = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
-                } else if rng.gen_bool(0.05) {
-                    // subnormal: `1/dir` is infinite, the `Either` axis without a zero
-                    d[k] = if rng.gen_bool(0.5) { 1e-40 } else { -1e-40 };
-                }
-                if o[k] == 0.0 && rng.gen_bool(0.5) {
-                    o[k] = -0.0;
-                }
-            }
-            if rng.gen_bool(0.02) {
-                o.x = f32::INFINITY;
-            }
-            let ray = Ray::new(o, d);
-            let t_max = if rng.gen_bool(0.5) {
-                f32::INFINITY
-            } else {
-                rng.gen_range(0.0..3.0)
-            };
+            let (lo, hi) = random_children(&mut rng, L::N, false);
+            let (ray, t_max) = random_ray(&mut rng);
             let col = |v: &[[f32; 3]], k: usize| {
                 L::pack(&v.iter().map(|p| p[k]).collect::<Vec<_>>(), 0.0)
             };

@@ -573,26 +573,38 @@ impl GpuCastRenderer {
     /// `timed` and the adapter can), the timestamp resolve.
     fn encode(&self, timed: bool) -> wgpu::CommandBuffer {
         let f = self.frame.as_ref().expect("prepare_frame first");
+        self.encode_pass("gpu-cast", timed, |pass| {
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &f.bind_group, &[]);
+            let (wx, wy) = self.opts.workgroup;
+            pass.dispatch_workgroups(f.width.div_ceil(wx), f.height.div_ceil(wy), 1);
+        })
+    }
+
+    /// The commands every cast submits: clear the counters, one compute pass that
+    /// `dispatch` fills (timestamped when `timed` and the adapter can), the timestamp
+    /// resolve. Shared by the camera frame and the ray buffers (`cast/rays.rs`).
+    fn encode_pass(
+        &self,
+        label: &str,
+        timed: bool,
+        dispatch: impl FnOnce(&mut wgpu::ComputePass<'_>),
+    ) -> wgpu::CommandBuffer {
         let mut enc = self
             .ctx
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("gpu-cast"),
-            });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
         enc.clear_buffer(&self.counters, 0, None);
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("gpu-cast"),
+                label: Some(label),
                 timestamp_writes: if timed {
                     self.timer.compute_writes(0)
                 } else {
                     None
                 },
             });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &f.bind_group, &[]);
-            let (wx, wy) = self.opts.workgroup;
-            pass.dispatch_workgroups(f.width.div_ceil(wx), f.height.div_ceil(wy), 1);
+            dispatch(&mut pass);
         }
         if timed {
             self.timer.resolve(&mut enc);

@@ -214,22 +214,7 @@ impl GpuCastRenderer {
         let pipeline = self.rays.pipelines[slot(query)]
             .as_ref()
             .expect("upload_rays builds the pipeline");
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("gpu-cast rays"),
-            });
-        enc.clear_buffer(&self.counters, 0, None);
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("gpu-cast rays"),
-                timestamp_writes: if timed {
-                    self.timer.compute_writes(0)
-                } else {
-                    None
-                },
-            });
+        self.encode_pass("gpu-cast rays", timed, |pass| {
             pass.set_pipeline(pipeline);
             let max = self.ctx.limits.max_compute_workgroups_per_dimension;
             for c in &self.rays.chunks {
@@ -238,11 +223,7 @@ impl GpuCastRenderer {
                 pass.set_bind_group(0, &c.bind_group, &[]);
                 pass.dispatch_workgroups(gx, groups.div_ceil(gx), 1);
             }
-        }
-        if timed {
-            self.timer.resolve(&mut enc);
-        }
-        enc.finish()
+        })
     }
 
     /// Dispatches per chunk of the last upload (what the tests of the split read).
