@@ -955,13 +955,6 @@ mod tests {
         out
     }
 
-    fn same(a: &Hit, b: &Hit) -> bool {
-        a.prim == b.prim
-            && a.t.to_bits() == b.t.to_bits()
-            && a.u.to_bits() == b.u.to_bits()
-            && a.v.to_bits() == b.v.to_bits()
-    }
-
     /// obvhs's own boxes (used as they are by the `bvh-obvhs` row): every child box
     /// inside its parent's, every leaf box containing its triangles' boxes.
     fn obvhs_boxes_nest(t: &ObvhsTree, tris: &Triangles) {
@@ -1029,12 +1022,12 @@ mod tests {
             let want = intersect_all(tris, ray);
             let got = bvh.intersect(tris, ray);
             assert!(
-                same(&got, &want),
+                Hit::same_bits(&got, &want),
                 "bvh ray {k} {ray:?}: {got:?} != brute {want:?}"
             );
             let got = ob.intersect(tris, ray);
             assert!(
-                same(&got, &want),
+                Hit::same_bits(&got, &want),
                 "bvh-obvhs ray {k} {ray:?}: {got:?} != brute {want:?}"
             );
             hits += want.is_hit() as usize;
@@ -1152,7 +1145,10 @@ mod tests {
             assert_eq!(a.kind(), kind);
             assert_eq!(a.flat().is_some(), kind.has_flat_layout());
             for ray in rays(&mut rng, &tris, &tris.bounds(), 200) {
-                assert!(same(&a.intersect(&tris, &ray), &intersect_all(&tris, &ray)));
+                assert!(Hit::same_bits(
+                    &a.intersect(&tris, &ray),
+                    &intersect_all(&tris, &ray)
+                ));
             }
         }
         assert!(hits > 1000, "too few hits ({hits}) to be a meaningful test");
@@ -1305,7 +1301,10 @@ mod tests {
         let ray = Ray::new(Vec3::new(0.0, 0.25, -1.0), Vec3::Z);
         let want = intersect_all(&tris, &ray);
         assert!(want.is_hit());
-        assert!(same(&Bvh::build(&tris).intersect(&tris, &ray), &want));
+        assert!(Hit::same_bits(
+            &Bvh::build(&tris).intersect(&tris, &ray),
+            &want
+        ));
         assert!(
             !BvhObvhs::build(&tris).intersect(&tris, &ray).is_hit(),
             "obvhs now handles this case: update the doc above"
@@ -1328,7 +1327,10 @@ mod tests {
             let d = Vec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
             let ray = Ray::new(o, d);
             let want = intersect_all(&tris, &ray);
-            assert!(same(&bvh.intersect(&tris, &ray), &want), "{ray:?}");
+            assert!(
+                Hit::same_bits(&bvh.intersect(&tris, &ray), &want),
+                "{ray:?}"
+            );
         }
         let s = bvh.stats();
         println!(

@@ -253,13 +253,6 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn same(a: &Hit, b: &Hit) -> bool {
-        a.prim == b.prim
-            && a.t.to_bits() == b.t.to_bits()
-            && a.u.to_bits() == b.u.to_bits()
-            && a.v.to_bits() == b.v.to_bits()
-    }
-
     /// A soup of random triangles, some coincident (ties) and some slivers.
     fn soup(rng: &mut ChaCha8Rng, n: usize) -> Triangles {
         let mut v = Vec::new();
@@ -310,13 +303,16 @@ mod tests {
             let ray = Ray::new(o, d);
             let want = brute_f64(&tris, &ray);
             let got = bvh.intersect(&tris, &ray);
-            assert!(same(&got, &want), "ray {k} {ray:?}: {got:?} != {want:?}");
+            assert!(
+                Hit::same_bits(&got, &want),
+                "ray {k} {ray:?}: {got:?} != {want:?}"
+            );
             hits += want.is_hit() as usize;
             let (t0, t1) = (rng.gen_range(0.0..3.0), rng.gen_range(3.0..12.0));
             let want = brute_f64_in(&tris, &ray, t0, t1);
             let got = bvh.intersect_in(&tris, &ray, t0, t1);
             assert!(
-                same(&got, &want),
+                Hit::same_bits(&got, &want),
                 "ray {k} in ({t0}, {t1}): {got:?} != {want:?}"
             );
             assert_eq!(

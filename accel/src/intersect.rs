@@ -77,6 +77,14 @@ impl Hit {
             ..Hit::NONE
         }
     }
+    /// The same hit to the bit: triangle, and `t`, `u`, `v` bit for bit (what the
+    /// structures promise against brute force).
+    pub fn same_bits(&self, o: &Hit) -> bool {
+        self.prim == o.prim
+            && self.t.to_bits() == o.t.to_bits()
+            && self.u.to_bits() == o.u.to_bits()
+            && self.v.to_bits() == o.v.to_bits()
+    }
     /// `self` when it is a hit, else [`Hit::NONE`] (whatever `t` the search ended at).
     #[inline(always)]
     pub fn or_none(self) -> Hit {

@@ -63,13 +63,6 @@ fn bvh_f64_equals_brute_f64_on_real_models() {
     }
 }
 
-fn same(a: &Hit, b: &Hit) -> bool {
-    a.prim == b.prim
-        && a.t.to_bits() == b.t.to_bits()
-        && a.u.to_bits() == b.u.to_bits()
-        && a.v.to_bits() == b.v.to_bits()
-}
-
 /// Random origins in the scene's bounds (slightly enlarged) and random directions,
 /// a fifth of them with a zero component; compared ray by ray.
 #[test]
@@ -101,7 +94,7 @@ fn bvh_f64_equals_brute_f64_on_random_rays() {
             let want = brute_f64(&tris, &ray);
             let got = bvh.intersect(&tris, &ray);
             assert!(
-                same(&got, &want),
+                Hit::same_bits(&got, &want),
                 "{} ray {k} {ray:?}: bvh-f64 {got:?} != brute-f64 {want:?}",
                 scene.name
             );

@@ -160,13 +160,6 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn same(a: &Hit, b: &Hit) -> bool {
-        a.prim == b.prim
-            && a.t.to_bits() == b.t.to_bits()
-            && a.u.to_bits() == b.u.to_bits()
-            && a.v.to_bits() == b.v.to_bits()
-    }
-
     /// A jittered grid of quads (shared edges and vertices, exact zeros in the
     /// watertight edge functions for axis-aligned rays) plus a random soup.
     fn scene(rng: &mut ChaCha8Rng, offset: f32) -> Triangles {
@@ -229,13 +222,13 @@ mod tests {
             let want = intersect_all_with::<MollerTrumbore>(tris, &ray);
             let got = w.intersect_ray(&ray, Isect::MollerTrumbore);
             assert!(
-                same(&got, &want),
+                Hit::same_bits(&got, &want),
                 "MT ray {k} {ray:?}: {got:?} != brute {want:?}"
             );
             let want_wt = intersect_all_with::<Watertight>(tris, &ray);
             let got = w.intersect_ray(&ray, Isect::Watertight);
             assert!(
-                same(&got, &want_wt),
+                Hit::same_bits(&got, &want_wt),
                 "WT ray {k} {ray:?}: {got:?} != brute {want_wt:?}"
             );
             hits += want.is_hit() as usize;
@@ -276,7 +269,7 @@ mod tests {
                     Isect::MollerTrumbore => intersect_all_with::<MollerTrumbore>(&tris, &ray),
                     Isect::Watertight => intersect_all_with::<Watertight>(&tris, &ray),
                 };
-                assert!(same(&w.intersect_ray(&ray, isect), &want));
+                assert!(Hit::same_bits(&w.intersect_ray(&ray, isect), &want));
             }
         }
     }
