@@ -35,7 +35,7 @@ for v in avx avx16; do
   t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
   timeout -k 5 20 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
-    --kinds bvh8,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
+    --kinds bvh8,bvh8-packet,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
 done
 for n in 1000000:15 10000000:35; do s=${n#*:}; n=${n%:*}

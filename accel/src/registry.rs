@@ -16,6 +16,7 @@ pub fn build(kind: StructureKind, tris: &Triangles) -> Box<dyn Accel> {
         StructureKind::KdTree => Box::new(crate::kdtree::KdTree::build(tris)),
         StructureKind::Bvh4 => Box::new(crate::wide_bvh::Bvh4::build(tris)),
         StructureKind::Bvh8 => Box::new(crate::wide_bvh::Bvh8::build(tris)),
+        StructureKind::Bvh8Packet => Box::new(crate::wide_bvh::Bvh8Packet::build(tris)),
         StructureKind::Cwbvh => Box::new(crate::cwbvh::Cwbvh::build(tris)),
     }
 }

@@ -18,12 +18,14 @@ pub enum StructureKind {
     Bvh4,
     /// The same with 8-wide nodes.
     Bvh8,
+    /// The `bvh8` tree traversed by packets of 64 rays (`wide_bvh::ray_packets`).
+    Bvh8Packet,
     /// The compressed 8-wide BVH of Ylitie et al. 2017 (`cwbvh`), its own GPU layout.
     Cwbvh,
 }
 
 impl StructureKind {
-    pub const ALL: [StructureKind; 9] = [
+    pub const ALL: [StructureKind; 10] = [
         StructureKind::Brute,
         StructureKind::OctreeSeed,
         StructureKind::Octree,
@@ -32,6 +34,7 @@ impl StructureKind {
         StructureKind::BvhObvhs,
         StructureKind::Bvh4,
         StructureKind::Bvh8,
+        StructureKind::Bvh8Packet,
         StructureKind::Cwbvh,
     ];
     pub fn name(&self) -> &'static str {
@@ -44,6 +47,7 @@ impl StructureKind {
             StructureKind::BvhObvhs => "bvh-obvhs",
             StructureKind::Bvh4 => "bvh4",
             StructureKind::Bvh8 => "bvh8",
+            StructureKind::Bvh8Packet => "bvh8-packet",
             StructureKind::Cwbvh => "cwbvh",
         }
     }
@@ -58,6 +62,7 @@ impl StructureKind {
                 | StructureKind::BvhObvhs
                 | StructureKind::Bvh4
                 | StructureKind::Bvh8
+                | StructureKind::Bvh8Packet
                 | StructureKind::Cwbvh
         )
     }
@@ -82,6 +87,26 @@ pub trait Accel: Send + Sync {
         match query {
             Query::Closest => self.intersect_with(tris, ray, isect),
             Query::Any => self.any_hit_with(tris, ray, isect),
+        }
+    }
+    /// Rays the structure traces together in [`Accel::trace_many`] (1: one at a time);
+    /// callers that can group coherent rays (an image tile) hand it that many at once.
+    fn packet_rays(&self) -> usize {
+        1
+    }
+    /// [`Accel::trace`] of every ray of `rays` into `out` (the same length): the same
+    /// hits, ray by ray, whether traced one by one (the default) or in packets.
+    fn trace_many(
+        &self,
+        tris: &Triangles,
+        rays: &[Ray],
+        isect: Isect,
+        query: Query,
+        out: &mut [Hit],
+    ) {
+        assert_eq!(rays.len(), out.len());
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.trace(tris, r, isect, query);
         }
     }
     /// The shared flat layout, where the structure has one.

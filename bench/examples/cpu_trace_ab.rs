@@ -5,7 +5,12 @@
 //!
 //!   cargo run --release -p bench --example cpu_trace_ab -- [--scenes dragon,elephant]
 //!     [--size 1920x1080] [--workloads primary,diffuse] [--kinds bvh8,bvh4]
-//!     [--chunk 4096] [--passes 3] [--threads 1]
+//!     [--chunk 4096] [--passes 3] [--threads 1] [--order tiles|rows]
+//!
+//! `--order tiles` (the default) hands every method the rays of one pixel per ray in 8x8
+//! tile order (row-major within a tile), the order `cpu-cast` renders packet structures
+//! in; `rows` keeps the workload's row order. Structures that trace packets
+//! (`bvh8-packet`) get 64 consecutive rays a call.
 //!
 //! `embree-robust-packet8` is Embree's packet API (`rtcIntersect8`) on the same rays, 8
 //! consecutive rays a call (8 pixels of a row for primary rays; the same hits as
@@ -62,6 +67,11 @@ fn main() -> Result<()> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(1);
+    let tiles = match arg("--order").as_deref() {
+        None | Some("tiles") => true,
+        Some("rows") => false,
+        Some(o) => bail!("--order: {o} is neither tiles nor rows"),
+    };
     if chunk == 0 || passes == 0 || threads == 0 {
         bail!("--chunk, --passes and --threads must be positive");
     }
@@ -83,7 +93,10 @@ fn main() -> Result<()> {
         let structures: Vec<_> = kinds.iter().map(|&k| build(k, &tris)).collect();
         for &wl in &workloads {
             let rays = workload::generate(&scene, &cam, wl, 1592590355)?;
-            let rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
+            let mut rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
+            if tiles && rays.len() == (w * h) as usize {
+                rays = tile_order(w, h).map(|i| rays[i]).collect();
+            }
             // method 0: Embree rtcIntersect1; 1: Embree rtcIntersect8 over 8 consecutive
             // rays (8 pixels of a row, for primary rays); then each structure with
             // Möller–Trumbore
@@ -106,6 +119,13 @@ fn main() -> Result<()> {
                                         out[..c.len()].iter().filter(|h| h.is_hit()).count()
                                     })
                                     .sum();
+                            }
+                            if m >= SINGLE_REFS && structures[m - SINGLE_REFS].packet_rays() > 1 {
+                                let s = &structures[m - SINGLE_REFS];
+                                let mut out = vec![accel::Hit::NONE; rays.len()];
+                                let q = accel::intersect::Query::Closest;
+                                s.trace_many(&tris, rays, Isect::MollerTrumbore, q, &mut out);
+                                return out.iter().filter(|h| h.is_hit()).count();
                             }
                             rays.iter()
                                 .map(|r| {
@@ -156,4 +176,14 @@ fn main() -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Pixel indices (`y * w + x`) in 8x8 tile order, row-major within each tile.
+fn tile_order(w: u32, h: u32) -> impl Iterator<Item = usize> {
+    (0..h.div_ceil(8)).flat_map(move |ty| {
+        (0..w.div_ceil(8)).flat_map(move |tx| {
+            (ty * 8..(ty * 8 + 8).min(h))
+                .flat_map(move |y| (tx * 8..(tx * 8 + 8).min(w)).map(move |x| (y * w + x) as usize))
+        })
+    })
 }

@@ -25,13 +25,55 @@ pub fn cast_rows(cam: &Camera, f: impl Fn(&accel::Ray) -> Hit + Sync) -> HitBuff
     hb
 }
 
+/// Tile side for structures that trace rays in packets: 8x8 pixels, 64 rays.
+pub const TILE: u32 = 8;
+
+/// Renders with a function that traces a tile's rays together (row-major within the
+/// tile, partial tiles at the right and bottom edges), rows of tiles in parallel.
+pub fn cast_tiles(cam: &Camera, f: impl Fn(&[accel::Ray], &mut [Hit]) + Sync) -> HitBuffer {
+    let rg = cam.raygen();
+    let (w, h) = (cam.width, cam.height);
+    let mut hb = HitBuffer::new(w, h);
+    let bands: Vec<Vec<(u32, u32, Hit)>> = (0..h.div_ceil(TILE))
+        .into_par_iter()
+        .map(|ty| {
+            let mut band = Vec::with_capacity((w * TILE) as usize);
+            let (mut rays, mut px, mut hits) = (Vec::new(), Vec::new(), Vec::new());
+            for tx in 0..w.div_ceil(TILE) {
+                rays.clear();
+                px.clear();
+                for y in ty * TILE..((ty + 1) * TILE).min(h) {
+                    for x in tx * TILE..((tx + 1) * TILE).min(w) {
+                        rays.push(rg.ray(x, y));
+                        px.push((x, y));
+                    }
+                }
+                hits.resize(rays.len(), Hit::NONE);
+                f(&rays, &mut hits);
+                band.extend(px.iter().zip(&hits).map(|(&(x, y), &h)| (x, y, h)));
+            }
+            band
+        })
+        .collect();
+    for (x, y, h) in bands.iter().flatten() {
+        hb.set(*y as usize * w as usize + *x as usize, h);
+    }
+    hb
+}
+
 pub fn cast(cam: &Camera, accel: &dyn Accel, tris: &Triangles) -> HitBuffer {
     cast_rows(cam, |r| accel.intersect(tris, r))
 }
 
-/// [`cast`] with the chosen ray/triangle test.
+/// [`cast`] with the chosen ray/triangle test; in tiles of [`TILE`]x[`TILE`] pixels for
+/// a structure that traces packets ([`Accel::packet_rays`]).
 pub fn cast_with(cam: &Camera, accel: &dyn Accel, tris: &Triangles, isect: Isect) -> HitBuffer {
-    cast_rows(cam, |r| accel.intersect_with(tris, r, isect))
+    if accel.packet_rays() > 1 {
+        let q = accel::intersect::Query::Closest;
+        cast_tiles(cam, |rays, out| accel.trace_many(tris, rays, isect, q, out))
+    } else {
+        cast_rows(cam, |r| accel.intersect_with(tris, r, isect))
+    }
 }
 
 /// The f64 brute-force oracle for one ray (closest hit, lower id on equal t); see

@@ -203,6 +203,39 @@ pub fn trace_cpu(
             }
         })
         .collect();
+    traced(query, hits)
+}
+
+/// [`trace_cpu`] with a function that traces up to `group` consecutive valid rays of the
+/// buffer together (a structure's packets, [`accel::Accel::trace_many`]).
+pub fn trace_cpu_grouped(
+    rays: &RayBuffer,
+    query: accel::intersect::Query,
+    group: usize,
+    f: impl Fn(&[Ray], &mut [accel::Hit]) + Sync,
+) -> Traced {
+    use rayon::prelude::*;
+    let mut hits = vec![accel::Hit::NONE; rays.rays.len()];
+    hits.par_chunks_mut(group.max(1))
+        .zip(rays.rays.par_chunks(group.max(1)))
+        .with_min_len(4)
+        .for_each(|(out, entries)| {
+            let (idx, batch): (Vec<usize>, Vec<Ray>) = entries
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.is_valid())
+                .map(|(i, e)| (i, e.ray()))
+                .unzip();
+            let mut got = vec![accel::Hit::NONE; batch.len()];
+            f(&batch, &mut got);
+            for (i, h) in idx.into_iter().zip(got) {
+                out[i] = h;
+            }
+        });
+    traced(query, hits)
+}
+
+fn traced(query: accel::intersect::Query, hits: Vec<accel::Hit>) -> Traced {
     match query {
         accel::intersect::Query::Closest => {
             let mut hb = crate::HitBuffer::new(hits.len() as u32, 1);

@@ -1,4 +1,5 @@
-//! The wide BVHs (`cpu-cast:bvh4`, `cpu-cast:bvh8`, and their `+watertight` variants)
+//! The wide BVHs (`cpu-cast:bvh4`, `cpu-cast:bvh8`, the packet traversal
+//! `cpu-cast:bvh8-packet`, and their `+watertight` variants)
 //! return exactly the bits of brute force with the same triangle test (triangle id, t,
 //! u, v per ray): on the built-in scenes and the real models in both views, on seeded
 //! random rays, and on the stress cases, where the watertight variants also never leak
@@ -10,7 +11,11 @@ use accel::{Accel, Hit, Ray, StructureKind, Triangles};
 use render::{stress, HitBuffer, Method};
 use tests::*;
 
-const WIDE: [StructureKind; 2] = [StructureKind::Bvh4, StructureKind::Bvh8];
+const WIDE: [StructureKind; 3] = [
+    StructureKind::Bvh4,
+    StructureKind::Bvh8,
+    StructureKind::Bvh8Packet,
+];
 
 /// Every wide row against `cpu-cast:brute` with the same test, every camera. Returns
 /// the rendered HitBuffers of the wide rows (for leak counts).
@@ -79,30 +84,42 @@ fn wide_bvhs_equal_brute_force_on_random_rays() {
         s ^= s << 17;
         (s >> 40) as f32 / (1u64 << 24) as f32
     };
-    let mut hits = 0;
-    for k in 0..20_000 {
-        let mut p = || b.min + (b.max - b.min) * glam::Vec3::new(rnd(), rnd(), rnd());
-        let o = (p() - b.center()) * 1.6 + b.center();
-        let mut d = p() - o;
-        if k % 5 == 0 {
-            d[k % 3] = 0.0;
-        }
-        let ray = Ray::new(o, d);
-        for isect in Isect::ALL {
-            let want: Hit = brute.intersect_with(&tris, &ray, isect);
-            for w in &wide {
-                let got = w.intersect_with(&tris, &ray, isect);
-                assert!(
-                    got.prim == want.prim
-                        && got.t.to_bits() == want.t.to_bits()
-                        && got.u.to_bits() == want.u.to_bits()
-                        && got.v.to_bits() == want.v.to_bits(),
-                    "{}{} ray {k} {ray:?}: {got:?} != brute {want:?}",
-                    w.kind().name(),
-                    isect.suffix()
-                );
+    let rays: Vec<Ray> = (0..20_000)
+        .map(|k| {
+            let mut p = || b.min + (b.max - b.min) * glam::Vec3::new(rnd(), rnd(), rnd());
+            let o = (p() - b.center()) * 1.6 + b.center();
+            let mut d = p() - o;
+            if k % 5 == 0 {
+                d[k % 3] = 0.0;
             }
-            hits += want.is_hit() as usize;
+            Ray::new(o, d)
+        })
+        .collect();
+    let mut hits = 0;
+    for isect in Isect::ALL {
+        let want: Vec<Hit> = rays
+            .iter()
+            .map(|r| brute.intersect_with(&tris, r, isect))
+            .collect();
+        hits += want.iter().filter(|h| h.is_hit()).count();
+        for w in &wide {
+            // one by one, and as the renderers hand them over: 64 at a time
+            let mut many = vec![Hit::NONE; rays.len()];
+            for (r, o) in rays.chunks(64).zip(many.chunks_mut(64)) {
+                w.trace_many(&tris, r, isect, accel::intersect::Query::Closest, o);
+            }
+            for (k, ray) in rays.iter().enumerate() {
+                let got = w.intersect_with(&tris, ray, isect);
+                for (how, got) in [("single", got), ("trace_many", many[k])] {
+                    assert!(
+                        Hit::same_bits(&got, &want[k]),
+                        "{}{} {how} ray {k} {ray:?}: {got:?} != brute {:?}",
+                        w.kind().name(),
+                        isect.suffix(),
+                        want[k]
+                    );
+                }
+            }
         }
     }
     assert!(hits > 5_000, "only {hits} hits");

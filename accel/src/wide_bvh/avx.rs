@@ -115,6 +115,19 @@ pub unsafe fn trace8<T: PacketTest, const ANY: bool>(tree: &WideTree<L8>, ray: &
     tree.trace::<T, ANY, Avx8>(ray)
 }
 
+/// [`WideTree::trace_packet`] with the AVX box test, compiled with AVX.
+///
+/// # Safety
+/// Call only where [`available`] is true.
+#[target_feature(enable = "avx")]
+pub unsafe fn trace_packet8<T: PacketTest, const ANY: bool>(
+    tree: &WideTree<L8>,
+    rays: &[Ray],
+    out: &mut [Hit],
+) {
+    tree.trace_packet::<T, ANY, Avx8>(rays, out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

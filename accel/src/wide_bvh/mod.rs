@@ -14,11 +14,12 @@ pub mod avx;
 pub mod collapse;
 pub mod lanes;
 pub mod packet;
+pub mod ray_packets;
 pub mod traverse;
 
 use crate::bvh::Bvh;
 use crate::geom::Triangles;
-use crate::intersect::{Hit, Isect, Ray};
+use crate::intersect::{Hit, Isect, Query, Ray};
 use crate::layout::FlatTree;
 use crate::stats::{BuildStats, SAH_INTERSECT_COST, SAH_TRAVERSAL_COST};
 use crate::structure::{Accel, StructureKind};
@@ -81,6 +82,85 @@ impl<L: Lanes> WideBvh<L> {
             Isect::MollerTrumbore => self.tree.any_hit::<MollerTrumbore4>(ray),
             Isect::Watertight => self.tree.any_hit::<Watertight4>(ray),
         }
+    }
+}
+
+/// The 8-wide BVH traversed by ray packets (`cpu-cast:bvh8-packet`, [`ray_packets`]):
+/// the same tree as [`Bvh8`]; single rays take its per-ray traversal.
+pub struct Bvh8Packet {
+    bvh: Bvh8,
+}
+
+impl Bvh8Packet {
+    pub fn build(tris: &Triangles) -> Bvh8Packet {
+        Bvh8Packet {
+            bvh: WideBvh::build_as(tris, StructureKind::Bvh8Packet),
+        }
+    }
+
+    pub fn tree(&self) -> &WideTree<L8> {
+        &self.bvh.tree
+    }
+
+    /// Hits of up to [`ray_packets::PACKET_RAYS`] rays into `out`, closest or (`any`)
+    /// any, with the chosen triangle test.
+    pub fn trace_rays(&self, rays: &[Ray], isect: Isect, any: bool, out: &mut [Hit]) {
+        match (isect, any) {
+            (Isect::MollerTrumbore, false) => self.packet::<MollerTrumbore4, false>(rays, out),
+            (Isect::MollerTrumbore, true) => self.packet::<MollerTrumbore4, true>(rays, out),
+            (Isect::Watertight, false) => self.packet::<Watertight4, false>(rays, out),
+            (Isect::Watertight, true) => self.packet::<Watertight4, true>(rays, out),
+        }
+    }
+
+    /// The AVX box test where the CPU has it (the same bits), else the portable one.
+    fn packet<T: packet::PacketTest, const ANY: bool>(&self, rays: &[Ray], out: &mut [Hit]) {
+        #[cfg(target_arch = "x86_64")]
+        if avx::available() {
+            // SAFETY: AVX is available.
+            return unsafe { avx::trace_packet8::<T, ANY>(&self.bvh.tree, rays, out) };
+        }
+        self.bvh
+            .tree
+            .trace_packet::<T, ANY, lanes::Portable>(rays, out)
+    }
+}
+
+impl Accel for Bvh8Packet {
+    fn kind(&self) -> StructureKind {
+        StructureKind::Bvh8Packet
+    }
+    fn intersect_with(&self, _tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        self.bvh.intersect_ray(ray, isect)
+    }
+    fn any_hit_with(&self, _tris: &Triangles, ray: &Ray, isect: Isect) -> Hit {
+        self.bvh.any_hit_ray(ray, isect)
+    }
+    fn packet_rays(&self) -> usize {
+        ray_packets::PACKET_RAYS
+    }
+    /// Packets of up to [`ray_packets::PACKET_RAYS`] rays.
+    fn trace_many(
+        &self,
+        _tris: &Triangles,
+        rays: &[Ray],
+        isect: Isect,
+        query: Query,
+        out: &mut [Hit],
+    ) {
+        assert_eq!(rays.len(), out.len());
+        for (rays, out) in rays
+            .chunks(ray_packets::PACKET_RAYS)
+            .zip(out.chunks_mut(ray_packets::PACKET_RAYS))
+        {
+            self.trace_rays(rays, isect, query == Query::Any, out);
+        }
+    }
+    fn flat(&self) -> Option<&FlatTree> {
+        None
+    }
+    fn stats(&self) -> &BuildStats {
+        &self.bvh.stats
     }
 }
 
@@ -162,7 +242,7 @@ mod tests {
 
     /// A jittered grid of quads (shared edges and vertices, exact zeros in the
     /// watertight edge functions for axis-aligned rays) plus a random soup.
-    fn scene(rng: &mut ChaCha8Rng, offset: f32) -> Triangles {
+    pub(super) fn scene(rng: &mut ChaCha8Rng, offset: f32) -> Triangles {
         let mut pos = Vec::new();
         let mut idx = Vec::new();
         let n = 24u32;

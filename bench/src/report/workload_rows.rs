@@ -15,10 +15,11 @@ use render::{Method, Renderer};
 /// The casters traced on every workload when `--workload-methods` is not given: the
 /// reference and one row per structure family on each side (brute force is left out:
 /// it is all triangle tests whatever the rays).
-pub const DEFAULT_METHODS: [&str; 10] = [
+pub const DEFAULT_METHODS: [&str; 11] = [
     "embree",
     "cpu-cast:bvh",
     "cpu-cast:bvh8",
+    "cpu-cast:bvh8-packet",
     "cpu-cast:kdtree",
     "cpu-cast:octree",
     "gpu-cast:bvh",

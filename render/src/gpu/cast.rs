@@ -76,7 +76,8 @@ pub fn stack_size_for(kind: StructureKind, depth: u32) -> u32 {
         StructureKind::Brute
         | StructureKind::BvhObvhs
         | StructureKind::Bvh4
-        | StructureKind::Bvh8 => 0,
+        | StructureKind::Bvh8
+        | StructureKind::Bvh8Packet => 0,
         StructureKind::OctreeSeed => accel::octree_seed::seed_stack_size(depth),
         StructureKind::Octree => accel::octree::octree_stack_size(depth),
         // one far child per level plus the two children of the popped node

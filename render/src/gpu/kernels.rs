@@ -63,7 +63,10 @@ pub fn cast_part(kind: StructureKind) -> Option<Part> {
         StructureKind::KdTree => part!("cast_kdtree.wgsl"),
         StructureKind::Bvh => part!("cast_bvh.wgsl"),
         StructureKind::Cwbvh => part!("cast_cwbvh.wgsl"),
-        StructureKind::BvhObvhs | StructureKind::Bvh4 | StructureKind::Bvh8 => return None,
+        StructureKind::BvhObvhs
+        | StructureKind::Bvh4
+        | StructureKind::Bvh8
+        | StructureKind::Bvh8Packet => return None,
     })
 }
 

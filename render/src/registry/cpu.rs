@@ -74,6 +74,14 @@ impl Renderer for CpuCastRenderer {
     }
     fn trace(&mut self, rays: &RayBuffer, query: Query) -> Result<Traced> {
         let (accel, tris, isect) = (self.accel.as_ref(), &self.tris, self.isect);
+        if accel.packet_rays() > 1 {
+            return Ok(crate::rays::trace_cpu_grouped(
+                rays,
+                query,
+                accel.packet_rays(),
+                |r, out| accel.trace_many(tris, r, isect, query, out),
+            ));
+        }
         Ok(crate::rays::trace_cpu(rays, query, |r| {
             accel.trace(tris, r, isect, query)
         }))
