@@ -20,12 +20,19 @@ fn scene() -> render::Scene {
     }
 }
 
-/// One frame of primary rays at 320x180 (base view): the same rays for every kernel.
+/// One frame of primary rays at 320x180 (base view), in 8x8 tiles (row-major within a
+/// tile: the order `cpu-cast` renders packet structures in): the same rays for every
+/// kernel.
 fn rays(scene: &render::Scene) -> Vec<accel::Ray> {
     let cam = camera_for(scene, View::Base, 320, 180);
     let rg = cam.raygen();
-    (0..180)
-        .flat_map(|y| (0..320).map(move |x| (x, y)))
+    let tile = render::cpu_cast::TILE;
+    (0..180u32.div_ceil(tile))
+        .flat_map(|ty| (0..320u32.div_ceil(tile)).map(move |tx| (tx, ty)))
+        .flat_map(|(tx, ty)| {
+            (ty * tile..(ty * tile + tile).min(180))
+                .flat_map(move |y| (tx * tile..(tx * tile + tile).min(320)).map(move |x| (x, y)))
+        })
         .map(|(x, y)| rg.ray(x, y))
         .collect()
 }
@@ -64,10 +71,21 @@ fn traversal(c: &mut Criterion) {
                 BenchmarkId::from_parameter(format!("{}{}", kind.name(), isect.suffix())),
                 &rays,
                 |b, rays| {
+                    let group = a.packet_rays();
+                    let mut out = vec![accel::Hit::NONE; group];
+                    let q = accel::intersect::Query::Closest;
                     b.iter(|| {
                         let mut hits = 0u32;
-                        for r in rays {
-                            hits += a.intersect_with(&tris, r, isect).is_hit() as u32;
+                        if group > 1 {
+                            // packets of consecutive rays (one 8x8 tile each)
+                            for c in rays.chunks(group) {
+                                a.trace_many(&tris, c, isect, q, &mut out[..c.len()]);
+                                hits += out[..c.len()].iter().filter(|h| h.is_hit()).count() as u32;
+                            }
+                        } else {
+                            for r in rays {
+                                hits += a.intersect_with(&tris, r, isect).is_hit() as u32;
+                            }
                         }
                         black_box(hits)
                     })
@@ -92,7 +110,7 @@ fn traversal(c: &mut Criterion) {
             })
         });
     }
-    // Embree's packet API on the same rays, 8 consecutive rays (8 pixels of a row) a call
+    // Embree's packet API on the same rays, 8 consecutive rays (a tile's row of 8 pixels) a call
     let e = render::embree::EmbreeScene::new(&s, true).unwrap();
     g.bench_with_input(
         BenchmarkId::from_parameter("embree-robust-packet8"),

@@ -230,6 +230,29 @@ pub fn packable(ray: &Ray) -> bool {
         && !ray.t_min.is_nan()
 }
 
+/// Fewest rays of one octant worth a packet traversal.
+pub const MIN_PACKET: u32 = 8;
+/// Largest spread of the rays' unit directions (per component) worth a packet
+/// traversal: about 11 degrees.
+pub const MAX_SPREAD: f32 = 0.2;
+
+/// Whether the rays `m` (of one octant) are worth a packet traversal: enough of them,
+/// with nearly parallel directions (a camera tile, shadow rays from a tile to one
+/// light). Diffuse and ambient-occlusion rays fail it and go one by one: a packet's
+/// interval test would accept nearly everything and every ray would wait on the others.
+fn coherent(rays: &[Ray], m: u64) -> bool {
+    if m.count_ones() < MIN_PACKET {
+        return false;
+    }
+    let (mut lo, mut hi) = (glam::Vec3::INFINITY, glam::Vec3::NEG_INFINITY);
+    for r in bits(m) {
+        let d = rays[r].dir.normalize();
+        lo = lo.min(d);
+        hi = hi.max(d);
+    }
+    (hi - lo).max_element() <= MAX_SPREAD
+}
+
 /// The stack of [`Entry`]s, left uninitialised as in the single-ray traversal.
 struct Stack {
     a: [MaybeUninit<Entry>; STACK_SIZE],
@@ -270,13 +293,12 @@ impl WideTree<L8> {
             }
         }
         for m in by_octant {
-            match m.count_ones() {
-                0 => {}
-                1 => {
-                    let i = m.trailing_zeros() as usize;
+            if coherent(rays, m) {
+                self.trace_octant::<T, ANY, B>(rays, m, out);
+            } else {
+                for i in bits(m) {
                     out[i] = self.trace::<T, ANY, B>(&rays[i]);
                 }
-                _ => self.trace_octant::<T, ANY, B>(rays, m, out),
             }
         }
     }
@@ -532,12 +554,27 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(64);
         let mut hits = 0;
         let mut total = 0;
+        let mut packets = 0;
         for offset in [0.0, 1.0e6] {
             let tris = crate::wide_bvh::tests::scene(&mut rng, offset);
             let bvh = Bvh8Packet::build(&tris);
             let b = tris.bounds();
             for _ in 0..300 {
                 let rays = packet(&mut rng, &b);
+                let mask = rays
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |m, (i, r)| m | (packable(r) as u64) << i);
+                packets += (0..8)
+                    .filter(|&o| {
+                        let m = mask
+                            & rays
+                                .iter()
+                                .enumerate()
+                                .fold(0, |m, (i, r)| m | ((r.octant() == o) as u64) << i);
+                        coherent(&rays, m)
+                    })
+                    .count();
                 for isect in Isect::ALL {
                     let want: Vec<Hit> = rays
                         .iter()
@@ -583,6 +620,7 @@ mod tests {
             }
         }
         assert!(hits > total / 4, "only {hits} of {total} rays hit");
+        assert!(packets > 250, "only {packets} packet traversals");
     }
 
     /// The interval test accepts every child some ray's own box test accepts, with an
