@@ -12,7 +12,8 @@
 //! in; `rows` keeps the workload's row order. Structures that trace packets
 //! (`bvh8-packet`) get 64 consecutive rays a call.
 //!
-//! `embree-robust-packet8` is Embree's packet API (`rtcIntersect8`) on the same rays, 8
+//! Any-hit workloads (`shadow`, `ao`) trace `rtcOccluded1` and the structures' any-hit
+//! traversal. `embree-robust-packet8` is Embree's packet API (`rtcIntersect8`) on the same rays, 8
 //! consecutive rays a call (8 pixels of a row for primary rays; the same hits as
 //! `rtcIntersect1`, tested in `render::embree`). `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
 //! Each method's figure is the sum over chunks of its per-chunk median over the passes.
@@ -93,6 +94,8 @@ fn main() -> Result<()> {
         let structures: Vec<_> = kinds.iter().map(|&k| build(k, &tris)).collect();
         for &wl in &workloads {
             let rays = workload::generate(&scene, &cam, wl, 1592590355)?;
+            let q = rays.query;
+            let any = q == accel::intersect::Query::Any;
             let mut rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
             if tiles && rays.len() == (w * h) as usize {
                 rays = tile_order(w, h).map(|i| rays[i]).collect();
@@ -105,8 +108,10 @@ fn main() -> Result<()> {
             let mut secs = vec![0.0f64; n_methods];
             let mut hits = vec![0usize; n_methods];
             let mut samples = vec![0.0f64; passes];
+            // Embree's packet binding is closest-hit only: no packet row for any-hit rays
+            let methods: Vec<usize> = (0..n_methods).filter(|&m| !(any && m == 1)).collect();
             for c in rays.chunks(chunk) {
-                for m in 0..n_methods {
+                for &m in &methods {
                     let mut h = 0;
                     for s in samples.iter_mut() {
                         let trace = |rays: &[accel::Ray]| -> usize {
@@ -123,22 +128,20 @@ fn main() -> Result<()> {
                             if m >= SINGLE_REFS && structures[m - SINGLE_REFS].packet_rays() > 1 {
                                 let s = &structures[m - SINGLE_REFS];
                                 let mut out = vec![accel::Hit::NONE; rays.len()];
-                                let q = accel::intersect::Query::Closest;
                                 s.trace_many(&tris, rays, Isect::MollerTrumbore, q, &mut out);
                                 return out.iter().filter(|h| h.is_hit()).count();
                             }
                             rays.iter()
                                 .map(|r| {
-                                    let hit = if m == 0 {
-                                        embree.intersect(r)
-                                    } else {
-                                        structures[m - SINGLE_REFS].intersect_with(
-                                            &tris,
-                                            r,
-                                            Isect::MollerTrumbore,
-                                        )
-                                    };
-                                    hit.is_hit() as usize
+                                    if m == 0 {
+                                        return if any {
+                                            embree.occluded(r) as usize
+                                        } else {
+                                            embree.intersect(r).is_hit() as usize
+                                        };
+                                    }
+                                    let s = &structures[m - SINGLE_REFS];
+                                    s.trace(&tris, r, Isect::MollerTrumbore, q).is_hit() as usize
                                 })
                                 .sum()
                         };
@@ -156,7 +159,7 @@ fn main() -> Result<()> {
                     hits[m] += h;
                 }
             }
-            for m in 0..n_methods {
+            for &m in &methods {
                 let label = match m {
                     0 => "embree-robust".to_string(),
                     1 => "embree-robust-packet8".to_string(),
