@@ -143,7 +143,7 @@ fn watertight_test_is_finite_on_degenerate_input() {
 fn watertight_casters_never_leak_in_closed_meshes() {
     let (w, h) = (320, 240);
     let casters = watertight_casters();
-    assert_eq!(casters.len(), 15, "9 CPU and 6 GPU casters");
+    assert_eq!(casters.len(), 16, "10 CPU and 6 GPU casters");
     let probes = [
         Method::parse("cpu-cast:bvh").unwrap(),
         Method::parse("gpu-cast:bvh").unwrap(),
