@@ -12,6 +12,9 @@ cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
 report_s=${2:-220}; cwbvh_s=${3:-35}
 mkdir -p "$out"
+# with CHECKPOINT=FILE.tar.xz, the outputs so far are packed there after every step, so a
+# call cut off by its time limit still brings back what ran
+checkpoint() { [ -n "${CHECKPOINT:-}" ] && tar -cJf "$CHECKPOINT" -C "$(dirname "$out")" "$(basename "$out")" || true; }
 [ -f .gl/use.sh ] && . .gl/use.sh
 tar -xJf .dev/bin.tar.xz -C .dev
 tar -xJf .dev/embree.tar.xz
@@ -23,23 +26,29 @@ timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
   --scenes dragon,elephant,samurai_monastry --rounds 2 --reps 1 --warmup 1 --no-stress \
   --sweep-max 1000 --workload-views base --out "$out/report" > "$out/report.log" 2>&1
 echo "report rc $?" >> "$out/machine.txt"
+checkpoint
 timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --scenes dragon,sphere:1000000,sphere:10000000 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
+checkpoint
 # the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
 timeout -k 10 "${GPUBUILD_S:-60}" ./.dev/bin/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
   --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
 echo "gpu_build rc $?" >> "$out/machine.txt"
+checkpoint
 for v in avx avx16; do
   t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
   timeout -k 5 20 ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
     --kinds bvh8,bvh8-packet,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
+  checkpoint
 done
 for n in 1000000:15 10000000:35; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"
+  checkpoint
 done
 date -u >> "$out/machine.txt"
+checkpoint
