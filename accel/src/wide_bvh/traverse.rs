@@ -1,7 +1,7 @@
 //! Closest-hit (and any-hit) traversal of the wide tree: all child boxes of a node in
 //! one SIMD test, the accepted children visited nearest first (sorted by entry
-//! distance, the others stacked with their entry distances), leaves tested a packet at
-//! a time. The search starts at [`Hit::start`] (the ray's `t_max`), so boxes beyond
+//! distance, the others stacked with their entry distances; any-hit rays take them in
+//! slot order, unsorted), leaves tested a packet at a time. The search starts at [`Hit::start`] (the ray's `t_max`), so boxes beyond
 //! `t_max` are pruned and a hit is kept only when `t <= t_max`; the packet tests reject
 //! `t <= max(0, t_min)` as the scalar tests do.
 //!
@@ -106,6 +106,19 @@ impl<L: Lanes> WideTree<L> {
                         continue;
                     }
                     let d = L::lanes(&dist);
+                    // any hit ends the search: no sort, the children in slot order (the
+                    // sort cost more than the earlier hits it found, NOTES.md v22)
+                    if ANY {
+                        let first = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        while mask != 0 {
+                            let i = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            stack.push((child[i], d[i]));
+                        }
+                        cur = child[first];
+                        continue;
+                    }
                     let mut e = [(0.0f32, 0u32); 8];
                     let mut k = 0;
                     while mask != 0 {
