@@ -101,6 +101,13 @@ impl Renderer for CpuCastRenderer {
             structure_bytes: s.bytes,
             stats: has_tree.then(|| s.into()),
             notes: match (self.isect, self.accel.kind()) {
+                (isect, StructureKind::Bvh8Packet) => format!(
+                    "the bvh8 tree traversed by packets of 64 rays (8x8 pixel tiles; 64 consecutive rays of a ray buffer), {}",
+                    match isect {
+                        Isect::MollerTrumbore => "Möller–Trumbore",
+                        Isect::Watertight => "watertight triangle test (Woop et al. 2013)",
+                    }
+                ),
                 (Isect::MollerTrumbore, k) => format!("{} with default parameters, Möller–Trumbore", k.name()),
                 (Isect::Watertight, StructureKind::BvhObvhs) => "obvhs tree, our conservative traversal (Ize 2013 box test), watertight triangle test (Woop et al. 2013)".into(),
                 (Isect::Watertight, k) => format!("{} with default parameters, watertight triangle test (Woop et al. 2013)", k.name()),
