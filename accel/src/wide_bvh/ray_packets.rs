@@ -28,8 +28,9 @@
 //! operations at the ends of the ranges: no extra margin is needed. The same holds for
 //! the far distance, the `max`/`min` reductions and the final product, so the interval
 //! test's entry is at most, and its exit at least, every ray's. Rays outside that form
-//! (a zero or subnormal direction component, a non-finite origin or direction, a NaN
-//! range) are traced one by one.
+//! (a direction component whose `1/dir` is zero or not finite: zero, or subnormal below
+//! 2^-128; a non-finite origin or direction; a NaN range) are traced one by one. Rays are
+//! grouped by the signs of `inv_dir` (the near planes the bounds use), not of `dir`.
 
 use super::collapse::{WideTree, LEAF};
 use super::lanes::{Axis, BoxTest, RayLanes, L8};
@@ -220,8 +221,15 @@ fn interval_hit(b: &Bounds, lo: &[f32x8; 3], hi: &[f32x8; 3], t_max: f32) -> (u3
     (enter.simd_le(exit).to_bitmask() as u32, enter)
 }
 
-/// Whether `ray` can ride in a packet: finite origin and direction, no zero or
-/// subnormal direction component (so every axis has a near plane), a non-NaN range.
+/// The octant of `ray` by the signs of `1/dir` (bit k: axis k's near plane is `hi`).
+#[inline(always)]
+fn near_planes(ray: &Ray) -> usize {
+    let inv = ray.inv_dir;
+    (inv.x < 0.0) as usize | ((inv.y < 0.0) as usize) << 1 | ((inv.z < 0.0) as usize) << 2
+}
+
+/// Whether `ray` can ride in a packet: finite origin and direction, a finite nonzero
+/// `1/dir` on every axis (so every axis has a near plane), a non-NaN range.
 #[inline(always)]
 pub fn packable(ray: &Ray) -> bool {
     ray.origin.is_finite()
@@ -287,7 +295,7 @@ impl WideTree<L8> {
         let mut by_octant = [0u64; 8];
         for (i, ray) in rays.iter().enumerate() {
             if packable(ray) {
-                by_octant[ray.octant() as usize] |= 1 << i;
+                by_octant[near_planes(ray)] |= 1 << i;
             } else {
                 out[i] = self.trace::<T, ANY, B>(ray);
             }
@@ -571,7 +579,7 @@ mod tests {
                             & rays
                                 .iter()
                                 .enumerate()
-                                .fold(0, |m, (i, r)| m | ((r.octant() == o) as u64) << i);
+                                .fold(0, |m, (i, r)| m | ((near_planes(r) == o) as u64) << i);
                         coherent(&rays, m)
                     })
                     .count();
@@ -700,5 +708,149 @@ mod tests {
             }
         }
         assert!(accepted > 10_000, "only {accepted} accepted");
+    }
+
+    /// A coordinate or direction component from anywhere in f32: zeros of both signs,
+    /// small grid values, magnitudes from 1e-45 to 1e38.
+    fn wild(rng: &mut ChaCha8Rng) -> f32 {
+        match rng.gen_range(0..10) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => rng.gen_range(-4i32..4) as f32 * 0.5,
+            _ => {
+                let e = rng.gen_range(-45i32..39);
+                let m: f32 = rng.gen_range(1.0..2.0);
+                let v = m * 10f32.powi(e);
+                if rng.gen_bool(0.5) {
+                    v
+                } else {
+                    -v
+                }
+            }
+        }
+    }
+
+    /// The bounds at extreme values (coordinates from 1e-45 to 1e38, half-infinite and
+    /// infinite boxes, origins on box planes, `t_max` of -1, -0, `f32::MAX` and inf): the
+    /// eight-ray leaf test and the lane test are `ray_box`, and the interval test accepts
+    /// every child a ray accepts with an entry bound at most that ray's entry.
+    #[test]
+    fn interval_and_leaf_tests_at_extreme_values() {
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let mut acc = 0u64;
+        for it in 0..40_000 {
+            let mut lo = [[0f32; 3]; 8];
+            let mut hi = [[0f32; 3]; 8];
+            for i in 0..8 {
+                for k in 0..3 {
+                    let (a, b) = (wild(&mut rng), wild(&mut rng));
+                    let (a, b) = if rng.gen_bool(0.05) {
+                        (f32::NEG_INFINITY, b)
+                    } else {
+                        (a, b)
+                    };
+                    let (a, b) = if rng.gen_bool(0.05) {
+                        (a, f32::INFINITY)
+                    } else {
+                        (a, b)
+                    };
+                    lo[i][k] = a.min(b);
+                    hi[i][k] = a.max(b);
+                }
+                if rng.gen_bool(0.05) {
+                    lo[i] = [f32::NEG_INFINITY; 3];
+                    hi[i] = [f32::INFINITY; 3];
+                }
+            }
+            let col =
+                |v: &[[f32; 3]; 8], k: usize| f32x8::from_array(std::array::from_fn(|i| v[i][k]));
+            let (l, h) = (
+                [0, 1, 2].map(|k| col(&lo, k)),
+                [0, 1, 2].map(|k| col(&hi, k)),
+            );
+            let sign = [0, 1, 2].map(|_| if rng.gen_bool(0.5) { 1.0f32 } else { -1.0 });
+            let base = Vec3::new(wild(&mut rng), wild(&mut rng), wild(&mut rng));
+            let n = rng.gen_range(1..=64);
+            let mut rays = Vec::new();
+            while rays.len() < n {
+                let o = if rng.gen_bool(0.5) {
+                    base
+                } else {
+                    Vec3::new(wild(&mut rng), wild(&mut rng), wild(&mut rng))
+                };
+                let o = if rng.gen_bool(0.3) {
+                    Vec3::new(lo[0][0], hi[1][1], o.z)
+                } else {
+                    o
+                };
+                let d = Vec3::new(
+                    wild(&mut rng).abs() * sign[0],
+                    wild(&mut rng).abs() * sign[1],
+                    wild(&mut rng).abs() * sign[2],
+                );
+                let tm = match rng.gen_range(0..6) {
+                    0 => f32::INFINITY,
+                    1 => -0.0,
+                    2 => -1.0,
+                    3 => f32::MAX,
+                    _ => wild(&mut rng).abs(),
+                };
+                let r = Ray::segment(o, d, 0.0, tm);
+                if packable(&r) && r.origin.is_finite() {
+                    rays.push(r);
+                }
+            }
+            let mask = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+            let b = Bounds::of(&rays, mask);
+            let mut t = [f32::NEG_INFINITY; PACKET_RAYS];
+            for (r, ray) in rays.iter().enumerate() {
+                t[r] = ray.t_max;
+            }
+            let t_max = prune_t(
+                rays.iter()
+                    .map(|r| r.t_max)
+                    .fold(f32::NEG_INFINITY, f32::max),
+            );
+            let (m, lb) = interval_hit(&b, &l, &h, t_max);
+            for i in 0..8 {
+                let bx = Aabb::new(Vec3::from(lo[i]), Vec3::from(hi[i]));
+                let mut got = 0u64;
+                for g in 0..8 {
+                    got |= (b.enters(g, &bx, &t) as u64) << (8 * g);
+                }
+                for (r, ray) in rays.iter().enumerate() {
+                    let want = ray_box(ray, bx.min, bx.max, prune_t(ray.t_max));
+                    assert_eq!(
+                        got >> r & 1 == 1,
+                        want.is_some(),
+                        "enters it {it} ray {r} {ray:?} box {bx:?}"
+                    );
+                    // the lanes test too
+                    let (hm, hd) = <Portable as BoxTest<L8>>::hit(
+                        &b.lanes(ray),
+                        ray,
+                        &l,
+                        &h,
+                        prune_t(ray.t_max),
+                    );
+                    assert_eq!(hm >> i & 1 == 1, want.is_some(), "lanes it {it}");
+                    if let Some(e) = want {
+                        assert_eq!(hd.as_array()[i], e);
+                        assert!(m >> i & 1 == 1, "interval rejects it {it} child {i} ray {ray:?} box {bx:?} t_max {t_max}");
+                        assert!(
+                            lb.as_array()[i] <= e,
+                            "lb {} > {e} it {it}",
+                            lb.as_array()[i]
+                        );
+                        acc += 1;
+                    }
+                    let e_nolimit = ray_box(ray, bx.min, bx.max, f32::INFINITY);
+                    if let Some(e) = e_nolimit {
+                        assert!(lb.as_array()[i] <= e, "lb2 it {it}");
+                    }
+                }
+            }
+        }
+        assert!(acc > 10000);
     }
 }
