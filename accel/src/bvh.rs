@@ -417,7 +417,7 @@ pub fn flatten(
         return (tree, 0);
     }
     let split_leaf = split_leaf.max(1);
-    let sizes = crate::bvh_flatten::sizes(t);
+    let sizes = crate::bvh_flatten::sizes(t, None);
     let (height, count) = (&sizes.height, &sizes.tris);
     // Feasible at the root by construction: a balanced tree always fits.
     let cap = depth_cap
@@ -579,20 +579,47 @@ impl Bvh {
     pub fn build_with(tris: &Triangles, params: &BvhParams) -> Bvh {
         let t0 = Instant::now();
         let mut stages = Vec::new();
-        let obvhs = build_obvhs_timed(tris, &params.build, &mut stages);
+        // With no reinsertion after the leaf collapse (the fast preset), the collapse is
+        // decided in the flattening's sizes pass (`bvh_flatten::Collapse`), which gives
+        // obvhs's collapsed tree without obvhs's serial compaction of its arrays.
+        let b = &params.build;
+        let late_collapse = b.max_prims_per_leaf > 1
+            && b.reinsertion_batch_ratio * b.post_collapse_reinsertion_batch_ratio_multiplier
+                == 0.0;
+        let mut obvhs_params = params.build.clone();
+        if late_collapse {
+            obvhs_params.max_prims_per_leaf = 1;
+        }
+        let mut obvhs = build_obvhs_timed(tris, &obvhs_params, &mut stages);
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
         let t1 = Instant::now();
-        let sizes = crate::bvh_flatten::sizes(&obvhs);
+        let merge = late_collapse.then(|| crate::bvh_flatten::Collapse {
+            max_prims: b.max_prims_per_leaf.min(255),
+            traversal_cost: b.collapse_traversal_cost,
+        });
+        let sizes = crate::bvh_flatten::sizes(&obvhs, merge);
+        let t2 = Instant::now();
+        stages.push((
+            if merge.is_some() {
+                "sizes+collapse"
+            } else {
+                "sizes"
+            },
+            (t2 - t1).as_secs_f64() * 1e3,
+        ));
         // A tree within the cap is copied as it is, in parallel; a deeper one (from
         // degenerate input) goes through the serial path that rebuilds subtrees.
         let within_cap = sizes.height.first().is_none_or(|&h| h <= cap);
         let (tree, depth) = if within_cap {
             crate::bvh_flatten::flatten_parallel(&obvhs, tris, &sizes)
         } else {
+            if let Some(c) = merge {
+                collapse(&mut obvhs.bvh, c.max_prims, c.traversal_cost);
+            }
             flatten(&obvhs, tris, Some(cap), split_leaf)
         };
-        stages.push(("flatten", t1.elapsed().as_secs_f64() * 1e3));
+        stages.push(("flatten", t2.elapsed().as_secs_f64() * 1e3));
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         // Holds by construction: median-split levels are at most 32 for u32 counts.
         debug_assert!(
@@ -1035,6 +1062,51 @@ mod tests {
         hits
     }
 
+    /// The fast preset's collapse in the sizes pass gives obvhs's collapsed tree: the
+    /// same flat nodes (boxes, kinds, children) and the same triangles in every leaf.
+    #[test]
+    fn collapse_while_flattening_is_obvhs_collapse() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
+        let copy = dup.v.clone();
+        dup.v.extend_from_slice(&copy);
+        let small = uv_sphere(Vec3::ZERO, 1.0, 2, 3, Quads::Abd);
+        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
+        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, small, big] {
+            let params = BvhParams::fast();
+            let want = build_obvhs(&tris, &params.build);
+            let sizes = crate::bvh_flatten::sizes(&want, None);
+            let (want, _) = crate::bvh_flatten::flatten_parallel(&want, &tris, &sizes);
+            let got = Bvh::build_with(&tris, &params);
+            let got = got.tree();
+            assert_eq!(
+                got.nodes.len(),
+                want.nodes.len(),
+                "{} triangles",
+                tris.len()
+            );
+            let mut leaves = 0;
+            for (g, w) in got.nodes.iter().zip(&want.nodes) {
+                assert_eq!((g.bmin(), g.bmax()), (w.bmin(), w.bmax()));
+                assert_eq!(g.kind(), w.kind());
+                if g.kind() == NodeKind::Leaf {
+                    let ids = |t: &FlatTree, n: &Node| {
+                        let slots = n.first as usize..(n.first + n.count()) as usize;
+                        let mut v = t.prims[slots].to_vec();
+                        v.sort_unstable();
+                        v
+                    };
+                    assert_eq!(ids(got, g), ids(&want, w));
+                    leaves += 1;
+                } else {
+                    assert_eq!(g.first, w.first);
+                }
+            }
+            assert!(leaves > 0);
+        }
+    }
+
     #[test]
     fn parallel_flatten_is_the_serial_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
@@ -1042,11 +1114,13 @@ mod tests {
         let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
         let copy = dup.v.clone();
         dup.v.extend_from_slice(&copy);
-        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup] {
+        // over 2^17 obvhs nodes: the parallel sizes pass
+        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
+        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big] {
             for preset in BvhPreset::ALL {
                 let t = build_obvhs(&tris, &BvhParams::preset(preset).build);
                 let (serial, d0) = flatten(&t, &tris, None, 1);
-                let sizes = crate::bvh_flatten::sizes(&t);
+                let sizes = crate::bvh_flatten::sizes(&t, None);
                 let (par, d1) = crate::bvh_flatten::flatten_parallel(&t, &tris, &sizes);
                 assert_eq!(d0, d1);
                 assert_eq!(serial.prims, par.prims);

@@ -16,53 +16,160 @@ use crate::obvhs_tree::ObvhsTree;
 /// Subtrees with fewer triangles than this are converted on the calling thread.
 const SERIAL_BELOW: u32 = 2048;
 
-/// Per obvhs node: flat nodes in its subtree, triangles below it, height.
+/// Per obvhs node: flat nodes in its subtree, triangles below it, height, and whether
+/// it becomes one flat leaf (an obvhs leaf, or a subtree the leaf collapse merged).
 pub(crate) struct Sizes {
     pub nodes: Vec<u32>,
     pub tris: Vec<u32>,
     pub height: Vec<u32>,
+    pub leaf: Vec<bool>,
 }
 
-/// Sizes of every obvhs node reachable from the root, iterative (obvhs trees of
-/// degenerate input can be thousands of levels deep).
-pub(crate) fn sizes(t: &ObvhsTree) -> Sizes {
+/// obvhs's SAH leaf collapse (`obvhs::bvh2::leaf_collapser::collapse`), decided here in
+/// the bottom-up sizes pass instead of rewriting the obvhs tree: two sibling leaves (or
+/// merged subtrees) with at most `max_prims` primitives between them merge where
+/// `area(parent) * (n - traversal_cost) <= area(a) * n_a + area(b) * n_b`, obvhs's rule.
+/// The flat tree is obvhs's collapsed tree without its serial compaction pass.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Collapse {
+    pub max_prims: u32,
+    pub traversal_cost: f32,
+}
+
+/// Sizes of every obvhs node reachable from the root, with `collapse` applied: the top
+/// [`PAR_LEVELS`] levels in parallel (`rayon::join`, for trees of at least
+/// [`PAR_NODES`] nodes), each subtree below them iteratively (obvhs trees of degenerate
+/// input can be thousands of levels deep).
+pub(crate) fn sizes(t: &ObvhsTree, collapse: Option<Collapse>) -> Sizes {
     let nodes = &t.bvh.nodes;
     let mut s = Sizes {
         nodes: vec![1; nodes.len()],
         tris: vec![0; nodes.len()],
         height: vec![0; nodes.len()],
+        leaf: vec![false; nodes.len()],
     };
     if nodes.is_empty() {
         return s;
     }
-    // Pre-order list (parents before children), then fill in reverse.
-    let mut order = Vec::with_capacity(nodes.len());
-    let mut stack = vec![0u32];
-    while let Some(i) = stack.pop() {
-        order.push(i);
-        let n = &nodes[i as usize];
-        if !n.is_leaf() {
-            stack.push(n.first_index);
-            stack.push(n.first_index + 1);
+    // obvhs's own early outs: trees this small are left as they are
+    let collapse = collapse.filter(|c| {
+        nodes.len() as u32 > c.max_prims * 2 + 1
+            && t.bvh.primitive_indices.len() as u32 > c.max_prims
+    });
+    // obvhs primitives under a node that is (or became) a leaf, else 0
+    let mut prims = vec![0u32; nodes.len()];
+    let w = Writer {
+        t,
+        collapse,
+        nodes: s.nodes.as_mut_ptr(),
+        tris: s.tris.as_mut_ptr(),
+        height: s.height.as_mut_ptr(),
+        leaf: s.leaf.as_mut_ptr(),
+        prims: prims.as_mut_ptr(),
+    };
+    let levels = if nodes.len() >= PAR_NODES {
+        PAR_LEVELS
+    } else {
+        0
+    };
+    w.par(0, levels);
+    s
+}
+
+/// Levels of the sizes pass run as parallel tasks (up to 2^10 subtrees).
+const PAR_LEVELS: u32 = 10;
+/// Smallest tree whose sizes pass runs in parallel.
+const PAR_NODES: usize = 1 << 17;
+
+/// The sizes pass's output arrays, written through raw pointers by parallel tasks.
+/// Sound because the tasks own disjoint subtrees (every obvhs node has one parent, so
+/// its entries are written by the one task that owns it), and a node is computed after
+/// its children, which the same task or a `rayon::join` it waited on wrote.
+struct Writer<'a> {
+    t: &'a ObvhsTree,
+    collapse: Option<Collapse>,
+    nodes: *mut u32,
+    tris: *mut u32,
+    height: *mut u32,
+    leaf: *mut bool,
+    prims: *mut u32,
+}
+
+// SAFETY: see the type's docs: tasks write disjoint indices.
+unsafe impl Sync for Writer<'_> {}
+
+impl Writer<'_> {
+    fn par(&self, i: usize, levels: u32) {
+        let n = &self.t.bvh.nodes[i];
+        if n.is_leaf() || levels == 0 {
+            self.serial(i);
+            return;
+        }
+        let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
+        rayon::join(|| self.par(a, levels - 1), || self.par(b, levels - 1));
+        // SAFETY: `i` belongs to this task; its children are done (the join).
+        unsafe { self.step(i) }
+    }
+
+    /// The subtree of `root`: a pre-order list (parents before children), then every
+    /// node in reverse.
+    fn serial(&self, root: usize) {
+        let nodes = &self.t.bvh.nodes;
+        let mut order = Vec::new();
+        let mut stack = vec![root as u32];
+        while let Some(i) = stack.pop() {
+            order.push(i);
+            let n = &nodes[i as usize];
+            if !n.is_leaf() {
+                stack.push(n.first_index);
+                stack.push(n.first_index + 1);
+            }
+        }
+        for &i in order.iter().rev() {
+            // SAFETY: the subtree belongs to this task; children come before parents.
+            unsafe { self.step(i as usize) }
         }
     }
-    for &i in order.iter().rev() {
-        let n = &nodes[i as usize];
-        let i = i as usize;
+
+    /// Node `i` from its children's entries (or from its triangles for a leaf).
+    ///
+    /// # Safety
+    /// `i` is a node of the tree owned by the calling task, whose children are done.
+    unsafe fn step(&self, i: usize) {
+        let t = self.t;
+        let nodes = &t.bvh.nodes;
+        let n = &nodes[i];
+        let (sn, st, sh, sl, sp) = (self.nodes, self.tris, self.height, self.leaf, self.prims);
         if n.is_leaf() {
             let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
-            s.tris[i] = t.bvh.primitive_indices[slots]
+            *st.add(i) = t.bvh.primitive_indices[slots]
                 .iter()
                 .map(|&p| t.triangle_count(p))
                 .sum();
-        } else {
-            let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
-            s.height[i] = 1 + s.height[a].max(s.height[b]);
-            s.tris[i] = s.tris[a] + s.tris[b];
-            s.nodes[i] = 1 + s.nodes[a] + s.nodes[b];
+            *sl.add(i) = true;
+            *sp.add(i) = n.prim_count;
+            return;
         }
+        let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
+        if let Some(c) = self.collapse {
+            let (pa, pb) = (*sp.add(a), *sp.add(b));
+            let total = pa + pb;
+            if pa > 0 && pb > 0 && total <= c.max_prims {
+                let (na, nb) = (&nodes[a], &nodes[b]);
+                let merged = n.aabb().half_area() * (total as f32 - c.traversal_cost);
+                let apart = na.aabb().half_area() * pa as f32 + nb.aabb().half_area() * pb as f32;
+                if merged <= apart {
+                    *sl.add(i) = true;
+                    *sp.add(i) = total;
+                    *st.add(i) = *st.add(a) + *st.add(b);
+                    return;
+                }
+            }
+        }
+        *sh.add(i) = 1 + (*sh.add(a)).max(*sh.add(b));
+        *st.add(i) = *st.add(a) + *st.add(b);
+        *sn.add(i) = 1 + *sn.add(a) + *sn.add(b);
     }
-    s
 }
 
 struct Ctx<'a> {
@@ -72,19 +179,31 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// Writes obvhs leaf `src`'s triangle ids into `prims` (exactly its count) and
-    /// returns their box.
+    /// Writes the triangle ids of flat leaf `src` (an obvhs leaf, or the obvhs leaves of
+    /// a merged subtree, left to right) into `prims` (exactly its count) and returns
+    /// their box.
     fn leaf(&self, src: usize, prims: &mut [u32]) -> Aabb {
-        let n = &self.t.bvh.nodes[src];
-        let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
         let mut k = 0;
         let mut b = Aabb::EMPTY;
-        for &p in &self.t.bvh.primitive_indices[slots] {
-            self.t.for_each_triangle(p, |id| {
-                prims[k] = id;
-                k += 1;
-                b = b.union(&self.tris.bounds_of(id as usize));
-            });
+        // a merged subtree holds at most `max_prims` leaves: a small stack, and none
+        // for a plain obvhs leaf
+        let mut stack = Vec::new();
+        let mut next = Some(src);
+        while let Some(i) = next.take().or_else(|| stack.pop()) {
+            let n = &self.t.bvh.nodes[i];
+            if !n.is_leaf() {
+                stack.push(n.first_index as usize + 1);
+                next = Some(n.first_index as usize);
+                continue;
+            }
+            let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
+            for &p in &self.t.bvh.primitive_indices[slots] {
+                self.t.for_each_triangle(p, |id| {
+                    prims[k] = id;
+                    k += 1;
+                    b = b.union(&self.tris.bounds_of(id as usize));
+                });
+            }
         }
         b
     }
@@ -126,7 +245,7 @@ impl Ctx<'_> {
 
     /// The flat node of obvhs node `c`, its descendants written into `rest`.
     fn child(&self, c: usize, rest: &mut [Node], base: u32, prims: &mut [u32], pb: u32) -> Node {
-        if self.t.bvh.nodes[c].is_leaf() {
+        if self.s.leaf[c] {
             let b = self.leaf(c, prims);
             Node::new(&b, NodeKind::Leaf, pb, prims.len() as u32, 0)
         } else {
