@@ -18,6 +18,8 @@
 //! `rtcIntersect1`, tested in `render::embree`). `ACCEL_NO_AVX=1` times the wide BVHs' portable (SSE2) box test on the same machine.
 //! Each method's figure is the sum over chunks of its per-chunk median over the passes.
 
+mod common;
+
 use accel::intersect::Isect;
 use accel::registry::build;
 use accel::structure::StructureKind;
@@ -28,22 +30,11 @@ use render::{camera_for, View};
 use std::hint::black_box;
 use std::time::Instant;
 
-fn arg(name: &str) -> Option<String> {
-    let a: Vec<String> = std::env::args().collect();
-    a.iter()
-        .position(|x| x == name)
-        .and_then(|i| a.get(i + 1).cloned())
-}
-
 fn main() -> Result<()> {
+    let args = common::Args::from_env();
+    let arg = |name: &str| args.value(name);
     let scenes = arg("--scenes").unwrap_or_else(|| "dragon,elephant".into());
-    let (w, h) = match arg("--size") {
-        Some(s) => {
-            let (a, b) = s.split_once('x').context("--size WxH")?;
-            (a.parse()?, b.parse()?)
-        }
-        None => (1920u32, 1080u32),
-    };
+    let (w, h) = args.size("1920x1080")?;
     let workloads: Vec<Workload> = arg("--workloads")
         .unwrap_or_else(|| "primary,diffuse".into())
         .split(',')
@@ -59,15 +50,9 @@ fn main() -> Result<()> {
                 .with_context(|| format!("--kinds: no structure {k}"))
         })
         .collect::<Result<_>>()?;
-    let chunk: usize = arg("--chunk")
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(4096);
-    let passes: usize = arg("--passes").map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let threads: usize = arg("--threads")
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(1);
+    let chunk: usize = args.parsed("--chunk", 4096)?;
+    let passes: usize = args.parsed("--passes", 3)?;
+    let threads: usize = args.parsed("--threads", 1)?;
     let tiles = match arg("--order").as_deref() {
         None | Some("tiles") => true,
         Some("rows") => false,

@@ -14,6 +14,8 @@
 //! Each row: one method at one workgroup shape and pixel order, timed after the counting run (which is
 //! a separate renderer: the timed kernel has the counters compiled out).
 
+mod common;
+
 use anyhow::{bail, Context, Result};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, PixelOrder};
 use render::{camera_for, compare, load_scene, Method, Renderer, Scene, View};
@@ -33,18 +35,10 @@ fn scene_of(spec: &str) -> Result<Scene> {
 }
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str| {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
-    let flag = |name: &str| args.iter().any(|a| a == name);
-    let size = arg("--size").unwrap_or_else(|| "1920x1080".into());
-    let (w, h) = size.split_once('x').context("--size WxH")?;
-    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
-    let reps: usize = arg("--reps").map(|s| s.parse()).transpose()?.unwrap_or(20);
+    let args = common::Args::from_env();
+    let arg = |name: &str| args.value(name);
+    let (w, h) = args.size("1920x1080")?;
+    let reps: usize = args.parsed("--reps", 20)?;
     let scenes = arg("--scenes")
         .unwrap_or_else(|| "dragon,sphere:100000,sphere:1000000,sphere:10000000".into());
     let methods = arg("--methods").unwrap_or_else(|| "gpu-cast:bvh,gpu-cast:cwbvh".into());
@@ -65,7 +59,7 @@ fn main() -> Result<()> {
             _ => bail!("--order: row or morton, not {s}"),
         })
         .collect::<Result<_>>()?;
-    let validate = !flag("--no-validate");
+    let validate = !args.flag("--no-validate");
     let out = arg("--out");
 
     let ctx = render::gpu::GpuContext::shared()?;

@@ -15,6 +15,8 @@
 //! each tree (median of `--trace-reps`, base view) and, from a counting run, node loads
 //! and triangle tests per ray.
 
+mod common;
+
 use accel::bvh::{Bvh, BvhParams};
 use accel::{Accel, StructureKind};
 use anyhow::{Context, Result};
@@ -65,28 +67,17 @@ struct Tree {
 }
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str| {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
-    let flag = |name: &str| args.iter().any(|a| a == name);
+    let args = common::Args::from_env();
+    let arg = |name: &str| args.value(name);
     let sizes: Vec<usize> = arg("--sizes")
         .unwrap_or_else(|| "100000,1000000,10000000".into())
         .split(',')
         .map(|s| s.parse().with_context(|| format!("--sizes: {s}")))
         .collect::<Result<_>>()?;
-    let reps: usize = arg("--reps").map(|s| s.parse()).transpose()?.unwrap_or(10);
-    let trace_reps: usize = arg("--trace-reps")
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(10);
-    let size = arg("--size").unwrap_or_else(|| "1920x1080".into());
-    let (w, h) = size.split_once('x').context("--size WxH")?;
-    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
-    let check = !flag("--no-check");
+    let reps: usize = args.parsed("--reps", 10)?;
+    let trace_reps: usize = args.parsed("--trace-reps", 10)?;
+    let (w, h) = args.size("1920x1080")?;
+    let check = !args.flag("--no-check");
     let orders: Vec<Order> = arg("--orders")
         .unwrap_or_else(|| "dfs,prefix".into())
         .split(',')

@@ -7,6 +7,8 @@
 //! ```
 //! One JSON object per (scene, view, method) goes to `--out` (and a table to stdout).
 
+mod common;
+
 use anyhow::{Context, Result};
 use render::raster::gpu_triangle::{GpuTriangleOptions, GpuTriangleRenderer, KeyMode};
 use render::raster::Cull;
@@ -75,20 +77,10 @@ fn explain(
 }
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str| {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
-    let size = arg("--size").unwrap_or_else(|| "1920x1080".into());
-    let (w, h) = size
-        .split_once('x')
-        .map(|(a, b)| (a.parse::<u32>(), b.parse::<u32>()))
-        .context("--size WxH")?;
-    let (w, h) = (w?, h?);
-    let reps: usize = arg("--reps").map(|s| s.parse()).transpose()?.unwrap_or(7);
+    let args = common::Args::from_env();
+    let arg = |name: &str| args.value(name);
+    let (w, h) = args.size("1920x1080")?;
+    let reps: usize = args.parsed("--reps", 7)?;
     let scenes = arg("--scenes").unwrap_or_else(|| "cornell,dragon,elephant".into());
     let out = arg("--out");
     let wgs: Vec<u32> = arg("--wg")

@@ -1,0 +1,46 @@
+//! What the timing examples share: reading `--name value` pairs and flags from the
+//! command line, and `--size WxH` through the `bench` program's own parser.
+
+// each example uses its own subset
+#![allow(dead_code)]
+
+#[path = "../../src/args.rs"]
+mod size_arg;
+
+use anyhow::{Context, Result};
+use std::str::FromStr;
+
+/// The command line of an example.
+pub struct Args(Vec<String>);
+
+impl Args {
+    pub fn from_env() -> Args {
+        Args(std::env::args().collect())
+    }
+    /// The value after `name`, if `name` is given.
+    pub fn value(&self, name: &str) -> Option<String> {
+        self.0
+            .iter()
+            .position(|a| a == name)
+            .and_then(|i| self.0.get(i + 1))
+            .cloned()
+    }
+    /// Whether the flag `name` is given.
+    pub fn flag(&self, name: &str) -> bool {
+        self.0.iter().any(|a| a == name)
+    }
+    /// The value after `name` parsed as `T`, else `default`; an error names the flag.
+    pub fn parsed<T: FromStr>(&self, name: &str, default: T) -> Result<T>
+    where
+        T::Err: std::error::Error + Send + Sync + 'static,
+    {
+        match self.value(name) {
+            Some(s) => s.parse().with_context(|| format!("{name} {s}")),
+            None => Ok(default),
+        }
+    }
+    /// `--size WxH`, else `default` (the same checks as `bench --size`).
+    pub fn size(&self, default: &str) -> Result<(u32, u32)> {
+        size_arg::parse_size(&self.value("--size").unwrap_or_else(|| default.into()))
+    }
+}
