@@ -35,6 +35,24 @@ pub fn storage_init(
         }))
 }
 
+/// The scene's triangles in a storage buffer (3 `vec4f` each), the copy submitted and
+/// waited for (so a caller timing it times the upload).
+pub fn upload_triangles(
+    ctx: &GpuContext,
+    label: &str,
+    tris: &accel::Triangles,
+) -> Result<wgpu::Buffer> {
+    let b = storage_init(
+        ctx,
+        label,
+        bytemuck::cast_slice(&tris.v),
+        wgpu::BufferUsages::empty(),
+    )?;
+    ctx.queue.submit([]);
+    ctx.wait()?;
+    Ok(b)
+}
+
 /// An uninitialised storage buffer of `size` bytes (at least 16).
 pub fn storage(
     ctx: &GpuContext,

@@ -382,14 +382,7 @@ impl GpuTriangleRenderer {
         let resolve = ResolvePass::new(ctx)?;
 
         let t0 = Instant::now();
-        let tris_buf = buffers::storage_init(
-            ctx,
-            "triangles",
-            bytemuck::cast_slice(&tris.v),
-            wgpu::BufferUsages::empty(),
-        )?;
-        ctx.queue.submit([]);
-        ctx.wait()?;
+        let tris_buf = buffers::upload_triangles(ctx, "triangles", tris)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
         let params = buffers::uniform::<RasterParams>(ctx, "raster params");
         let counters = buffers::storage(

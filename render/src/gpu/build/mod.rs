@@ -521,16 +521,7 @@ impl GpuLbvh {
 
 /// The scene's triangles in a STORAGE buffer (3 `vec4f` each), uploaded and waited for.
 pub fn upload_triangles(tris: &accel::Triangles) -> Result<wgpu::Buffer> {
-    let ctx = GpuContext::shared()?;
-    let b = buffers::storage_init(
-        ctx,
-        "triangles",
-        bytemuck::cast_slice(&tris.v),
-        wgpu::BufferUsages::empty(),
-    )?;
-    ctx.queue.submit([]);
-    ctx.wait()?;
-    Ok(b)
+    buffers::upload_triangles(GpuContext::shared()?, "triangles", tris)
 }
 
 /// A flat tree's nodes and prims in STORAGE buffers, uploaded and waited for.

@@ -170,14 +170,7 @@ impl TiledRenderer {
         )]);
 
         let t0 = Instant::now();
-        let tris_buf = buffers::storage_init(
-            ctx,
-            "gpu-raster-tiled triangles",
-            bytemuck::cast_slice(&tris.v),
-            wgpu::BufferUsages::empty(),
-        )?;
-        ctx.queue.submit([]);
-        ctx.wait()?;
+        let tris_buf = buffers::upload_triangles(ctx, "gpu-raster-tiled triangles", tris)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
         let piece_offset = buffers::storage(
             ctx,
