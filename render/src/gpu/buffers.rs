@@ -1,5 +1,5 @@
 //! Storage buffers with a clear error when they pass the adapter's limits, uniform
-//! buffers, compute bind group layouts, and read-back.
+//! buffers, compute bind group layouts and bind groups, and read-back.
 
 use super::GpuContext;
 use anyhow::{bail, Result};
@@ -119,6 +119,29 @@ pub fn uniform<T>(ctx: &GpuContext, label: &str) -> wgpu::Buffer {
         size: std::mem::size_of::<T>() as u64,
         usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
+    })
+}
+
+/// A bind group of whole buffers at bindings 0, 1, ... in order (the layouts of
+/// [`compute_layout`]).
+pub fn bind_group(
+    ctx: &GpuContext,
+    label: &str,
+    layout: &wgpu::BindGroupLayout,
+    bufs: &[&wgpu::Buffer],
+) -> wgpu::BindGroup {
+    let entries: Vec<_> = bufs
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &entries,
     })
 }
 

@@ -276,19 +276,7 @@ impl GpuLbvh {
             })
             .collect();
         let bg = |layout: &wgpu::BindGroupLayout, res: &[&wgpu::Buffer]| {
-            let entries: Vec<_> = res
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("gpu-build"),
-                layout,
-                entries: &entries,
-            })
+            buffers::bind_group(ctx, "gpu-build", layout, res)
         };
         let l = &p.layouts;
         let u0 = &ubufs[0];

@@ -173,31 +173,16 @@ impl GpuCastRenderer {
                 out_bytes,
                 wgpu::BufferUsages::COPY_SRC,
             )?;
-            let res = [
-                self.params.as_entire_binding(),
-                self.tris.as_entire_binding(),
-                self.nodes.as_entire_binding(),
-                self.prims.as_entire_binding(),
-                out.as_entire_binding(),
-                self.counters.as_entire_binding(),
-                ray_buf.as_entire_binding(),
+            let bufs = [
+                &self.params,
+                &self.tris,
+                &self.nodes,
+                &self.prims,
+                &out,
+                &self.counters,
+                &ray_buf,
             ];
-            let entries: Vec<_> = res
-                .into_iter()
-                .enumerate()
-                .map(|(i, resource)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource,
-                })
-                .collect();
-            let bind_group = self
-                .ctx
-                .device
-                .create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("gpu-cast rays"),
-                    layout,
-                    entries: &entries,
-                });
+            let bind_group = buffers::bind_group(self.ctx, "gpu-cast rays", layout, &bufs);
             chunks.push(Chunk {
                 n,
                 out_bytes,

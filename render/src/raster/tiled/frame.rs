@@ -32,27 +32,6 @@ pub(crate) fn grid(groups: u32, max: u32) -> (u32, u32) {
     }
 }
 
-fn bind(
-    ctx: &GpuContext,
-    label: &str,
-    layout: &wgpu::BindGroupLayout,
-    bufs: &[&wgpu::Buffer],
-) -> wgpu::BindGroup {
-    let entries: Vec<_> = bufs
-        .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout,
-        entries: &entries,
-    })
-}
-
 /// An exclusive scan of `n` u32 in place, over as many levels as it takes; its grand
 /// total goes to status slot `slot`.
 pub(crate) struct Scan {
@@ -97,7 +76,7 @@ impl Scan {
                     usage: wgpu::BufferUsages::UNIFORM,
                 },
             );
-            let bg = bind(
+            let bg = buffers::bind_group(
                 ctx,
                 "gpu-raster-tiled scan",
                 &stage.layout,
@@ -246,19 +225,19 @@ impl Frame {
         .sum();
         let u = shared.uniform;
         let st = shared.status;
-        let setup_bg = bind(
+        let setup_bg = buffers::bind_group(
             ctx,
             "tiled setup",
             &pipes.setup.layout,
             &[u, shared.tris, shared.piece_offset, &screen, st],
         );
-        let bin_bg = bind(
+        let bin_bg = buffers::bind_group(
             ctx,
             "tiled bin",
             &pipes.bin.layout,
             &[u, &screen, &matrix, &bin_start, &bin_list, st],
         );
-        let coarse_bg = bind(
+        let coarse_bg = buffers::bind_group(
             ctx,
             "tiled coarse",
             &pipes.coarse.layout,
@@ -273,13 +252,13 @@ impl Frame {
                 st,
             ],
         );
-        let args_bg = bind(
+        let args_bg = buffers::bind_group(
             ctx,
             "tiled coarse dispatch",
             pipes.coarse.extra.as_ref().unwrap(),
             &[&coarse_args],
         );
-        let fine_bg = bind(
+        let fine_bg = buffers::bind_group(
             ctx,
             "tiled fine",
             &pipes.fine.layout,
