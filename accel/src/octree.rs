@@ -332,13 +332,7 @@ mod tests {
             o.intersect(&empty, &Ray::new(Vec3::ZERO, Vec3::X)),
             Hit::NONE
         );
-        let one = Triangles {
-            v: vec![
-                [0.0, 0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0, 0.0],
-                [0.0, 1.0, 0.0, 0.0],
-            ],
-        };
+        let one = crate::test_util::one_triangle();
         let o = build_checked(&one, &OctreeParams::default());
         assert_matches_brute(&one, &test_rays(&one, 400, 3), |r| o.intersect(&one, r));
         let copies = Triangles {

@@ -347,13 +347,7 @@ mod tests {
             Hit::NONE
         );
         // single triangle
-        let one = Triangles {
-            v: vec![
-                [0.0, 0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0, 0.0],
-                [0.0, 1.0, 0.0, 0.0],
-            ],
-        };
+        let one = crate::test_util::one_triangle();
         let o = build_checked(&one, &OctreeSeedParams::default());
         assert_matches_brute(&one, &test_rays(&one, 400, 3), |r| o.intersect(&one, r));
         // 1000 copies of one triangle, alone and among others

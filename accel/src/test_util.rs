@@ -1,5 +1,5 @@
 //! Meshes and rays shared by the unit tests of accel: the UV sphere (in the three
-//! triangulations the structures' tests were written with), random triangles, a grid
+//! triangulations the structures' tests were written with), one triangle, random triangles, a grid
 //! of coincident squares, and rays checked against brute force.
 use crate::brute::intersect_all;
 use crate::geom::Triangles;
@@ -191,4 +191,15 @@ pub fn assert_matches_brute(tris: &Triangles, rays: &[Ray], f: impl Fn(&Ray) -> 
         hits += want.is_hit() as usize;
     }
     hits
+}
+
+/// One triangle: (0,0,0), (1,0,0), (0,1,0).
+pub fn one_triangle() -> Triangles {
+    Triangles {
+        v: vec![
+            [0.0, 0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+        ],
+    }
 }

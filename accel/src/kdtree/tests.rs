@@ -263,13 +263,7 @@ fn degenerate_inputs() {
     );
 
     // Single triangle.
-    let one = Triangles {
-        v: vec![
-            [0.0, 0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0, 0.0],
-        ],
-    };
+    let one = crate::test_util::one_triangle();
     let kd = build_checked(&one);
     let h = kd.intersect(&one, &Ray::new(Vec3::new(0.2, 0.2, 1.0), Vec3::NEG_Z));
     assert_eq!(h.prim, 0);
