@@ -7,8 +7,8 @@
 # that whatever ran comes back in one archive.
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
-# A shorter call: REPORT_SCENES, CWBVH_SCENES, AB_RUNS ("avx avx16"), AB_S, GPUBUILD_S and
-# BUILD_RUNS ("1000000:15 10000000:35", size:seconds; "" for none) override the defaults.
+# A shorter call: REPORT_SCENES, CWBVH_SCENES, AB_RUNS ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and
+# BUILD_RUNS ("1000000:15 10000000:60", size:seconds; "" for none) override the defaults.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
@@ -23,34 +23,36 @@ tar -xJf .dev/embree.tar.xz
 tar -xJf .dev/assets.tar.xz
 export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf ACCEL_ASSETS=$PWD/.assets
 { nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader; nproc; lscpu | grep 'Model name'; date -u; } > "$out/machine.txt" 2>&1
-# SIGINT: the report writes what it gathered if it runs out of time
-timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
-  --scenes "${REPORT_SCENES:-dragon,elephant,samurai_monastry}" --rounds 2 --reps 1 --warmup 1 --no-stress \
-  --sweep-max 1000 --workload-views base --out "$out/report" > "$out/report.log" 2>&1
-echo "report rc $?" >> "$out/machine.txt"
+# GPU steps first, while the clock is up from the start; the CPU runs and the report after
+# the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
+timeout -k 10 "${GPUBUILD_S:-60}" ./.dev/bin/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
+  --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
+echo "gpu_build rc $?" >> "$out/machine.txt"
 checkpoint
 timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --scenes "${CWBVH_SCENES:-dragon,sphere:1000000,sphere:10000000}" \
   --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
 checkpoint
-# the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
-timeout -k 10 "${GPUBUILD_S:-60}" ./.dev/bin/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
-  --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
-echo "gpu_build rc $?" >> "$out/machine.txt"
-checkpoint
 for v in ${AB_RUNS-avx avx16}; do
   t=1; [ $v = avx16 ] && t=$(nproc)
   if [ $v = noavx ]; then export ACCEL_NO_AVX=1; fi
   timeout -k 5 "${AB_S:-20}" ./.dev/bin/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 \
-    --kinds bvh8,bvh8-packet,bvh4,bvh --threads $t > "$out/cpu_trace_ab_$v.txt" 2>&1
+    --kinds bvh8,bvh8-packet,bvh4,bvh --threads $t \
+    --workloads "${AB_WORKLOADS:-primary,diffuse,shadow}" > "$out/cpu_trace_ab_$v.txt" 2>&1
   unset ACCEL_NO_AVX
   checkpoint
 done
-for n in ${BUILD_RUNS-1000000:15 10000000:35}; do s=${n#*:}; n=${n%:*}
+for n in ${BUILD_RUNS-1000000:15 10000000:60}; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"
   checkpoint
 done
+# SIGINT: the report writes what it gathered if it runs out of time
+timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
+  --scenes "${REPORT_SCENES:-dragon,elephant,samurai_monastry}" --rounds 2 --reps 1 --warmup 1 --no-stress \
+  --sweep-max 1000 --workload-views base --out "$out/report" > "$out/report.log" 2>&1
+echo "report rc $?" >> "$out/machine.txt"
+checkpoint
 date -u >> "$out/machine.txt"
 checkpoint
