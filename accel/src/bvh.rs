@@ -132,133 +132,15 @@ impl Default for BvhParams {
     }
 }
 
+use crate::box_groups::distinct_boxes;
 pub use crate::obvhs_tree::{BoxGroups, ObvhsTree};
 
-/// FxHash-style hasher for the box keys (std's SipHash is several times slower here).
-#[derive(Default)]
-struct KeyHasher(u64);
-
-impl std::hash::Hasher for KeyHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
+/// obvhs reads our triangle boxes as they are (no converted copy).
+impl obvhs::Boundable for Aabb {
+    #[inline(always)]
+    fn aabb(&self) -> obvhs::aabb::Aabb {
+        obvhs::aabb::Aabb::new(self.min.into(), self.max.into())
     }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-/// The exact key of a box: its six coordinates' bits.
-fn box_key(b: &Aabb) -> (u64, u64, u64) {
-    let pack = |a: f32, b: f32| (a.to_bits() as u64) << 32 | b.to_bits() as u64;
-    (
-        pack(b.min.x, b.min.y),
-        pack(b.min.z, b.max.x),
-        pack(b.max.y, b.max.z),
-    )
-}
-
-/// Triangle ids sorted by a 64-bit hash of their box key (then by id), in parallel.
-fn hashed_order(boxes: &[Aabb]) -> Vec<(u64, u32)> {
-    use rayon::prelude::*;
-    use std::hash::Hasher;
-    let mut order: Vec<(u64, u32)> = boxes
-        .par_iter()
-        .enumerate()
-        .map(|(i, b)| {
-            let (x, y, z) = box_key(b);
-            let mut h = KeyHasher::default();
-            h.write_u64(x);
-            h.write_u64(y);
-            h.write_u64(z);
-            (h.finish(), i as u32)
-        })
-        .collect();
-    order.par_sort_unstable();
-    order
-}
-
-/// One box per distinct triangle box, and the groups when any box repeats.
-fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
-    use rayon::prelude::*;
-    let n = tris.len();
-    let key = box_key;
-    let boxes: Vec<Aabb> = (0..n).into_par_iter().map(|i| tris.bounds_of(i)).collect();
-    // No repeated hash means no repeated box (the usual mesh). Otherwise each run of
-    // one hash is split by the exact key (collisions), and every key is a group.
-    let order = hashed_order(&boxes);
-    if order.par_windows(2).all(|w| w[0].0 != w[1].0) {
-        return (boxes, None);
-    }
-    // Repeated boxes (a quad's two triangles often share one, on grids and UV spheres).
-    // Without a hash collision every run of one hash is one key: the groups are the
-    // runs, ids ascending within each (the sort is by hash, then id), computed in
-    // parallel; the same groups, in the same order, as the serial split below, which
-    // remains for the (64-bit, so very rare) collision.
-    let one_key_per_run = (1..n).into_par_iter().all(|i| {
-        order[i].0 != order[i - 1].0
-            || key(&boxes[order[i].1 as usize]) == key(&boxes[order[i - 1].1 as usize])
-    });
-    if one_key_per_run {
-        let mut start: Vec<u32> = (0..n)
-            .into_par_iter()
-            .filter(|&i| i == 0 || order[i].0 != order[i - 1].0)
-            .map(|i| i as u32)
-            .collect();
-        let distinct: Vec<Aabb> = start
-            .par_iter()
-            .map(|&s| boxes[order[s as usize].1 as usize])
-            .collect();
-        start.push(n as u32);
-        let ids: Vec<u32> = order.par_iter().map(|&(_, id)| id).collect();
-        return (distinct, Some(BoxGroups { start, ids }));
-    }
-    serial_groups(&boxes, &order, key)
-}
-
-/// The groups of [`distinct_boxes`] when some run of one hash holds several keys: each
-/// run split by the exact key.
-fn serial_groups<K: Ord + Copy>(
-    boxes: &[Aabb],
-    order: &[(u64, u32)],
-    key: impl Fn(&Aabb) -> K,
-) -> (Vec<Aabb>, Option<BoxGroups>) {
-    let n = order.len();
-    let mut distinct = Vec::new();
-    let mut start = vec![0u32];
-    let mut ids = Vec::with_capacity(n);
-    let mut run = Vec::new();
-    let mut i = 0;
-    while i < n {
-        let mut j = i + 1;
-        while j < n && order[j].0 == order[i].0 {
-            j += 1;
-        }
-        // Ids ascend within a run; a stable sort by key keeps them ascending per key.
-        run.clear();
-        run.extend(
-            order[i..j]
-                .iter()
-                .map(|&(_, id)| (key(&boxes[id as usize]), id)),
-        );
-        run.sort_by_key(|&(k, _)| k);
-        for (r, &(k, id)) in run.iter().enumerate() {
-            if r > 0 && run[r - 1].0 != k {
-                start.push(ids.len() as u32);
-            }
-            if r == 0 || run[r - 1].0 != k {
-                distinct.push(boxes[id as usize]);
-            }
-            ids.push(id);
-        }
-        start.push(ids.len() as u32);
-        i = j;
-    }
-    (distinct, Some(BoxGroups { start, ids }))
 }
 
 /// Wall time of each build stage, appended to a list as `(stage, ms)`.
@@ -281,7 +163,7 @@ impl StageClock<'_> {
 /// does without pre-splits, minus its debug-build validation pass). obvhs runs with
 /// its `parallel` feature (rayon in PLOC and its radix sort).
 pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
-    build_obvhs_timed(tris, params, &mut Vec::new())
+    build_obvhs_timed(tris, params, &mut Vec::new()).0
 }
 
 /// Below this many triangles obvhs runs on a one-thread rayon pool: its parallel
@@ -290,12 +172,13 @@ pub fn build_obvhs(tris: &Triangles, params: &BvhBuildParams) -> ObvhsTree {
 /// for microseconds of work.
 const SERIAL_OBVHS_BELOW: usize = 16_384;
 
-/// [`build_obvhs`], appending each stage's wall time to `stages`.
+/// [`build_obvhs`], appending each stage's wall time to `stages`; also returns the box
+/// of each obvhs primitive (the flattening's leaf boxes are their unions).
 pub fn build_obvhs_timed(
     tris: &Triangles,
     params: &BvhBuildParams,
     stages: &mut Vec<(&'static str, f64)>,
-) -> ObvhsTree {
+) -> (ObvhsTree, Vec<Aabb>) {
     // One pool for the process: its thread is spawned once, and each build costs one
     // hand-over instead of a wake-up per parallel stage.
     static ONE_THREAD: std::sync::OnceLock<Option<rayon::ThreadPool>> = std::sync::OnceLock::new();
@@ -318,12 +201,13 @@ fn build_obvhs_stages(
     tris: &Triangles,
     params: &BvhBuildParams,
     stages: &mut Vec<(&'static str, f64)>,
-) -> ObvhsTree {
+) -> (ObvhsTree, Vec<Aabb>) {
     if tris.is_empty() {
-        return ObvhsTree {
+        let tree = ObvhsTree {
             bvh: Bvh2::default(),
             groups: None,
         };
+        return (tree, Vec::new());
     }
     let mut clock = StageClock {
         out: stages,
@@ -331,17 +215,21 @@ fn build_obvhs_stages(
     };
     use rayon::prelude::*;
     let (boxes, groups) = distinct_boxes(tris);
-    // serial: with a NaN coordinate the union's result depends on the order
-    let scene = boxes.iter().fold(Aabb::EMPTY, |s, b| s.union(b));
-    let aabbs: Vec<obvhs::aabb::Aabb> = boxes
-        .par_iter()
-        .map(|b| obvhs::aabb::Aabb::new(b.min.into(), b.max.into()))
-        .collect();
-    let indices: Vec<u32> = (0..aabbs.len() as u32).collect();
+    // With a NaN coordinate the union's result depends on the order (glam's `min`
+    // keeps its right operand when a compare fails): then serially, else in parallel
+    // (`min`/`max` of numbers are exact, so any order gives the same box but for the
+    // sign of a zero, which `is_finite` and `area` below do not see).
+    let nan = |b: &Aabb| b.min.is_nan() || b.max.is_nan();
+    let scene = if boxes.par_iter().any(nan) {
+        boxes.iter().fold(Aabb::EMPTY, |s, b| s.union(b))
+    } else {
+        boxes.par_iter().copied().reduce(|| Aabb::EMPTY, |s, b| s.union(&b))
+    };
+    let indices: Vec<u32> = (0..boxes.len() as u32).into_par_iter().collect();
     clock.lap("boxes");
-    let mut bvh = PlocBuilder::with_capacity(aabbs.len()).build(
+    let mut bvh = PlocBuilder::with_capacity(boxes.len()).build(
         params.ploc_search_distance,
-        &aabbs,
+        &boxes,
         indices,
         params.sort_precision,
         params.search_depth_threshold,
@@ -376,7 +264,7 @@ fn build_obvhs_stages(
         reinsertion.run(&mut bvh, ratio2, None);
         clock.lap("reinsertion 2");
     }
-    ObvhsTree { bvh, groups }
+    (ObvhsTree { bvh, groups }, boxes)
 }
 
 /// Levels a median-split tree over `k` triangles needs with leaves of at most `leaf`.
@@ -590,7 +478,7 @@ impl Bvh {
         if late_collapse {
             obvhs_params.max_prims_per_leaf = 1;
         }
-        let mut obvhs = build_obvhs_timed(tris, &obvhs_params, &mut stages);
+        let (mut obvhs, boxes) = build_obvhs_timed(tris, &obvhs_params, &mut stages);
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
         let t1 = Instant::now();
@@ -612,7 +500,7 @@ impl Bvh {
         // degenerate input) goes through the serial path that rebuilds subtrees.
         let within_cap = sizes.height.first().is_none_or(|&h| h <= cap);
         let (tree, depth) = if within_cap {
-            crate::bvh_flatten::flatten_parallel(&obvhs, tris, &sizes)
+            crate::bvh_flatten::flatten_parallel(&obvhs, &boxes, &sizes)
         } else {
             if let Some(c) = merge {
                 collapse(&mut obvhs.bvh, c.max_prims, c.traversal_cost);
@@ -736,7 +624,7 @@ impl BvhObvhs {
     pub fn build_with(tris: &Triangles, params: &BvhParams) -> BvhObvhs {
         let t0 = Instant::now();
         let mut stages = Vec::new();
-        let tree = build_obvhs_timed(tris, &params.build, &mut stages);
+        let tree = build_obvhs_timed(tris, &params.build, &mut stages).0;
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let (flat, depth) = flatten(&tree, tris, None, 1);
         let mut stats = BuildStats::from_tree(&flat, build_ms);
@@ -1075,9 +963,9 @@ mod tests {
         let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
         for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, small, big] {
             let params = BvhParams::fast();
-            let want = build_obvhs(&tris, &params.build);
+            let (want, boxes) = build_obvhs_timed(&tris, &params.build, &mut Vec::new());
             let sizes = crate::bvh_flatten::sizes(&want, None);
-            let (want, _) = crate::bvh_flatten::flatten_parallel(&want, &tris, &sizes);
+            let (want, _) = crate::bvh_flatten::flatten_parallel(&want, &boxes, &sizes);
             let got = Bvh::build_with(&tris, &params);
             let got = got.tree();
             assert_eq!(
@@ -1118,10 +1006,11 @@ mod tests {
         let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
         for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big] {
             for preset in BvhPreset::ALL {
-                let t = build_obvhs(&tris, &BvhParams::preset(preset).build);
+                let params = BvhParams::preset(preset).build;
+                let (t, boxes) = build_obvhs_timed(&tris, &params, &mut Vec::new());
                 let (serial, d0) = flatten(&t, &tris, None, 1);
                 let sizes = crate::bvh_flatten::sizes(&t, None);
-                let (par, d1) = crate::bvh_flatten::flatten_parallel(&t, &tris, &sizes);
+                let (par, d1) = crate::bvh_flatten::flatten_parallel(&t, &boxes, &sizes);
                 assert_eq!(d0, d1);
                 assert_eq!(serial.prims, par.prims);
                 assert!(
@@ -1129,54 +1018,6 @@ mod tests {
                         == bytemuck::cast_slice::<_, u8>(&par.nodes)
                 );
             }
-        }
-    }
-
-    /// The parallel grouping of repeated boxes gives the serial split's groups, in the
-    /// same order (UV sphere: a quad's two triangles often share a box; plus coincident
-    /// triangles).
-    #[test]
-    fn parallel_box_groups_equal_serial_ones() {
-        let sphere = uv_sphere(Vec3::ZERO, 1.0, 40, 60, Quads::Abd);
-        let mut pos: Vec<[f32; 3]> = (0..sphere.len())
-            .flat_map(|i| sphere.verts(i).map(|v| v.to_array()))
-            .collect();
-        let mut idx: Vec<[u32; 3]> = (0..sphere.len() as u32)
-            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-            .collect();
-        let base = pos.len() as u32;
-        pos.extend([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.5]]);
-        idx.extend(std::iter::repeat_n([base, base + 1, base + 2], 50));
-        // an axis-aligned grid: both triangles of a quad have the quad's box
-        let g = pos.len() as u32;
-        for j in 0..=30 {
-            for i in 0..=30 {
-                pos.push([i as f32 * 0.1, j as f32 * 0.1, 2.0]);
-            }
-        }
-        for j in 0..30 {
-            for i in 0..30 {
-                let a = g + j * 31 + i;
-                idx.push([a, a + 1, a + 32]);
-                idx.push([a, a + 32, a + 31]);
-            }
-        }
-        let tris = Triangles::from_indexed(&pos, &idx);
-        let (distinct, groups) = distinct_boxes(&tris);
-        let groups = groups.expect("this mesh repeats boxes");
-        let boxes: Vec<Aabb> = (0..tris.len()).map(|i| tris.bounds_of(i)).collect();
-        let (d2, g2) = serial_groups(&boxes, &hashed_order(&boxes), box_key);
-        let g2 = g2.unwrap();
-        assert!(
-            distinct.len() <= tris.len() - 49 - 900,
-            "{} distinct",
-            distinct.len()
-        );
-        assert_eq!(groups.start, g2.start);
-        assert_eq!(groups.ids, g2.ids);
-        assert_eq!(distinct.len(), d2.len());
-        for (a, b) in distinct.iter().zip(&d2) {
-            assert_eq!(box_key(a), box_key(b));
         }
     }
 

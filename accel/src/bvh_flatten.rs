@@ -9,7 +9,7 @@
 //! `split_at_mut` slices. Boxes are unions of our own triangle boxes, computed on
 //! the way back up.
 
-use crate::geom::{Aabb, Triangles};
+use crate::geom::Aabb;
 use crate::layout::{FlatTree, Node, NodeKind};
 use crate::obvhs_tree::ObvhsTree;
 
@@ -174,7 +174,7 @@ impl Writer<'_> {
 
 struct Ctx<'a> {
     t: &'a ObvhsTree,
-    tris: &'a Triangles,
+    boxes: &'a [Aabb],
     s: &'a Sizes,
 }
 
@@ -198,10 +198,12 @@ impl Ctx<'_> {
             }
             let slots = n.first_index as usize..(n.first_index + n.prim_count) as usize;
             for &p in &self.t.bvh.primitive_indices[slots] {
+                // one union per primitive: its triangles share its box bit for bit,
+                // and a union with the same box again changes nothing
+                b = b.union(&self.boxes[p as usize]);
                 self.t.for_each_triangle(p, |id| {
                     prims[k] = id;
                     k += 1;
-                    b = b.union(&self.tris.bounds_of(id as usize));
                 });
             }
         }
@@ -255,14 +257,15 @@ impl Ctx<'_> {
     }
 }
 
-/// The whole tree in the flat layout, in parallel. Returns the tree and its deepest
-/// leaf depth (the obvhs root's height).
-pub(crate) fn flatten_parallel(t: &ObvhsTree, tris: &Triangles, s: &Sizes) -> (FlatTree, u32) {
+/// The whole tree in the flat layout, in parallel, with `boxes` the box of each obvhs
+/// primitive (the triangles' own boxes). Returns the tree and its deepest leaf depth
+/// (the obvhs root's height).
+pub(crate) fn flatten_parallel(t: &ObvhsTree, boxes: &[Aabb], s: &Sizes) -> (FlatTree, u32) {
     let mut tree = FlatTree::default();
-    if t.bvh.nodes.is_empty() || tris.is_empty() {
+    if t.bvh.nodes.is_empty() || boxes.is_empty() {
         return (tree, 0);
     }
-    let ctx = Ctx { t, tris, s };
+    let ctx = Ctx { t, boxes, s };
     let empty = Node::new(&Aabb::EMPTY, NodeKind::Leaf, 0, 0, 0);
     tree.nodes = vec![empty; s.nodes[0] as usize];
     tree.prims = vec![0; s.tris[0] as usize];

@@ -4,6 +4,7 @@
 //! traversal, and the f64 oracle (brute force and a conservative BVH). Nothing here knows about wgpu, images or reports.
 
 pub mod brute;
+mod box_groups;
 pub mod bvh;
 pub mod bvh_f64;
 mod bvh_flatten;
