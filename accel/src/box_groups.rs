@@ -72,7 +72,12 @@ fn groups_of(boxes: &[Aabb], hash: impl Fn(&Key) -> u64 + Sync) -> Option<BoxGro
     let bits = (n / BUCKET).next_power_of_two().trailing_zeros().min(16);
     let buckets = 1usize << bits;
     // the top `bits` bits choose the bucket, the next 32 are the bucket's hash
-    let split = |h: u64| (h.checked_shr(64 - bits).unwrap_or(0) as usize, (h << bits >> 32) as u32);
+    let split = |h: u64| {
+        (
+            h.checked_shr(64 - bits).unwrap_or(0) as usize,
+            (h << bits >> 32) as u32,
+        )
+    };
     let chunk = n.div_ceil(rayon::current_num_threads() * 4).max(1 << 12);
     let parts = n.div_ceil(chunk);
 
@@ -170,7 +175,11 @@ fn groups_of(boxes: &[Aabb], hash: impl Fn(&Key) -> u64 + Sync) -> Option<BoxGro
                     return;
                 }
                 run.clear();
-                run.extend(listed.iter().map(|&k| (key(&boxes[s[k].1 as usize]), s[k].1)));
+                run.extend(
+                    listed
+                        .iter()
+                        .map(|&k| (key(&boxes[s[k].1 as usize]), s[k].1)),
+                );
                 run.sort_unstable();
                 let mut a = 0;
                 while a < run.len() {
@@ -205,7 +214,9 @@ fn groups_of(boxes: &[Aabb], hash: impl Fn(&Key) -> u64 + Sync) -> Option<BoxGro
         .into_par_iter()
         .map(|c| {
             let range = c * chunk..((c + 1) * chunk).min(n);
-            range.filter(|&i| is_rep(i)).fold((0, 0), |(g, t), i| (g + 1, t + size[i]))
+            range
+                .filter(|&i| is_rep(i))
+                .fold((0, 0), |(g, t), i| (g + 1, t + size[i]))
         })
         .collect();
     let mut first = Vec::with_capacity(parts);
@@ -352,7 +363,11 @@ mod tests {
         let boxes = boxes_of(&tris);
         let want = reference(&boxes);
         let g = want.as_ref().expect("this mesh repeats boxes");
-        assert!(g.start.len() - 1 <= tris.len() - 49 - 900, "{} groups", g.start.len() - 1);
+        assert!(
+            g.start.len() - 1 <= tris.len() - 49 - 900,
+            "{} groups",
+            g.start.len() - 1
+        );
         assert!(same(&groups_of(&boxes, hash), &want));
         // every key in one probe chain: the exact key compare alone keeps groups apart
         assert!(same(&groups_of(&boxes, |_| 0), &want));
@@ -372,7 +387,11 @@ mod tests {
         let sphere = uv_sphere(Vec3::ZERO, 1.0, 12, 16, Quads::Abd);
         let tris = Triangles::from_indexed(
             &(0..sphere.len())
-                .flat_map(|i| sphere.verts(i).map(|v| (v + Vec3::splat(i as f32)).to_array()))
+                .flat_map(|i| {
+                    sphere
+                        .verts(i)
+                        .map(|v| (v + Vec3::splat(i as f32)).to_array())
+                })
                 .collect::<Vec<_>>(),
             &(0..sphere.len() as u32)
                 .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])

@@ -133,6 +133,7 @@ impl Default for BvhParams {
 }
 
 use crate::box_groups::distinct_boxes;
+use crate::bvh_flatten::{balanced_levels, DepthCap};
 pub use crate::obvhs_tree::{BoxGroups, ObvhsTree};
 
 /// obvhs reads our triangle boxes as they are (no converted copy).
@@ -223,7 +224,10 @@ fn build_obvhs_stages(
     let scene = if boxes.par_iter().any(nan) {
         boxes.iter().fold(Aabb::EMPTY, |s, b| s.union(b))
     } else {
-        boxes.par_iter().copied().reduce(|| Aabb::EMPTY, |s, b| s.union(&b))
+        boxes
+            .par_iter()
+            .copied()
+            .reduce(|| Aabb::EMPTY, |s, b| s.union(&b))
     };
     let indices: Vec<u32> = (0..boxes.len() as u32).into_par_iter().collect();
     clock.lap("boxes");
@@ -265,16 +269,6 @@ fn build_obvhs_stages(
         clock.lap("reinsertion 2");
     }
     (ObvhsTree { bvh, groups }, boxes)
-}
-
-/// Levels a median-split tree over `k` triangles needs with leaves of at most `leaf`.
-fn balanced_levels(mut k: u32, leaf: u32) -> u32 {
-    let mut levels = 0;
-    while k > leaf {
-        k = k.div_ceil(2);
-        levels += 1;
-    }
-    levels
 }
 
 enum Task {
@@ -478,7 +472,7 @@ impl Bvh {
         if late_collapse {
             obvhs_params.max_prims_per_leaf = 1;
         }
-        let (mut obvhs, boxes) = build_obvhs_timed(tris, &obvhs_params, &mut stages);
+        let (obvhs, boxes) = build_obvhs_timed(tris, &obvhs_params, &mut stages);
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
         let t1 = Instant::now();
@@ -496,17 +490,12 @@ impl Bvh {
             },
             (t2 - t1).as_secs_f64() * 1e3,
         ));
-        // A tree within the cap is copied as it is, in parallel; a deeper one (from
-        // degenerate input) goes through the serial path that rebuilds subtrees.
-        let within_cap = sizes.height.first().is_none_or(|&h| h <= cap);
-        let (tree, depth) = if within_cap {
-            crate::bvh_flatten::flatten_parallel(&obvhs, &boxes, &sizes)
-        } else {
-            if let Some(c) = merge {
-                collapse(&mut obvhs.bvh, c.max_prims, c.traversal_cost);
-            }
-            flatten(&obvhs, tris, Some(cap), split_leaf)
+        let cap = DepthCap {
+            depth: cap,
+            split_leaf,
         };
+        let (tree, depth) =
+            crate::bvh_flatten::flatten_parallel(&obvhs, tris, &boxes, &sizes, Some(cap));
         stages.push(("flatten", t2.elapsed().as_secs_f64() * 1e3));
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         // Holds by construction: median-split levels are at most 32 for u32 counts.
@@ -965,7 +954,8 @@ mod tests {
             let params = BvhParams::fast();
             let (want, boxes) = build_obvhs_timed(&tris, &params.build, &mut Vec::new());
             let sizes = crate::bvh_flatten::sizes(&want, None);
-            let (want, _) = crate::bvh_flatten::flatten_parallel(&want, &boxes, &sizes);
+            let (want, _) =
+                crate::bvh_flatten::flatten_parallel(&want, &tris, &boxes, &sizes, None);
             let got = Bvh::build_with(&tris, &params);
             let got = got.tree();
             assert_eq!(
@@ -995,6 +985,68 @@ mod tests {
         }
     }
 
+    /// The parallel conversion under a depth cap gives the serial one's tree: caps of 6
+    /// to 24 levels make it keep, copy and median-split subtrees. Bit for bit for the
+    /// quality preset; for the fast one (collapse decided while flattening) leaves hold
+    /// the same triangles, perhaps in another order, as in
+    /// `collapse_while_flattening_is_obvhs_collapse`.
+    #[test]
+    fn capped_parallel_flatten_is_the_serial_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(33);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
+        let copy = dup.v.clone();
+        dup.v.extend_from_slice(&copy);
+        // over 2^17 obvhs nodes (the parallel sizes pass) and over 4,096 triangles a
+        // median split (its parallel halves)
+        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
+        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big] {
+            for preset in BvhPreset::ALL {
+                for cap in [6, 10, 16, 24] {
+                    let mut params = BvhParams::preset(preset);
+                    params.max_depth = cap;
+                    let got = Bvh::build_with(&tris, &params);
+                    let t = build_obvhs(&tris, &params.build);
+                    let leaf = params.build.max_prims_per_leaf;
+                    let (want, depth) = flatten(&t, &tris, Some(cap), leaf);
+                    let what = format!("{} triangles, {}, cap {cap}", tris.len(), preset.name());
+                    assert!(
+                        depth > 0 && depth <= cap.max(balanced_levels(tris.len() as u32, leaf))
+                    );
+                    assert_eq!(got.max_depth(), depth, "{what}");
+                    let got = got.tree();
+                    assert_eq!(got.nodes.len(), want.nodes.len(), "{what}");
+                    if preset == BvhPreset::Quality {
+                        assert_eq!(got.prims, want.prims, "{what}");
+                        assert!(
+                            bytemuck::cast_slice::<_, u8>(&got.nodes)
+                                == bytemuck::cast_slice::<_, u8>(&want.nodes),
+                            "{what}"
+                        );
+                        continue;
+                    }
+                    for (g, w) in got.nodes.iter().zip(&want.nodes) {
+                        assert_eq!(
+                            (g.bmin(), g.bmax(), g.kind()),
+                            (w.bmin(), w.bmax(), w.kind())
+                        );
+                        let ids = |t: &FlatTree, n: &Node| {
+                            let slots = n.first as usize..(n.first + n.count()) as usize;
+                            let mut v = t.prims[slots].to_vec();
+                            v.sort_unstable();
+                            v
+                        };
+                        if g.kind() == NodeKind::Leaf {
+                            assert_eq!(ids(got, g), ids(&want, w), "{what}");
+                        } else {
+                            assert_eq!(g.first, w.first, "{what}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn parallel_flatten_is_the_serial_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
@@ -1010,7 +1062,8 @@ mod tests {
                 let (t, boxes) = build_obvhs_timed(&tris, &params, &mut Vec::new());
                 let (serial, d0) = flatten(&t, &tris, None, 1);
                 let sizes = crate::bvh_flatten::sizes(&t, None);
-                let (par, d1) = crate::bvh_flatten::flatten_parallel(&t, &boxes, &sizes);
+                let (par, d1) =
+                    crate::bvh_flatten::flatten_parallel(&t, &tris, &boxes, &sizes, None);
                 assert_eq!(d0, d1);
                 assert_eq!(serial.prims, par.prims);
                 assert!(

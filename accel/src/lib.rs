@@ -3,8 +3,8 @@
 //! octree as in the seed, improved octree, SAH kd-tree, BVH from obvhs) and their CPU
 //! traversal, and the f64 oracle (brute force and a conservative BVH). Nothing here knows about wgpu, images or reports.
 
-pub mod brute;
 mod box_groups;
+pub mod brute;
 pub mod bvh;
 pub mod bvh_f64;
 mod bvh_flatten;
