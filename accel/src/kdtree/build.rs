@@ -2,7 +2,7 @@
 //! nodes, each a leaf or split in two ([`super::split`]); big nodes split on their own
 //! rayon task, with the same result bit for bit.
 
-use super::events::{ev_kind, ev_tri, push_events, Events, END};
+use super::events::{axis_events, ev_kind, ev_tri, Events, END};
 use super::sah::find_split;
 use super::split::{split_node, Scratch, Side, Split, Work};
 use super::{KdTreeParams, BOX_MIN_ULPS, MAX_TRIANGLES};
@@ -51,19 +51,30 @@ pub(super) fn build_tree_at(
         root = Aabb::new(Vec3::ZERO, Vec3::ZERO);
     }
 
-    let mut ev: Events = std::array::from_fn(|_| Vec::with_capacity(2 * n));
-    for i in 0..n {
-        let b = tris.bounds_of(i);
-        let b = if finite(&b) {
-            b
-        } else {
-            Aabb::new(root.min, root.min)
-        };
-        push_events(&b, i as u32, &mut ev);
-    }
-    for list in ev.iter_mut() {
-        list.sort_unstable();
-    }
+    // Per axis in parallel, then sorted in parallel: keys are distinct (each names its
+    // triangle and kind), so the sorted lists do not depend on the push order.
+    use rayon::prelude::*;
+    let boxes: Vec<Aabb> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let b = tris.bounds_of(i);
+            if finite(&b) {
+                b
+            } else {
+                Aabb::new(root.min, root.min)
+            }
+        })
+        .collect();
+    let mut ev: Events = Default::default();
+    ev.par_iter_mut().enumerate().for_each(|(k, list)| {
+        *list = boxes
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(i, b)| axis_events(b, k, i as u32))
+            .collect();
+        list.par_sort_unstable();
+    });
+    drop(boxes);
 
     let depth_limit = prm.depth_limit(n);
     let root = Work {
@@ -97,7 +108,7 @@ pub(super) struct Builder<'a> {
 impl Builder<'_> {
     fn split_of(&self, w: &Work) -> Option<Split> {
         if w.n > self.prm.leaf_size && w.depth < self.depth_limit {
-            find_split(w, self.prm)
+            find_split(w, self.prm, w.n > self.parallel_above)
         } else {
             None
         }
@@ -105,18 +116,20 @@ impl Builder<'_> {
 
     /// Runs `f` with this thread's scratch buffers (one set per rayon worker, grown
     /// to the triangle count; `side` needs no clearing: a split writes the side of
-    /// every triangle of its node before reading it).
+    /// every triangle of its node before reading it). The buffers are taken out of the
+    /// thread for the call: a parallel split inside `f` may run another task on this
+    /// thread, which then finds none and makes its own.
     fn with_scratch<R>(&self, f: impl FnOnce(&mut Scratch) -> R) -> R {
         thread_local! {
-            static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
+            static SCRATCH: std::cell::Cell<Scratch> = Default::default();
         }
-        SCRATCH.with(|c| {
-            let mut sc = c.borrow_mut();
-            if sc.side.len() < self.tris.len() {
-                sc.side.resize(self.tris.len(), Side::Both);
-            }
-            f(&mut sc)
-        })
+        let mut sc = SCRATCH.take();
+        if sc.side.len() < self.tris.len() {
+            sc.side.resize(self.tris.len(), Side::Both);
+        }
+        let r = f(&mut sc);
+        SCRATCH.set(sc);
+        r
     }
 
     /// The subtree of `w` with its root at index 0, in the serial builder's
@@ -136,7 +149,7 @@ impl Builder<'_> {
         let cell = w.cell;
         w.node = 0;
         // The scratch is released before the join: this thread may run the halves.
-        let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc));
+        let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc, true));
         let ((ln, lp, ld), (rn, rp, rd)) = rayon::join(
             || self.subtree_parallel(left),
             || self.subtree_parallel(right),
@@ -203,7 +216,7 @@ impl Builder<'_> {
                         2,
                         s.axis as u32,
                     );
-                    let (left, right) = split_node(self.tris, w, &s, first, scratch);
+                    let (left, right) = split_node(self.tris, w, &s, first, scratch, false);
                     stack.push(right);
                     stack.push(left);
                 }

@@ -70,13 +70,20 @@ pub(super) type Events = [Vec<u64>; 3];
 
 pub(super) fn push_events(b: &Aabb, tri: u32, ev: &mut Events) {
     for (k, list) in ev.iter_mut().enumerate() {
-        if b.min[k] == b.max[k] {
-            list.push(event(b.min[k], PLANAR, tri));
-        } else {
-            list.push(event(b.min[k], START, tri));
-            list.push(event(b.max[k], END, tri));
-        }
+        list.extend(axis_events(b, k, tri));
     }
+}
+
+/// The events of box `b` on axis `k`: one planar event, or a start and an end.
+#[inline(always)]
+pub(super) fn axis_events(b: &Aabb, k: usize, tri: u32) -> impl Iterator<Item = u64> {
+    let (lo, hi) = (b.min[k], b.max[k]);
+    let (first, second) = if lo == hi {
+        (event(lo, PLANAR, tri), None)
+    } else {
+        (event(lo, START, tri), Some(event(hi, END, tri)))
+    };
+    std::iter::once(first).chain(second)
 }
 
 /// Merges the sorted `b` into the sorted `v`, from the back, in place.

@@ -7,14 +7,36 @@ use super::split::{Side, Split, Work};
 use super::KdTreeParams;
 
 /// Sweeps the three sorted event lists and returns the cheapest plane, if it beats a
-/// leaf.
-pub(super) fn find_split(w: &Work, prm: &KdTreeParams) -> Option<Split> {
-    let cell = &w.cell;
-    let sa = cell.area();
+/// leaf. With `parallel`, the three axes are swept at once (the same result: each
+/// axis's first cheapest plane, the earlier axis winning a tie, as one sweep gives).
+pub(super) fn find_split(w: &Work, prm: &KdTreeParams, parallel: bool) -> Option<Split> {
+    let sa = w.cell.area();
     if !(sa > 0.0 && sa.is_finite()) {
         return None;
     }
-    let inv_sa = 1.0 / sa;
+    let leaf = prm.intersect_cost * w.n as f32;
+    let per_axis: Vec<Option<(f32, Split)>> = if parallel {
+        use rayon::prelude::*;
+        (0..3)
+            .into_par_iter()
+            .map(|k| axis_split(w, prm, k, leaf))
+            .collect()
+    } else {
+        (0..3).map(|k| axis_split(w, prm, k, leaf)).collect()
+    };
+    let mut best: Option<(f32, Split)> = None;
+    for (c, s) in per_axis.into_iter().flatten() {
+        if best.is_none_or(|(b, _)| c < b) {
+            best = Some((c, s));
+        }
+    }
+    best.map(|(_, s)| s)
+}
+
+/// The first cheapest plane on axis `k` below the cost `limit`, with its cost.
+fn axis_split(w: &Work, prm: &KdTreeParams, k: usize, limit: f32) -> Option<(f32, Split)> {
+    let cell = &w.cell;
+    let inv_sa = 1.0 / cell.area();
     let ext = cell.extent();
     let sah = |pl: f32, pr: f32, nl: usize, nr: usize| {
         let c = prm.traversal_cost + prm.intersect_cost * (pl * nl as f32 + pr * nr as f32);
@@ -24,65 +46,62 @@ pub(super) fn find_split(w: &Work, prm: &KdTreeParams) -> Option<Split> {
             c
         }
     };
-    let mut best_cost = prm.intersect_cost * w.n as f32;
+    let mut best_cost = limit;
     let mut best: Option<Split> = None;
-
-    for k in 0..3 {
-        let (lo, hi) = (cell.min[k], cell.max[k]);
-        if !(lo < hi) {
-            continue;
-        }
-        let (e1, e2) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
-        let face = 2.0 * e1 * e2;
-        let girth = 2.0 * (e1 + e2);
-        // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
-        // the plane (which go to the cheaper side).
-        let mut eval = |p: f32, nl: usize, nr: usize, np: usize| {
-            // References on both sides (classified as `split_node` does): a split
-            // that would duplicate more than the node's budget is not a candidate.
-            if (nl + nr + np).saturating_sub(w.n) > w.budget {
-                return;
-            }
-            let pl = (face + girth * (p - lo)) * inv_sa;
-            let pr = (face + girth * (hi - p)) * inv_sa;
-            let cl = sah(pl, pr, nl + np, nr);
-            let cr = sah(pl, pr, nl, nr + np);
-            let (c, planar) = if cl <= cr {
-                (cl, Side::Left)
-            } else {
-                (cr, Side::Right)
-            };
-            if c < best_cost {
-                best_cost = c;
-                best = Some(Split {
-                    axis: k,
-                    pos: p,
-                    planar,
-                });
-            }
-        };
-
-        let list = &w.ev[k];
-        let (mut nl, mut nr) = (0usize, w.n);
-        let mut i = 0;
-        while i < list.len() {
-            let key = list[i] >> 32;
-            let pos = from_ord(key as u32);
-            let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-            while i < list.len() && list[i] >> 32 == key {
-                match ev_kind(list[i]) {
-                    END => pe += 1,
-                    PLANAR => pp += 1,
-                    _ => ps += 1,
-                }
-                i += 1;
-            }
-            nr -= pe + pp;
-            if pos > lo && pos < hi {
-                eval(pos, nl, nr, pp);
-            }
-            nl += ps + pp;
-        }
+    let (lo, hi) = (cell.min[k], cell.max[k]);
+    if !(lo < hi) {
+        return None;
     }
-    best
+    let (e1, e2) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
+    let face = 2.0 * e1 * e2;
+    let girth = 2.0 * (e1 + e2);
+    // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
+    // the plane (which go to the cheaper side).
+    let mut eval = |p: f32, nl: usize, nr: usize, np: usize| {
+        // References on both sides (classified as `split_node` does): a split
+        // that would duplicate more than the node's budget is not a candidate.
+        if (nl + nr + np).saturating_sub(w.n) > w.budget {
+            return;
+        }
+        let pl = (face + girth * (p - lo)) * inv_sa;
+        let pr = (face + girth * (hi - p)) * inv_sa;
+        let cl = sah(pl, pr, nl + np, nr);
+        let cr = sah(pl, pr, nl, nr + np);
+        let (c, planar) = if cl <= cr {
+            (cl, Side::Left)
+        } else {
+            (cr, Side::Right)
+        };
+        if c < best_cost {
+            best_cost = c;
+            best = Some(Split {
+                axis: k,
+                pos: p,
+                planar,
+            });
+        }
+    };
+
+    let list = &w.ev[k];
+    let (mut nl, mut nr) = (0usize, w.n);
+    let mut i = 0;
+    while i < list.len() {
+        let key = list[i] >> 32;
+        let pos = from_ord(key as u32);
+        let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+        while i < list.len() && list[i] >> 32 == key {
+            match ev_kind(list[i]) {
+                END => pe += 1,
+                PLANAR => pp += 1,
+                _ => ps += 1,
+            }
+            i += 1;
+        }
+        nr -= pe + pp;
+        if pos > lo && pos < hi {
+            eval(pos, nl, nr, pp);
+        }
+        nl += ps + pp;
+    }
+    best.map(|s| (best_cost, s))
 }

@@ -55,13 +55,17 @@ pub(super) struct Scratch {
 /// `first + 1`), clipping the straddling triangles to each child cell. The left child
 /// reuses the node's buffers (a stable in-place compaction), the right one gets buffers
 /// of the exact size; the straddlers' new events are sorted and merged in from the back.
+/// With `parallel` (big nodes, whose split would otherwise hold up the build's first
+/// levels) the clipping and the three axes run as parallel tasks: the same result.
 pub(super) fn split_node(
     tris: &Triangles,
     w: Work,
     s: &Split,
     first: u32,
     sc: &mut Scratch,
+    parallel: bool,
 ) -> (Work, Work) {
+    use rayon::prelude::*;
     let (k, p) = (s.axis, s.pos);
     let mut lcell = w.cell;
     lcell.max[k] = p;
@@ -110,24 +114,44 @@ pub(super) fn split_node(
         sc.new_l[a].clear();
         sc.new_r[a].clear();
     }
-    for &t in &sc.straddlers {
-        if let Some(b) = clipped_bounds(tris, t as usize, &lcell) {
+    let clip = |t: u32| {
+        (
+            clipped_bounds(tris, t as usize, &lcell),
+            clipped_bounds(tris, t as usize, &rcell),
+        )
+    };
+    let mut add = |t: u32, (l, r): (Option<Aabb>, Option<Aabb>)| {
+        if let Some(b) = l {
             push_events(&b, t, &mut sc.new_l);
             nl += 1;
         }
-        if let Some(b) = clipped_bounds(tris, t as usize, &rcell) {
+        if let Some(b) = r {
             push_events(&b, t, &mut sc.new_r);
             nr += 1;
+        }
+    };
+    if parallel {
+        let clipped: Vec<_> = sc.straddlers.par_iter().map(|&t| clip(t)).collect();
+        for (&t, c) in sc.straddlers.iter().zip(clipped) {
+            add(t, c);
+        }
+    } else {
+        for &t in &sc.straddlers {
+            add(t, clip(t));
         }
     }
 
     let mut lev = w.ev;
     let mut rev: Events = Default::default();
-    for a in 0..3 {
-        let v = &mut lev[a];
-        let r = &mut rev[a];
+    let side = &*side;
+    // one axis: its events split by side, the straddlers' new ones merged in (the new
+    // lists' push order does not matter: they are sorted, and keys are distinct)
+    let distribute = |((v, r), (new_l, new_r)): (
+        (&mut Vec<u64>, &mut Vec<u64>),
+        (&mut Vec<u64>, &mut Vec<u64>),
+    )| {
         // At most two events per reference.
-        r.reserve_exact(2 * nr_only + sc.new_r[a].len());
+        r.reserve_exact(2 * nr_only + new_r.len());
         let mut wl = 0;
         for i in 0..v.len() {
             let e = v[i];
@@ -141,10 +165,21 @@ pub(super) fn split_node(
             }
         }
         v.truncate(wl);
-        sc.new_l[a].sort_unstable();
-        sc.new_r[a].sort_unstable();
-        merge_into(v, &sc.new_l[a]);
-        merge_into(r, &sc.new_r[a]);
+        new_l.sort_unstable();
+        new_r.sort_unstable();
+        merge_into(v, new_l);
+        merge_into(r, new_r);
+    };
+    if parallel {
+        lev.par_iter_mut()
+            .zip(rev.par_iter_mut())
+            .zip(sc.new_l.par_iter_mut().zip(sc.new_r.par_iter_mut()))
+            .for_each(distribute);
+    } else {
+        lev.iter_mut()
+            .zip(rev.iter_mut())
+            .zip(sc.new_l.iter_mut().zip(sc.new_r.iter_mut()))
+            .for_each(distribute);
     }
     let depth = w.depth + 1;
     // What is left of the budget after this split's duplicates, shared by reference
