@@ -59,8 +59,9 @@ pub const PROMISES: Promises = Promises {
 /// The two documented build presets (`BvhParams::fast()`, `BvhParams::quality()`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BvhPreset {
-    /// PLOC with search distance 1 (obvhs's fast path), no reinsertion, SAH leaf
-    /// collapse: builds at or above Embree's rate (NOTES.md, "builds at scale").
+    /// A linear BVH over Morton codes ([`crate::bvh_morton`]) with obvhs's SAH leaf
+    /// collapse (leaves of up to 4 triangles, traversal cost 3), all in parallel:
+    /// builds at Embree's rate or above (NOTES.md v24), traces slower than `quality`.
     Fast,
     /// Today's tree: PLOC search distance 14, reinsertion before and after collapse.
     /// Slower to build, cheaper to trace.
@@ -91,28 +92,47 @@ pub struct BvhParams {
     /// tree over all triangles needs more levels than this (possible only for values
     /// under 32), it gets them. Default 64. Does not apply to [`BvhObvhs`].
     pub max_depth: u32,
+    /// How the binary tree is built before the collapse. [`BvhObvhs`] always uses
+    /// PLOC.
+    pub hierarchy: Hierarchy,
+}
+
+/// The binary tree's builder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hierarchy {
+    /// obvhs's PLOC (with its reinsertion and collapse as `build` says).
+    Ploc,
+    /// A linear BVH over 30-bit Morton codes ([`crate::bvh_morton`]); of `build` only
+    /// `max_prims_per_leaf` and `collapse_traversal_cost` apply (the SAH collapse).
+    Morton,
 }
 
 impl BvhParams {
     pub fn preset(p: BvhPreset) -> BvhParams {
-        let build = match p {
-            // obvhs's `fastest_build` (search distance 1, no reinsertion) with the
-            // leaf collapse of its faster presets.
-            BvhPreset::Fast => BvhBuildParams {
-                max_prims_per_leaf: 4,
-                collapse_traversal_cost: 3.0,
-                ..BvhBuildParams::fastest_build()
-            },
+        let (build, hierarchy) = match p {
+            // Morton codes instead of PLOC, with obvhs's leaf collapse
+            BvhPreset::Fast => (
+                BvhBuildParams {
+                    max_prims_per_leaf: 4,
+                    collapse_traversal_cost: 3.0,
+                    ..BvhBuildParams::fastest_build()
+                },
+                Hierarchy::Morton,
+            ),
             // `medium_build` (obvhs: "around the same build time as Embree but
             // faster traversal"; search distance 14, reinsertion 5% then 10%).
-            BvhPreset::Quality => BvhBuildParams {
-                max_prims_per_leaf: 4,
-                ..BvhBuildParams::medium_build()
-            },
+            BvhPreset::Quality => (
+                BvhBuildParams {
+                    max_prims_per_leaf: 4,
+                    ..BvhBuildParams::medium_build()
+                },
+                Hierarchy::Ploc,
+            ),
         };
         BvhParams {
             build,
             max_depth: STACK_SIZE as u32,
+            hierarchy,
         }
     }
     pub fn fast() -> BvhParams {
@@ -466,13 +486,29 @@ impl Bvh {
         // obvhs's collapsed tree without obvhs's serial compaction of its arrays.
         let b = &params.build;
         let late_collapse = b.max_prims_per_leaf > 1
-            && b.reinsertion_batch_ratio * b.post_collapse_reinsertion_batch_ratio_multiplier
-                == 0.0;
+            && (params.hierarchy == Hierarchy::Morton
+                || b.reinsertion_batch_ratio * b.post_collapse_reinsertion_batch_ratio_multiplier
+                    == 0.0);
         let mut obvhs_params = params.build.clone();
         if late_collapse {
             obvhs_params.max_prims_per_leaf = 1;
         }
-        let (obvhs, boxes) = build_obvhs_timed(tris, &obvhs_params, &mut stages);
+        let (obvhs, boxes) = match params.hierarchy {
+            Hierarchy::Ploc => build_obvhs_timed(tris, &obvhs_params, &mut stages),
+            Hierarchy::Morton => {
+                use rayon::prelude::*;
+                let t = Instant::now();
+                let boxes: Vec<Aabb> = (0..tris.len())
+                    .into_par_iter()
+                    .map(|i| tris.bounds_of(i))
+                    .collect();
+                let t1 = Instant::now();
+                stages.push(("boxes", (t1 - t).as_secs_f64() * 1e3));
+                let bvh = crate::bvh_morton::build(&boxes);
+                stages.push(("morton", t1.elapsed().as_secs_f64() * 1e3));
+                (ObvhsTree { bvh, groups: None }, boxes)
+            }
+        };
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
         let t1 = Instant::now();
@@ -939,7 +975,30 @@ mod tests {
         hits
     }
 
-    /// The fast preset's collapse in the sizes pass gives obvhs's collapsed tree: the
+    /// The binary tree `Bvh::build_with` starts from, with obvhs's own leaf collapse
+    /// applied (the reference for the collapse decided while flattening), and the
+    /// boxes of its primitives.
+    fn collapsed_reference(tris: &Triangles, params: &BvhParams) -> (ObvhsTree, Vec<Aabb>) {
+        match params.hierarchy {
+            Hierarchy::Ploc => build_obvhs_timed(tris, &params.build, &mut Vec::new()),
+            Hierarchy::Morton => {
+                let boxes: Vec<Aabb> = (0..tris.len()).map(|i| tris.bounds_of(i)).collect();
+                let mut bvh = crate::bvh_morton::build(&boxes);
+                let b = &params.build;
+                if b.max_prims_per_leaf > 1 {
+                    collapse(
+                        &mut bvh,
+                        b.max_prims_per_leaf.min(255),
+                        b.collapse_traversal_cost,
+                    );
+                }
+                (ObvhsTree { bvh, groups: None }, boxes)
+            }
+        }
+    }
+
+    /// The collapse in the sizes pass (the fast preset's, and PLOC's without
+    /// reinsertion) gives obvhs's collapsed tree: the
     /// same flat nodes (boxes, kinds, children) and the same triangles in every leaf.
     #[test]
     fn collapse_while_flattening_is_obvhs_collapse() {
@@ -950,9 +1009,15 @@ mod tests {
         dup.v.extend_from_slice(&copy);
         let small = uv_sphere(Vec3::ZERO, 1.0, 2, 3, Quads::Abd);
         let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
-        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, small, big] {
-            let params = BvhParams::fast();
-            let (want, boxes) = build_obvhs_timed(&tris, &params.build, &mut Vec::new());
+        let ploc = BvhParams {
+            hierarchy: Hierarchy::Ploc,
+            ..BvhParams::fast()
+        };
+        for (tris, params) in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, small, big]
+            .into_iter()
+            .flat_map(|t| [(t.clone(), BvhParams::fast()), (t, ploc)])
+        {
+            let (want, boxes) = collapsed_reference(&tris, &params);
             let sizes = crate::bvh_flatten::sizes(&want, None);
             let (want, _) =
                 crate::bvh_flatten::flatten_parallel(&want, &tris, &boxes, &sizes, None);
@@ -1006,7 +1071,7 @@ mod tests {
                     let mut params = BvhParams::preset(preset);
                     params.max_depth = cap;
                     let got = Bvh::build_with(&tris, &params);
-                    let t = build_obvhs(&tris, &params.build);
+                    let (t, _) = collapsed_reference(&tris, &params);
                     let leaf = params.build.max_prims_per_leaf;
                     let (want, depth) = flatten(&t, &tris, Some(cap), leaf);
                     let what = format!("{} triangles, {}, cap {cap}", tris.len(), preset.name());
@@ -1097,6 +1162,7 @@ mod tests {
             assert_eq!(names.first(), Some(&"boxes"));
             assert_eq!(names.last(), Some(&"flatten"));
             assert_eq!(names.contains(&"reinsertion"), preset == BvhPreset::Quality);
+            assert_eq!(names.contains(&"morton"), preset == BvhPreset::Fast);
             let sum: f64 = s.stages.iter().map(|x| x.1).sum();
             assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
         }

@@ -8,6 +8,7 @@ pub mod brute;
 pub mod bvh;
 pub mod bvh_f64;
 mod bvh_flatten;
+mod bvh_morton;
 pub mod cwbvh;
 pub mod cwbvh_layout;
 pub mod geom;
