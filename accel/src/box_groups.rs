@@ -53,16 +53,21 @@ pub(crate) fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>)
 /// Ids per radix bucket (the partition's target; a bucket's table stays in cache).
 const BUCKET: usize = 2048;
 
+/// A bucket's repeated keys are sorted in parallel from this many on.
+const PAR_SORT_FROM: usize = 1 << 15;
+
 /// Marks a bucket-table slot whose entry is already in the bucket's repeat list.
 const LISTED: u32 = 1 << 31;
 
 /// The groups of bit-identical boxes among `boxes` (`None` if every box is distinct),
 /// numbered by smallest id, ids ascending; `hash` spreads keys (any function gives the
-/// same groups: keys are compared exactly). Every pass is parallel and O(n): ids are
-/// partitioned by the hash's top bits into buckets of about [`BUCKET`], each bucket
-/// finds its repeated hashes in a small table of its own, and only those ids are
-/// sorted by exact key. (A concurrent hash table over all ids was slower: its
-/// compare-and-swap per box serialises the cache misses; so was sorting every bucket.)
+/// same groups: keys are compared exactly). Every pass is parallel and O(n) but the
+/// sorts of repeated keys: ids are partitioned by the hash's top bits into buckets of
+/// about [`BUCKET`], each bucket finds its repeated hashes in a small table of its own,
+/// and only those ids are sorted by exact key (in parallel where there are many: all
+/// copies of one box fall in one bucket). (A concurrent hash table over all ids was
+/// slower: its compare-and-swap per box serialises the cache misses; so was sorting
+/// every bucket.)
 fn groups_of(boxes: &[Aabb], hash: impl Fn(&Key) -> u64 + Sync) -> Option<BoxGroups> {
     let n = boxes.len();
     if n < 2 {
@@ -180,7 +185,11 @@ fn groups_of(boxes: &[Aabb], hash: impl Fn(&Key) -> u64 + Sync) -> Option<BoxGro
                         .iter()
                         .map(|&k| (key(&boxes[s[k].1 as usize]), s[k].1)),
                 );
-                run.sort_unstable();
+                if run.len() >= PAR_SORT_FROM {
+                    run.par_sort_unstable();
+                } else {
+                    run.sort_unstable();
+                }
                 let mut a = 0;
                 while a < run.len() {
                     let b = a + run[a..].iter().take_while(|e| e.0 == run[a].0).count();
@@ -371,7 +380,10 @@ mod tests {
         assert!(same(&groups_of(&boxes, hash), &want));
         // every key in one probe chain: the exact key compare alone keeps groups apart
         assert!(same(&groups_of(&boxes, |_| 0), &want));
-        assert!(same(&groups_of(&boxes, |k| k.0 & 0xff00), &want));
+        assert!(same(
+            &groups_of(&boxes, |k| hash(k) & 0xff00_0000_0000_0000),
+            &want
+        ));
         let (distinct, groups) = distinct_boxes(&tris);
         let groups = groups.unwrap();
         assert_eq!(distinct.len(), groups.start.len() - 1);
@@ -419,21 +431,54 @@ mod tests {
         assert!(same(&groups_of(&boxes, |_| 0), &want));
     }
 
-    /// 2,000 coincident triangles among distinct ones: one group, found in parallel
-    /// with every thread racing for the same slot.
+    /// Coincident triangles among distinct ones: one group. With 40,000 copies among
+    /// 120,000 boxes the partition runs over several chunks and 64 buckets, and the one
+    /// bucket that holds every copy sorts them in parallel.
     #[test]
     fn many_copies_of_one_box() {
-        let mut boxes: Vec<Aabb> = (0..3000)
-            .map(|i| Aabb::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5)))
-            .collect();
-        let copy = Aabb::new(Vec3::ZERO, Vec3::ONE);
-        for i in (0..3000).step_by(3) {
-            boxes[i] = copy;
+        for (n, every) in [(3000, 3), (120_000, 3)] {
+            let mut boxes: Vec<Aabb> = (0..n)
+                .map(|i| Aabb::new(Vec3::splat(i as f32), Vec3::splat(i as f32 + 0.5)))
+                .collect();
+            let copy = Aabb::new(Vec3::ZERO, Vec3::ONE);
+            for i in (0..n).step_by(every) {
+                boxes[i] = copy;
+            }
+            boxes.extend(std::iter::repeat_n(copy, n / 3));
+            let want = reference(&boxes);
+            let g = want.as_ref().unwrap();
+            assert_eq!(g.start[1] - g.start[0], (2 * n / 3) as u32);
+            assert!(same(&groups_of(&boxes, hash), &want));
         }
-        boxes.extend(std::iter::repeat_n(copy, 1000));
+    }
+
+    /// Random repeats among 300,000 boxes (256 buckets): hashes that keep only their top
+    /// bits leave buckets empty, crowd others and make bucket hashes collide; the groups
+    /// stay the exact ones.
+    #[test]
+    fn random_repeats_under_weak_hashes() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let distinct: Vec<Aabb> = (0..200_000)
+            .map(|i| {
+                Aabb::new(
+                    Vec3::splat(i as f32),
+                    Vec3::splat(i as f32 + rng.gen::<f32>()),
+                )
+            })
+            .collect();
+        let boxes: Vec<Aabb> = (0..300_000)
+            .map(|_| distinct[rng.gen_range(0..distinct.len())])
+            .collect();
         let want = reference(&boxes);
-        let g = want.as_ref().unwrap();
-        assert_eq!(g.start[1] - g.start[0], 2000);
-        assert!(same(&groups_of(&boxes, hash), &want));
+        assert!(want.is_some());
+        for h in [
+            hash as fn(&Key) -> u64,
+            |k| hash(k) >> 40,
+            |k| hash(k) & 0xff00_0000_0000_0000,
+            |k| hash(k) & 0xffff_ffff_0000_0000,
+        ] {
+            assert!(same(&groups_of(&boxes, h), &want));
+        }
     }
 }

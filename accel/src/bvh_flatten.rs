@@ -488,7 +488,8 @@ fn ids_len_parallel(n: usize) -> bool {
 
 /// The whole tree in the flat layout, in parallel, with `boxes` the box of each obvhs
 /// primitive (the triangles' own boxes) and, with `cap`, no leaf deeper than the cap.
-/// Returns the tree and its deepest leaf depth.
+/// Returns the tree and its deepest leaf depth. The copy recurses once per level: with
+/// `cap` that is at most the cap; `None` is for trees of known small height (tests).
 pub(crate) fn flatten_parallel(
     t: &ObvhsTree,
     tris: &Triangles,

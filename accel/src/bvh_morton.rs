@@ -39,7 +39,8 @@ pub(crate) fn build(boxes: &[Aabb]) -> Bvh2 {
     if n == 0 {
         return bvh;
     }
-    assert!(n <= u32::MAX as usize, "{n} triangles: ids must fit in u32");
+    // node indices up to 2n - 1 must fit in u32
+    assert!(n <= 1 << 31, "{n} triangles: node indices must fit in u32");
     // f32::min/max skip NaN; a zero's sign does not change a code (lbvh.rs)
     let c2 = |b: &Aabb| (b.min + b.max).to_array();
     let lo = [f32::INFINITY; 3];
