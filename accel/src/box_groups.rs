@@ -34,10 +34,7 @@ fn hash(k: &Key) -> u64 {
 /// One box per group of triangles with bit-identical boxes, and the groups; `None`
 /// for the groups when no box repeats (then the boxes are the triangles' own).
 pub(crate) fn distinct_boxes(tris: &Triangles) -> (Vec<Aabb>, Option<BoxGroups>) {
-    let boxes: Vec<Aabb> = (0..tris.len())
-        .into_par_iter()
-        .map(|i| tris.bounds_of(i))
-        .collect();
+    let boxes = tris.boxes();
     match groups_of(&boxes, hash) {
         None => (boxes, None),
         Some(g) => {
@@ -362,14 +359,10 @@ mod tests {
         Triangles::from_indexed(&pos, &idx)
     }
 
-    fn boxes_of(tris: &Triangles) -> Vec<Aabb> {
-        (0..tris.len()).map(|i| tris.bounds_of(i)).collect()
-    }
-
     #[test]
     fn groups_equal_the_ordered_map_ones() {
         let tris = repeating_mesh();
-        let boxes = boxes_of(&tris);
+        let boxes = tris.boxes();
         let want = reference(&boxes);
         let g = want.as_ref().expect("this mesh repeats boxes");
         assert!(
@@ -409,7 +402,7 @@ mod tests {
                 .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
                 .collect::<Vec<_>>(),
         );
-        let boxes = boxes_of(&tris);
+        let boxes = tris.boxes();
         assert!(reference(&boxes).is_none());
         assert!(groups_of(&boxes, hash).is_none());
         assert!(groups_of(&boxes, |_| 7).is_none());

@@ -153,7 +153,7 @@ impl Default for BvhParams {
 }
 
 use crate::box_groups::distinct_boxes;
-use crate::bvh_flatten::{balanced_levels, DepthCap};
+use crate::bvh_flatten::{balanced_levels, median_partition, DepthCap};
 pub use crate::obvhs_tree::{BoxGroups, ObvhsTree};
 
 /// obvhs reads our triangle boxes as they are (no converted copy).
@@ -421,19 +421,7 @@ pub fn flatten(
                     finish_leaf(&mut tree, dst, first);
                     continue;
                 }
-                let mut cb = Aabb::EMPTY;
-                for &id in ids.iter() {
-                    cb.grow(tris.centroid(id as usize));
-                }
-                let axis = cb.largest_axis();
-                let half = ids.len() / 2;
-                ids.select_nth_unstable_by(half, |&x, &y| {
-                    let (cx, cy) = (
-                        tris.centroid(x as usize)[axis],
-                        tris.centroid(y as usize)[axis],
-                    );
-                    cx.total_cmp(&cy).then(x.cmp(&y))
-                });
+                let half = median_partition(tris, ids);
                 let first = emit_internal(&mut tree, dst);
                 let mid = lo + half as u32;
                 stack.push(Task::Split {
@@ -496,12 +484,8 @@ impl Bvh {
         let (obvhs, boxes) = match params.hierarchy {
             Hierarchy::Ploc => build_obvhs_timed(tris, &obvhs_params, &mut stages),
             Hierarchy::Morton => {
-                use rayon::prelude::*;
                 let t = Instant::now();
-                let boxes: Vec<Aabb> = (0..tris.len())
-                    .into_par_iter()
-                    .map(|i| tris.bounds_of(i))
-                    .collect();
+                let boxes = tris.boxes();
                 let t1 = Instant::now();
                 stages.push(("boxes", (t1 - t).as_secs_f64() * 1e3));
                 let bvh = crate::bvh_morton::build(&boxes);
@@ -982,7 +966,7 @@ mod tests {
         match params.hierarchy {
             Hierarchy::Ploc => build_obvhs_timed(tris, &params.build, &mut Vec::new()),
             Hierarchy::Morton => {
-                let boxes: Vec<Aabb> = (0..tris.len()).map(|i| tris.bounds_of(i)).collect();
+                let boxes = tris.boxes();
                 let mut bvh = crate::bvh_morton::build(&boxes);
                 let b = &params.build;
                 if b.max_prims_per_leaf > 1 {
@@ -1002,19 +986,14 @@ mod tests {
     /// same flat nodes (boxes, kinds, children) and the same triangles in every leaf.
     #[test]
     fn collapse_while_flattening_is_obvhs_collapse() {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
-        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
-        let copy = dup.v.clone();
-        dup.v.extend_from_slice(&copy);
         let small = uv_sphere(Vec3::ZERO, 1.0, 2, 3, Quads::Abd);
-        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
         let ploc = BvhParams {
             hierarchy: Hierarchy::Ploc,
             ..BvhParams::fast()
         };
-        for (tris, params) in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, small, big]
+        for (tris, params) in flatten_meshes(5)
             .into_iter()
+            .chain([small])
             .flat_map(|t| [(t.clone(), BvhParams::fast()), (t, ploc)])
         {
             let (want, boxes) = collapsed_reference(&tris, &params);
@@ -1022,32 +1001,49 @@ mod tests {
             let (want, _) =
                 crate::bvh_flatten::flatten_parallel(&want, &tris, &boxes, &sizes, None);
             let got = Bvh::build_with(&tris, &params);
-            let got = got.tree();
-            assert_eq!(
-                got.nodes.len(),
-                want.nodes.len(),
-                "{} triangles",
-                tris.len()
-            );
-            let mut leaves = 0;
-            for (g, w) in got.nodes.iter().zip(&want.nodes) {
-                assert_eq!((g.bmin(), g.bmax()), (w.bmin(), w.bmax()));
-                assert_eq!(g.kind(), w.kind());
-                if g.kind() == NodeKind::Leaf {
-                    let ids = |t: &FlatTree, n: &Node| {
-                        let slots = n.first as usize..(n.first + n.count()) as usize;
-                        let mut v = t.prims[slots].to_vec();
-                        v.sort_unstable();
-                        v
-                    };
-                    assert_eq!(ids(got, g), ids(&want, w));
-                    leaves += 1;
-                } else {
-                    assert_eq!(g.first, w.first);
-                }
-            }
-            assert!(leaves > 0);
+            let what = format!("{} triangles", tris.len());
+            assert!(same_tree_up_to_leaf_order(got.tree(), &want, &what) > 0);
         }
+    }
+
+    /// The flattening tests' meshes: a sphere, a 20,000-triangle soup (`seed`), a sphere
+    /// twice over (every box repeated), and one over 2^17 obvhs nodes (the parallel
+    /// sizes pass) and over 4,096 triangles a median split (its parallel halves).
+    fn flatten_meshes(seed: u64) -> Vec<Triangles> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
+        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
+        let copy = dup.v.clone();
+        dup.v.extend_from_slice(&copy);
+        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
+        vec![sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big]
+    }
+
+    /// `got` has `want`'s nodes (boxes, kinds, children) and the same triangles in
+    /// every leaf, perhaps in another order. Returns the leaves.
+    fn same_tree_up_to_leaf_order(got: &FlatTree, want: &FlatTree, what: &str) -> usize {
+        assert_eq!(got.nodes.len(), want.nodes.len(), "{what}");
+        let ids = |t: &FlatTree, n: &Node| {
+            let slots = n.first as usize..(n.first + n.count()) as usize;
+            let mut v = t.prims[slots].to_vec();
+            v.sort_unstable();
+            v
+        };
+        let mut leaves = 0;
+        for (g, w) in got.nodes.iter().zip(&want.nodes) {
+            assert_eq!(
+                (g.bmin(), g.bmax(), g.kind()),
+                (w.bmin(), w.bmax(), w.kind()),
+                "{what}"
+            );
+            if g.kind() == NodeKind::Leaf {
+                assert_eq!(ids(got, g), ids(want, w), "{what}");
+                leaves += 1;
+            } else {
+                assert_eq!(g.first, w.first, "{what}");
+            }
+        }
+        leaves
     }
 
     /// The parallel conversion under a depth cap gives the serial one's tree: caps of 6
@@ -1057,15 +1053,7 @@ mod tests {
     /// `collapse_while_flattening_is_obvhs_collapse`.
     #[test]
     fn capped_parallel_flatten_is_the_serial_one() {
-        let mut rng = ChaCha8Rng::seed_from_u64(33);
-        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
-        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
-        let copy = dup.v.clone();
-        dup.v.extend_from_slice(&copy);
-        // over 2^17 obvhs nodes (the parallel sizes pass) and over 4,096 triangles a
-        // median split (its parallel halves)
-        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
-        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big] {
+        for tris in flatten_meshes(33) {
             for preset in BvhPreset::ALL {
                 for cap in [6, 10, 16, 24] {
                     let mut params = BvhParams::preset(preset);
@@ -1080,8 +1068,8 @@ mod tests {
                     );
                     assert_eq!(got.max_depth(), depth, "{what}");
                     let got = got.tree();
-                    assert_eq!(got.nodes.len(), want.nodes.len(), "{what}");
                     if preset == BvhPreset::Quality {
+                        assert_eq!(got.nodes.len(), want.nodes.len(), "{what}");
                         assert_eq!(got.prims, want.prims, "{what}");
                         assert!(
                             bytemuck::cast_slice::<_, u8>(&got.nodes)
@@ -1090,23 +1078,7 @@ mod tests {
                         );
                         continue;
                     }
-                    for (g, w) in got.nodes.iter().zip(&want.nodes) {
-                        assert_eq!(
-                            (g.bmin(), g.bmax(), g.kind()),
-                            (w.bmin(), w.bmax(), w.kind())
-                        );
-                        let ids = |t: &FlatTree, n: &Node| {
-                            let slots = n.first as usize..(n.first + n.count()) as usize;
-                            let mut v = t.prims[slots].to_vec();
-                            v.sort_unstable();
-                            v
-                        };
-                        if g.kind() == NodeKind::Leaf {
-                            assert_eq!(ids(got, g), ids(&want, w), "{what}");
-                        } else {
-                            assert_eq!(g.first, w.first, "{what}");
-                        }
-                    }
+                    same_tree_up_to_leaf_order(got, &want, &what);
                 }
             }
         }
@@ -1114,14 +1086,7 @@ mod tests {
 
     #[test]
     fn parallel_flatten_is_the_serial_one() {
-        let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 120, 150, Quads::Abd);
-        let mut dup = uv_sphere(Vec3::ZERO, 1.0, 30, 40, Quads::Abd);
-        let copy = dup.v.clone();
-        dup.v.extend_from_slice(&copy);
-        // over 2^17 obvhs nodes: the parallel sizes pass
-        let big = uv_sphere(Vec3::ZERO, 1.0, 250, 260, Quads::Abd);
-        for tris in [sphere, soup(&mut rng, 20_000, 1.0, 0.05), dup, big] {
+        for tris in flatten_meshes(21) {
             for preset in BvhPreset::ALL {
                 let params = BvhParams::preset(preset).build;
                 let (t, boxes) = build_obvhs_timed(&tris, &params, &mut Vec::new());

@@ -364,17 +364,11 @@ impl Ctx<'_> {
         let base_a = base + 2;
         let base_b = base_a + rest_a.len() as u32;
         let pb = prim_base + prims_a.len() as u32;
-        let (na, nb) = if self.s.tris[src] >= SERIAL_BELOW {
-            rayon::join(
-                || self.child(a, rest_a, base_a, prims_a, prim_base, on_plan),
-                || self.child(b, rest_b, base_b, prims_b, pb, on_plan),
-            )
-        } else {
-            (
-                self.child(a, rest_a, base_a, prims_a, prim_base, on_plan),
-                self.child(b, rest_b, base_b, prims_b, pb, on_plan),
-            )
-        };
+        let (na, nb) = maybe_join(
+            self.s.tris[src] >= SERIAL_BELOW,
+            || self.child(a, rest_a, base_a, prims_a, prim_base, on_plan),
+            || self.child(b, rest_b, base_b, prims_b, pb, on_plan),
+        );
         pair[0] = na;
         pair[1] = nb;
         na.bounds().union(&nb.bounds())
@@ -438,37 +432,20 @@ impl Ctx<'_> {
             }
             return Node::new(&b, NodeKind::Leaf, pb, ids.len() as u32, 0);
         }
-        let mut cb = Aabb::EMPTY;
-        for &id in ids.iter() {
-            cb.grow(tris.centroid(id as usize));
-        }
-        let axis = cb.largest_axis();
-        let half = ids.len() / 2;
-        ids.select_nth_unstable_by(half, |&x, &y| {
-            let (cx, cy) = (
-                tris.centroid(x as usize)[axis],
-                tris.centroid(y as usize)[axis],
-            );
-            cx.total_cmp(&cy).then(x.cmp(&y))
-        });
+        let half = median_partition(tris, ids);
         let (pair, r) = rest.split_at_mut(2);
         let left_nodes = 2 * median_leaves(half as u32, leaf) - 1;
         let (ra, rb) = r.split_at_mut(left_nodes as usize - 1);
+        let len = ids.len();
         let (ia, ib) = ids.split_at_mut(half);
         let base_a = base + 2;
         let base_b = base_a + ra.len() as u32;
         let pb_b = pb + half as u32;
-        let (na, nb) = if ids_len_parallel(ia.len() + ib.len()) {
-            rayon::join(
-                || self.split(ia, ra, base_a, pb),
-                || self.split(ib, rb, base_b, pb_b),
-            )
-        } else {
-            (
-                self.split(ia, ra, base_a, pb),
-                self.split(ib, rb, base_b, pb_b),
-            )
-        };
+        let (na, nb) = maybe_join(
+            len as u32 >= SERIAL_BELOW,
+            || self.split(ia, ra, base_a, pb),
+            || self.split(ib, rb, base_b, pb_b),
+        );
         pair[0] = na;
         pair[1] = nb;
         Node::new(
@@ -481,9 +458,37 @@ impl Ctx<'_> {
     }
 }
 
-/// Median splits of at least this many triangles run their halves in parallel.
-fn ids_len_parallel(n: usize) -> bool {
-    n as u32 >= SERIAL_BELOW
+/// The two closures, as parallel tasks when `parallel` (big subtrees), else in turn.
+pub(crate) fn maybe_join<A: Send, B: Send>(
+    parallel: bool,
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    if parallel {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
+/// The median split of `ids` on the largest axis of their centroids' box: partitions
+/// them in place around `ids.len() / 2` by (centroid on that axis, id) and returns that
+/// count, the left half's. Shared by the serial and the parallel depth cap.
+pub(crate) fn median_partition(tris: &Triangles, ids: &mut [u32]) -> usize {
+    let mut cb = Aabb::EMPTY;
+    for &id in ids.iter() {
+        cb.grow(tris.centroid(id as usize));
+    }
+    let axis = cb.largest_axis();
+    let half = ids.len() / 2;
+    ids.select_nth_unstable_by(half, |&x, &y| {
+        let (cx, cy) = (
+            tris.centroid(x as usize)[axis],
+            tris.centroid(y as usize)[axis],
+        );
+        cx.total_cmp(&cy).then(x.cmp(&y))
+    });
+    half
 }
 
 /// The whole tree in the flat layout, in parallel, with `boxes` the box of each obvhs

@@ -21,6 +21,7 @@
 //! Leaves hold one triangle; there is nothing to group (equal codes split by position,
 //! so coincident triangles give a balanced subtree, not a chain as in PLOC).
 
+use crate::bvh_flatten::maybe_join;
 use crate::geom::Aabb;
 use crate::lbvh::morton;
 use obvhs::bvh2::node::Bvh2Node;
@@ -116,14 +117,11 @@ impl Emit<'_> {
         let (ra, rb) = r.split_at_mut(2 * (s - a));
         let base_a = base + 2;
         let base_b = base_a + ra.len() as u32;
-        let ((na, ba), (nb, bb)) = if b - a + 1 >= PARALLEL_FROM {
-            rayon::join(
-                || self.node(a, s, ra, base_a),
-                || self.node(s + 1, b, rb, base_b),
-            )
-        } else {
-            (self.node(a, s, ra, base_a), self.node(s + 1, b, rb, base_b))
-        };
+        let ((na, ba), (nb, bb)) = maybe_join(
+            b - a + 1 >= PARALLEL_FROM,
+            || self.node(a, s, ra, base_a),
+            || self.node(s + 1, b, rb, base_b),
+        );
         pair[0] = na;
         pair[1] = nb;
         let bx = ba.union(&bb);
@@ -147,7 +145,7 @@ mod tests {
     /// contain their children; and the hierarchy is the GPU builder twin's (Karras's
     /// bottom up), compared as the set of key ranges of its internal nodes.
     fn check(tris: &Triangles) {
-        let boxes: Vec<Aabb> = (0..tris.len()).map(|i| tris.bounds_of(i)).collect();
+        let boxes = tris.boxes();
         let bvh = build(&boxes);
         let n = tris.len();
         assert_eq!(bvh.nodes.len(), 2 * n - 1);

@@ -116,6 +116,14 @@ impl Triangles {
             max: a.max(b).max(c),
         }
     }
+    /// Every triangle's box, in triangle order (computed in parallel).
+    pub fn boxes(&self) -> Vec<Aabb> {
+        use rayon::prelude::*;
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| self.bounds_of(i))
+            .collect()
+    }
     pub fn centroid(&self, tri: usize) -> Vec3 {
         let [a, b, c] = self.verts(tri);
         (a + b + c) / 3.0
