@@ -91,7 +91,9 @@ pub(super) fn build_tree_at(
         depth_limit,
         parallel_above,
     };
-    let (nodes, prims, max_depth) = b.subtree_parallel(root);
+    let piece = b.subtree_parallel(root);
+    let max_depth = piece.depth() as u32;
+    let (nodes, prims) = piece.assemble();
     (FlatTree { nodes, prims }, max_depth)
 }
 
@@ -132,56 +134,42 @@ impl Builder<'_> {
         r
     }
 
-    /// The subtree of `w` with its root at index 0, in the serial builder's
-    /// depth-first order (an internal node's two children at `first, first + 1`, then
-    /// the left child's descendants, then the right's): big nodes split here, their
-    /// two halves built by `rayon::join` and concatenated with their indices moved.
-    /// The result is the serial build's, bit for bit.
-    fn subtree_parallel(&self, mut w: Work) -> (Vec<Node>, Vec<u32>, u32) {
+    /// The subtree of `w` in pieces: big nodes split here, their two halves built by
+    /// `rayon::join`; smaller ones built serially ([`Self::subtree`]). [`Piece::assemble`]
+    /// then writes the pieces once, in the serial builder's order, so the result is the
+    /// serial build's bit for bit (pieces, not arrays concatenated at every level: that
+    /// copied every node once per parallel level).
+    fn subtree_parallel(&self, mut w: Work) -> Piece {
         let split = if w.n <= self.parallel_above {
             None
         } else {
             self.split_of(&w)
         };
         let Some(s) = split else {
-            return self.with_scratch(|sc| self.subtree(w, sc));
+            let (nodes, prims, depth) = self.with_scratch(|sc| self.subtree(w, sc));
+            return Piece::Serial {
+                nodes,
+                prims,
+                depth,
+            };
         };
         let cell = w.cell;
         w.node = 0;
         // The scratch is released before the join: this thread may run the halves.
         let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc, true));
-        let ((ln, lp, ld), (rn, rp, rd)) = rayon::join(
+        let (left, right) = rayon::join(
             || self.subtree_parallel(left),
             || self.subtree_parallel(right),
         );
-        // Local index k > 0 of the left subtree goes to 3 + (k - 1); of the right one
-        // to 3 + (left nodes - 1) + (k - 1); their roots to 1 and 2.
-        let mut nodes = Vec::with_capacity(1 + ln.len() + rn.len());
-        nodes.push(Node::new(
-            &stored_box(&cell),
-            NodeKind::Internal,
-            1,
-            2,
-            s.axis as u32,
-        ));
-        let moved = |n: &Node, node_shift: u32, prim_shift: u32| {
-            let mut n = *n;
-            match n.kind() {
-                NodeKind::Internal => n.first += node_shift,
-                _ => n.first += prim_shift,
-            }
-            n
-        };
-        let l_shift = 2u32; // local k -> k + 2 for k > 0
-        let r_shift = ln.len() as u32 + 1; // local k -> k + left - 1 + 2
-        let lp_len = lp.len() as u32;
-        nodes.push(moved(&ln[0], l_shift, 0));
-        nodes.push(moved(&rn[0], r_shift, lp_len));
-        nodes.extend(ln[1..].iter().map(|n| moved(n, l_shift, 0)));
-        nodes.extend(rn[1..].iter().map(|n| moved(n, r_shift, lp_len)));
-        let mut prims = lp;
-        prims.extend_from_slice(&rp);
-        (nodes, prims, ld.max(rd))
+        Piece::Split {
+            root: Node::new(&stored_box(&cell), NodeKind::Internal, 0, 2, s.axis as u32),
+            sizes: [
+                left.nodes() + right.nodes() + 1,
+                left.prims() + right.prims(),
+                left.depth().max(right.depth()),
+            ],
+            halves: Box::new([left, right]),
+        }
     }
 
     /// The subtree of `w` (whose `node` is ignored) built serially, root at index 0.
@@ -237,4 +225,107 @@ pub(super) fn stored_box(cell: &Aabb) -> Aabb {
     };
     let m = cell.min;
     Aabb::new(Vec3::new(down(m.x), down(m.y), down(m.z)), cell.max)
+}
+
+/// A subtree built by [`Builder::subtree_parallel`]: serially built arrays (root at
+/// local index 0, an internal node's `first` a local index, a leaf's into `prims`), or
+/// a split node and its two halves.
+pub(super) enum Piece {
+    Serial {
+        nodes: Vec<Node>,
+        prims: Vec<u32>,
+        depth: u32,
+    },
+    Split {
+        /// The split node; its `first` is set when placed.
+        root: Node,
+        /// Nodes, references and depth of the whole piece.
+        sizes: [usize; 3],
+        halves: Box<[Piece; 2]>,
+    },
+}
+
+impl Piece {
+    fn nodes(&self) -> usize {
+        match self {
+            Piece::Serial { nodes, .. } => nodes.len(),
+            Piece::Split { sizes, .. } => sizes[0],
+        }
+    }
+    fn prims(&self) -> usize {
+        match self {
+            Piece::Serial { prims, .. } => prims.len(),
+            Piece::Split { sizes, .. } => sizes[1],
+        }
+    }
+    fn depth(&self) -> usize {
+        match self {
+            Piece::Serial { depth, .. } => *depth as usize,
+            Piece::Split { sizes, .. } => sizes[2],
+        }
+    }
+
+    /// The whole tree's arrays in the serial builder's depth-first order.
+    fn assemble(self) -> (Vec<Node>, Vec<u32>) {
+        let mut nodes = bytemuck::zeroed_vec::<Node>(self.nodes());
+        let mut prims = bytemuck::zeroed_vec::<u32>(self.prims());
+        let (root, desc) = nodes.split_first_mut().expect("a tree has a root");
+        self.place(root, desc, 1, &mut prims, 0);
+        (nodes, prims)
+    }
+
+    /// Writes this piece with its root in `root` and its other nodes in `desc`, which
+    /// starts at global index `desc_at` (in the serial order, a subtree's root is
+    /// placed by its parent, next to its sibling, and its descendants follow as one
+    /// block: a split's two children first, then the left half's descendants, then the
+    /// right's); its references go to `prims`, starting at global index `prims_at`.
+    fn place(
+        self,
+        root: &mut Node,
+        desc: &mut [Node],
+        desc_at: u32,
+        prims: &mut [u32],
+        prims_at: u32,
+    ) {
+        match self {
+            Piece::Serial {
+                nodes, prims: p, ..
+            } => {
+                // local k >= 1 sits at desc_at + k - 1
+                let moved = |n: &Node| {
+                    let mut n = *n;
+                    match n.kind() {
+                        NodeKind::Internal => n.first += desc_at - 1,
+                        _ => n.first += prims_at,
+                    }
+                    n
+                };
+                *root = moved(&nodes[0]);
+                for (d, n) in desc.iter_mut().zip(&nodes[1..]) {
+                    *d = moved(n);
+                }
+                prims.copy_from_slice(&p);
+            }
+            Piece::Split {
+                root: mut node,
+                halves,
+                ..
+            } => {
+                node.first = desc_at;
+                *root = node;
+                let [left, right] = *halves;
+                let (heads, rest) = desc.split_at_mut(2);
+                let (lroot, rroot) = heads.split_at_mut(1);
+                let (ldesc, rdesc) = rest.split_at_mut(left.nodes() - 1);
+                let (lprims, rprims) = prims.split_at_mut(left.prims());
+                let l_at = desc_at + 2;
+                let r_at = l_at + ldesc.len() as u32;
+                let rp_at = prims_at + lprims.len() as u32;
+                rayon::join(
+                    || left.place(&mut lroot[0], ldesc, l_at, lprims, prims_at),
+                    || right.place(&mut rroot[0], rdesc, r_at, rprims, rp_at),
+                );
+            }
+        }
+    }
 }
