@@ -1,9 +1,9 @@
 //! Collapse of the binary BVH (the flat tree of [`crate::bvh::Bvh`]) into a tree of
 //! `N`-wide nodes with SoA child boxes, and of its leaves into triangle packets.
 //!
-//! Greedy, top down: a wide node starts from the two children of a BVH2 node, then
-//! repeatedly replaces the internal child of largest surface area by its own children
-//! while they fit in `N` slots. Every wide child box is the BVH2 box of that child
+//! A wide node made from a BVH2 internal node takes as children the BVH2 descendants
+//! that [`SahChoice`] picked: the forest of at most `N` subtrees of least SAH cost
+//! (`children_sah.rs`). Every wide child box is the BVH2 box of that child
 //! (which contains its subtree: the BVH2 promises children inside parents and leaves
 //! bounding their triangles), so the traversal's box test stays the conservative
 //! scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
@@ -12,6 +12,7 @@
 //! the BVH2 (at most [`crate::bvh::STACK_SIZE`]), and a traversal holds at most
 //! `N - 1` stacked siblings per level.
 
+use super::children_sah::SahChoice;
 use super::lanes::Lanes;
 use super::packet::{Packets, PACKET};
 use crate::geom::{Aabb, Triangles};
@@ -114,38 +115,11 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     out.root = Some(0);
     // (BVH2 internal node, wide slot, depth of that wide node)
     let mut stack = vec![(0usize, 0usize, 0u32)];
+    let choice = SahChoice::new(bvh2, L::N);
     let mut kids: Vec<usize> = Vec::with_capacity(L::N);
     while let Some((src, dst, depth)) = stack.pop() {
-        let children = |i: usize| {
-            let n = &nodes[i];
-            n.first as usize..(n.first + n.count()) as usize
-        };
         kids.clear();
-        kids.extend(children(src));
-        assert!(
-            kids.len() <= L::N,
-            "BVH2 node with more than {} children",
-            L::N
-        );
-        loop {
-            let pick = kids
-                .iter()
-                .enumerate()
-                .filter(|(_, &k)| {
-                    nodes[k].kind() == NodeKind::Internal
-                        && kids.len() - 1 + nodes[k].count() as usize <= L::N
-                })
-                .max_by(|(_, &a), (_, &b)| {
-                    nodes[a]
-                        .bounds()
-                        .area()
-                        .total_cmp(&nodes[b].bounds().area())
-                })
-                .map(|(i, _)| i);
-            let Some(i) = pick else { break };
-            let k = kids.swap_remove(i);
-            kids.extend(children(k));
-        }
+        choice.children(src, L::N, &mut kids);
         let mut lo = [[f32::INFINITY; 8]; 3];
         let mut hi = [[f32::INFINITY; 8]; 3];
         let mut child = L::idx(0);

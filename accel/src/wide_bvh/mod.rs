@@ -11,6 +11,7 @@
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
+mod children_sah;
 pub mod collapse;
 pub mod lanes;
 pub mod packet;
