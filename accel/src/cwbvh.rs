@@ -54,13 +54,13 @@
 //! test on the decoded box is the shared conservative [`ray_box`].
 //!
 //! **Build.** The project's BVH2 ([`crate::bvh::Bvh`], obvhs PLOC with our boxes and
-//! depth cap) is collapsed greedily, as Wald et al.'s and Embree's wide builders do: a
-//! wide node starts from the binary node's two children and repeatedly opens the child
-//! of largest surface area that holds more than 3 triangles, until it has 8 children or
-//! none can open. A child of at most 3 triangles becomes a leaf slot; a binary leaf of
-//! more than 3 is split into halves along its largest centroid axis first. (The paper's
-//! and obvhs's SAH dynamic program would give a slightly better tree; the greedy
-//! collapse keeps the depth bound of the BVH2 and works on its big leaves.)
+//! depth cap), its binary leaves of more than 3 triangles first split into halves along
+//! their largest centroid axis, is collapsed by the paper's SAH dynamic program
+//! (`crate::wide_children`): each wide node's children are the forest of at most 8
+//! binary subtrees of least cost, a subtree of at most 3 triangles either a leaf slot or
+//! a node of its own, whichever costs less (`C_NODE`, `C_TRI`). Every wide node consumes
+//! at least one binary level, so the depth bound of the BVH2 holds. (It replaced a
+//! greedy collapse that opened the largest child of more than 3 triangles; NOTES.md v25.)
 //!
 //! **Traversal** ([`Cwbvh::intersect_counted`]): the paper's node-group stack. A group
 //! is `(child_base, hits << 24 | imask)`: the hit internal children of one node, by
@@ -79,7 +79,13 @@ use crate::intersect::{
 use crate::layout::{FlatTree, NodeKind};
 use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
+use crate::wide_children::{Candidate, WideChildren};
 use glam::Vec3;
+
+/// The collapse's costs, relative: one node's test of its 8 child boxes, and one
+/// triangle test (about a third of a node's, as the GPU kernel runs them).
+const C_NODE: f32 = 1.0;
+const C_TRI: f32 = 0.3;
 use std::time::Instant;
 
 /// The binary tree the collapse works on: the BVH2 with its big leaves split.
@@ -185,32 +191,6 @@ impl Binary {
             None => out.extend_from_slice(&self.ids[n.first..n.first + n.count]),
         }
     }
-
-    /// Binary nodes that become the children of a wide node over `i` (greedy).
-    fn collapse(&self, i: usize) -> Vec<usize> {
-        let mut kids = match self.nodes[i].kids {
-            Some((a, b)) => vec![a, b],
-            None => vec![i],
-        };
-        while kids.len() < WIDTH {
-            let open = kids
-                .iter()
-                .enumerate()
-                .filter(|(_, &k)| self.nodes[k].count > MAX_LEAF_TRIS)
-                .max_by(|(_, &x), (_, &y)| {
-                    self.nodes[x]
-                        .bounds
-                        .area()
-                        .total_cmp(&self.nodes[y].bounds.area())
-                })
-                .map(|(j, _)| j);
-            let Some(j) = open else { break };
-            let (a, b) = self.nodes[kids[j]].kids.expect("over 3 triangles: inner");
-            kids[j] = a;
-            kids.push(b);
-        }
-        kids
-    }
 }
 
 /// Slot of each child (the paper's assignment, greedy): slot `s` wants the child whose
@@ -261,6 +241,7 @@ pub struct Cwbvh {
 
 struct Emit<'a> {
     bin: &'a Binary,
+    choice: WideChildren,
     tree: CwTree,
     depth: u32,
     stats: BuildStats,
@@ -271,7 +252,8 @@ impl Emit<'_> {
     /// Fills `tree.nodes[at]` from binary node `b` and recurses into its internal slots.
     fn node(&mut self, at: usize, b: usize, depth: u32) {
         self.depth = self.depth.max(depth);
-        let kids = self.bin.collapse(b);
+        let mut kids = Vec::with_capacity(WIDTH);
+        self.choice.children(b, &mut kids);
         let boxes: Vec<Aabb> = kids
             .iter()
             .map(|&k| padded(&self.bin.nodes[k].bounds))
@@ -310,7 +292,6 @@ impl Emit<'_> {
             if k == usize::MAX {
                 continue;
             }
-            let kb = &self.bin.nodes[k];
             let bx = &box_of[slot];
             n.qlo_x[slot] = quantize_lo(p.x, s[0], bx.min.x);
             n.qlo_y[slot] = quantize_lo(p.y, s[1], bx.min.y);
@@ -318,7 +299,7 @@ impl Emit<'_> {
             n.qhi_x[slot] = quantize_hi(p.x, s[0], bx.max.x);
             n.qhi_y[slot] = quantize_hi(p.y, s[1], bx.max.y);
             n.qhi_z[slot] = quantize_hi(p.z, s[2], bx.max.z);
-            if kb.count > MAX_LEAF_TRIS {
+            if !self.choice.is_leaf(k) {
                 n.imask |= 1 << slot;
                 n.child_meta[slot] = internal_meta(slot);
                 inner.push(k);
@@ -358,8 +339,18 @@ impl Cwbvh {
     /// children) over `tris`. `t0`: when the build began (for the build time).
     pub fn from_bvh2(bvh2: &FlatTree, tris: &Triangles, t0: Instant) -> Cwbvh {
         let bin = Binary::from_bvh2(bvh2, tris);
+        let choice = WideChildren::new(bin.nodes.len(), WIDTH, 0..bin.nodes.len(), |i| {
+            let n = &bin.nodes[i];
+            let area = n.bounds.area();
+            Candidate {
+                kids: n.kids,
+                node_cost: area * C_NODE,
+                leaf_cost: (n.count <= MAX_LEAF_TRIS).then(|| area * C_TRI * n.count as f32),
+            }
+        });
         let mut em = Emit {
             bin: &bin,
+            choice,
             tree: CwTree::default(),
             depth: 0,
             stats: BuildStats::default(),

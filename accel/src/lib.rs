@@ -29,6 +29,7 @@ pub mod structure;
 mod test_util;
 pub mod traverse;
 pub mod wide_bvh;
+mod wide_children;
 
 pub use geom::{Aabb, Triangles};
 pub use intersect::{Hit, Ray};

@@ -1,9 +1,11 @@
 //! Collapse of the binary BVH (the flat tree of [`crate::bvh::Bvh`]) into a tree of
 //! `N`-wide nodes with SoA child boxes, and of its leaves into triangle packets.
 //!
-//! A wide node made from a BVH2 internal node takes as children the BVH2 descendants
-//! that [`SahChoice`] picked: the forest of at most `N` subtrees of least SAH cost
-//! (`children_sah.rs`). Every wide child box is the BVH2 box of that child
+//! A wide node made from a BVH2 internal node takes as children the forest of at most
+//! `N` BVH2 subtrees of least SAH cost (`crate::wide_children`; cost 1 per wide node and
+//! 1 per leaf packet, each times its area; the BVH2 leaves stay leaves). It replaced a
+//! greedy collapse (open the largest child while the children fit): on the dragon 4%
+//! less SAH cost and 30% fewer nodes (NOTES.md v25). Every wide child box is the BVH2 box of that child
 //! (which contains its subtree: the BVH2 promises children inside parents and leaves
 //! bounding their triangles), so the traversal's box test stays the conservative
 //! scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
@@ -12,11 +14,15 @@
 //! the BVH2 (at most [`crate::bvh::STACK_SIZE`]), and a traversal holds at most
 //! `N - 1` stacked siblings per level.
 
-use super::children_sah::SahChoice;
 use super::lanes::Lanes;
 use super::packet::{Packets, PACKET};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, NodeKind};
+use crate::wide_children::{Candidate, WideChildren};
+
+/// Cost of one wide node's box test and of one leaf packet's test, relative.
+const C_NODE: f32 = 1.0;
+const C_PACKET: f32 = 1.0;
 
 /// Child reference bit: set for a leaf (the rest is its first packet), clear for a
 /// wide node (the rest is its index).
@@ -115,11 +121,22 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     out.root = Some(0);
     // (BVH2 internal node, wide slot, depth of that wide node)
     let mut stack = vec![(0usize, 0usize, 0u32)];
-    let choice = SahChoice::new(bvh2, L::N);
+    let choice = WideChildren::new(nodes.len(), L::N, (0..nodes.len()).rev(), |i| {
+        let n = &nodes[i];
+        let area = n.bounds().area();
+        let internal = n.kind() == NodeKind::Internal;
+        assert!(!internal || n.count() == 2, "BVH2 node {i} is not binary");
+        Candidate {
+            kids: internal.then_some((n.first as usize, n.first as usize + 1)),
+            node_cost: area * C_NODE,
+            leaf_cost: (!internal)
+                .then(|| area * C_PACKET * (n.count() as usize).div_ceil(PACKET) as f32),
+        }
+    });
     let mut kids: Vec<usize> = Vec::with_capacity(L::N);
     while let Some((src, dst, depth)) = stack.pop() {
         kids.clear();
-        choice.children(src, L::N, &mut kids);
+        choice.children(src, &mut kids);
         let mut lo = [[f32::INFINITY; 8]; 3];
         let mut hi = [[f32::INFINITY; 8]; 3];
         let mut child = L::idx(0);

@@ -11,7 +11,6 @@
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
-mod children_sah;
 pub mod collapse;
 pub mod lanes;
 pub mod packet;
