@@ -59,7 +59,8 @@
 //! (`crate::wide_children`): each wide node's children are the forest of at most 8
 //! binary subtrees of least cost, a subtree of at most 3 triangles either a leaf slot or
 //! a node of its own, whichever costs less (`C_NODE`, `C_TRI`). Every wide node consumes
-//! at least one binary level, so the depth bound of the BVH2 holds. (It replaced a
+//! at least one binary level, so the wide tree is no deeper than the binary one (the
+//! BVH2 with its big leaves split: a leaf of many coincident triangles adds levels). (It replaced a
 //! greedy collapse that opened the largest child of more than 3 triangles; NOTES.md v25.)
 //!
 //! **Traversal** ([`Cwbvh::intersect_counted`]): the paper's node-group stack. A group
@@ -493,6 +494,17 @@ impl Accel for Cwbvh {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn huge_coordinates_build() {
+        // box areas that overflow f32: the SAH collapse still gives a tree of every triangle
+        let mut tris = crate::test_util::random_tris(300, 0.2, 3);
+        tris.v[5][0] = 1.5e19;
+        tris.v[5][1] = -1.5e19;
+        let c = Cwbvh::build(&tris);
+        assert_eq!(c.stats().references, 300);
+        assert!(c.tree().nodes.len() > 1);
+    }
 
     #[test]
     fn node_is_80_bytes() {

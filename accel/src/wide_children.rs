@@ -52,8 +52,13 @@ impl WideChildren {
         let mut fewer = vec![0u16; m];
         let mut leaf = vec![false; m];
         let mut kids = vec![None; m];
+        // A NaN cost (from an infinite box) counts as infinite; every choice below
+        // records its first candidate, so infinite costs still give a valid forest.
+        let finite = |x: f32| if x.is_nan() { f32::INFINITY } else { x };
         for i in bottom_up {
-            let c = node(i);
+            let mut c = node(i);
+            c.node_cost = finite(c.node_cost);
+            c.leaf_cost = c.leaf_cost.map(finite);
             kids[i] = c.kids;
             let Some((l, r)) = c.kids else {
                 let lc = c.leaf_cost.expect("a binary leaf fills a slot as a leaf");
@@ -66,7 +71,7 @@ impl WideChildren {
             for j in 2..=n {
                 for k in 1..j {
                     let d = cost[l][k - 1] + cost[r][j - k - 1];
-                    if d < dist[j] {
+                    if k == 1 || d < dist[j] {
                         dist[j] = d;
                         split[i][j - 2] = k as u8;
                     }
@@ -117,6 +122,7 @@ impl WideChildren {
     /// Node `i`'s best forest split over exactly its children: `k` and `j - k` slots.
     fn split_into(&self, i: usize, j: usize, out: &mut Vec<usize>) {
         let k = self.split[i][j - 2] as usize;
+        debug_assert!((1..j).contains(&k), "split {k} of {j} slots");
         let (l, r) = self.kids[i].expect("split nodes have children");
         self.forest(l, k, out);
         self.forest(r, j - k, out);
@@ -227,6 +233,48 @@ mod tests {
         best
     }
 
+    /// Every leaf of the binary tree under exactly one leaf slot, every wide node of 2 to
+    /// `n` children.
+    fn check_cover(t: &[(Candidate, usize)], w: &WideChildren, leaves: usize, what: &str) {
+        let root = t.len() - 1;
+        let mut under = 0;
+        let mut stack = vec![root];
+        while let Some(i) = stack.pop() {
+            if w.is_leaf(i) {
+                under += t[i].1;
+            } else {
+                let before = stack.len();
+                w.children(i, &mut stack);
+                let k = stack.len() - before;
+                assert!(
+                    (2..=w.n).contains(&k) || t[i].0.kids.is_none(),
+                    "{what}: {k} children"
+                );
+            }
+        }
+        assert_eq!(under, leaves, "{what}");
+    }
+
+    #[test]
+    fn infinite_and_nan_costs_give_a_valid_forest() {
+        for seed in 0..12u64 {
+            let leaves = 3 + seed as usize * 5;
+            let mut t = random_tree(seed, leaves, 3);
+            // an infinite box: infinite areas up the path from one leaf, NaN beside it
+            let bad = [f32::INFINITY, f32::NAN][seed as usize % 2];
+            for (k, (c, _)) in t.iter_mut().enumerate() {
+                if k % 3 == 0 {
+                    c.node_cost = bad;
+                    c.leaf_cost = c.leaf_cost.map(|_| bad);
+                }
+            }
+            for n in [2usize, 4, 8] {
+                let w = WideChildren::new(t.len(), n, 0..t.len(), |i| t[i].0);
+                check_cover(&t, &w, leaves, &format!("seed {seed}, {n} wide, {bad}"));
+            }
+        }
+    }
+
     #[test]
     fn chosen_children_have_the_least_cost() {
         for seed in 0..40u64 {
@@ -242,17 +290,7 @@ mod tests {
                     (got - want).abs() <= 1e-4 * want,
                     "seed {seed}, {leaves} leaves, {n} wide: {got} vs the least {want}"
                 );
-                // every leaf of the binary tree under exactly one leaf slot
-                let mut under = vec![0; t.len()];
-                let mut stack = vec![root];
-                while let Some(i) = stack.pop() {
-                    if w.is_leaf(i) {
-                        under[i] += t[i].1;
-                    } else {
-                        w.children(i, &mut stack);
-                    }
-                }
-                assert_eq!(under.iter().sum::<usize>(), leaves, "seed {seed}");
+                check_cover(&t, &w, leaves, &format!("seed {seed}, {n} wide"));
             }
         }
     }

@@ -5,10 +5,10 @@
 //! `N` BVH2 subtrees of least SAH cost (`crate::wide_children`; cost 1 per wide node and
 //! 1 per leaf packet, each times its area; the BVH2 leaves stay leaves). It replaced a
 //! greedy collapse (open the largest child while the children fit): on the dragon 4%
-//! less SAH cost and 30% fewer nodes (NOTES.md v25). Every wide child box is the BVH2 box of that child
-//! (which contains its subtree: the BVH2 promises children inside parents and leaves
-//! bounding their triangles), so the traversal's box test stays the conservative
-//! scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
+//! less SAH cost and 30% fewer nodes (NOTES.md v25). Every wide child box is the BVH2
+//! box of that child (which contains its subtree: the BVH2 promises children inside
+//! parents and leaves bounding their triangles), so the traversal's box test stays the
+//! conservative scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
 //!
 //! Each wide level consumes at least one BVH2 level, so the wide tree is no deeper than
 //! the BVH2 (at most [`crate::bvh::STACK_SIZE`]), and a traversal holds at most
@@ -71,7 +71,8 @@ fn sanitized(b: Aabb) -> Aabb {
     }
 }
 
-/// Collapses `bvh2` (INTERNAL and LEAF nodes only, children after parents) over `tris`.
+/// Collapses the binary `bvh2` (INTERNAL nodes of two children and LEAF nodes only,
+/// children after parents) over `tris`.
 pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     let mut out = WideTree {
         nodes: Vec::new(),
@@ -200,8 +201,8 @@ mod tests {
     }
 
     /// Every triangle in exactly one packet lane (below `count`), every child box
-    /// containing its subtree (wide children and leaf triangles), nodes full where the
-    /// BVH2 allowed, and the depth bound of the module docs.
+    /// containing its subtree (wide children and leaf triangles), fewer wide nodes than
+    /// the BVH2 has internal ones, and the depth bound of the module docs.
     fn check<L: Lanes>(tris: &Triangles) {
         let bvh = Bvh::build(tris);
         let w = collapse::<L>(bvh.tree(), tris);
@@ -270,6 +271,27 @@ mod tests {
                 "{} wide nodes for {internal2}",
                 w.nodes.len()
             );
+        }
+    }
+
+    #[test]
+    fn infinite_and_huge_coordinates_collapse() {
+        // boxes whose areas overflow f32 or are NaN: the SAH choice still gives a tree
+        for bad in [f32::INFINITY, f32::NEG_INFINITY, 1.5e19] {
+            let mut tris = soup(7, 300);
+            tris.v[5][1] = bad;
+            tris.v[400][0] = -bad;
+            let bvh = Bvh::build(&tris);
+            for w in [
+                collapse::<L4>(bvh.tree(), &tris).packets.len(),
+                collapse::<L8>(bvh.tree(), &tris).packets.len(),
+            ] {
+                assert!(w >= 300 / PACKET, "{bad}: {w} packets");
+            }
+            if bad.is_finite() {
+                check::<L4>(&tris);
+                check::<L8>(&tris);
+            }
         }
     }
 
