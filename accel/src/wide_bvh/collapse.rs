@@ -3,12 +3,14 @@
 //!
 //! A wide node made from a BVH2 internal node takes as children the forest of at most
 //! `N` BVH2 subtrees of least SAH cost (`crate::wide_children`; cost 1 per wide node and
-//! 1 per leaf packet, each times its area; the BVH2 leaves stay leaves). It replaced a
+//! 1 per leaf packet, each times its area; a BVH2 leaf, or a subtree of at most
+//! `LEAF_TRIS` triangles, is a leaf slot). It replaced a
 //! greedy collapse (open the largest child while the children fit): on the dragon 4%
 //! less SAH cost and 30% fewer nodes (NOTES.md v25). Every wide child box is the BVH2
 //! box of that child (which contains its subtree: the BVH2 promises children inside
 //! parents and leaves bounding their triangles), so the traversal's box test stays the
-//! conservative scalar one. Leaves are the BVH2 leaves, cut into packets of four triangles.
+//! conservative scalar one. A leaf's triangles (those of its BVH2 subtree) are cut into
+//! packets of four.
 //!
 //! Each wide level consumes at least one BVH2 level, so the wide tree is no deeper than
 //! the BVH2 (at most [`crate::bvh::STACK_SIZE`]), and a traversal holds at most
@@ -23,6 +25,8 @@ use crate::wide_children::{Candidate, WideChildren};
 /// Cost of one wide node's box test and of one leaf packet's test, relative.
 const C_NODE: f32 = 1.0;
 const C_PACKET: f32 = 1.0;
+/// A BVH2 subtree of at most this many triangles (two packets) may become one leaf.
+const LEAF_TRIS: usize = 2 * PACKET;
 
 /// Child reference bit: set for a leaf (the rest is its first packet), clear for a
 /// wide node (the rest is its index).
@@ -85,10 +89,27 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     let Some(root) = nodes.first() else {
         return out;
     };
-    // Packets of a BVH2 leaf; `None` for an empty leaf (no child slot for it).
-    let emit_leaf = |packets: &mut Packets, n: usize| -> Option<u32> {
-        let node = &nodes[n];
-        let ids = &bvh2.prims[node.first as usize..(node.first + node.count()) as usize];
+    // Packets of the triangles under BVH2 node `n` (a leaf, or a subtree the SAH choice
+    // made one leaf); `None` for no triangles (no child slot for it).
+    let mut ids: Vec<u32> = Vec::new();
+    let mut walk: Vec<usize> = Vec::new();
+    let mut emit_leaf = |packets: &mut Packets, n: usize| -> Option<u32> {
+        ids.clear();
+        walk.clear();
+        walk.push(n);
+        while let Some(i) = walk.pop() {
+            let node = &nodes[i];
+            match node.kind() {
+                NodeKind::Internal => {
+                    walk.push(node.first as usize + 1);
+                    walk.push(node.first as usize);
+                }
+                _ => ids.extend_from_slice(
+                    &bvh2.prims[node.first as usize..(node.first + node.count()) as usize],
+                ),
+            }
+        }
+        let ids = &ids[..];
         if ids.is_empty() {
             return None;
         }
@@ -122,6 +143,16 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
     out.root = Some(0);
     // (BVH2 internal node, wide slot, depth of that wide node)
     let mut stack = vec![(0usize, 0usize, 0u32)];
+    // triangles under each BVH2 node
+    let mut under = vec![0usize; nodes.len()];
+    for i in (0..nodes.len()).rev() {
+        let n = &nodes[i];
+        under[i] = if n.kind() == NodeKind::Internal {
+            under[n.first as usize] + under[n.first as usize + 1]
+        } else {
+            n.count() as usize
+        };
+    }
     let choice = WideChildren::new(nodes.len(), L::N, (0..nodes.len()).rev(), |i| {
         let n = &nodes[i];
         let area = n.bounds().area();
@@ -130,8 +161,8 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
         Candidate {
             kids: internal.then_some((n.first as usize, n.first as usize + 1)),
             node_cost: area * C_NODE,
-            leaf_cost: (!internal)
-                .then(|| area * C_PACKET * (n.count() as usize).div_ceil(PACKET) as f32),
+            leaf_cost: (!internal || under[i] <= LEAF_TRIS)
+                .then(|| area * C_PACKET * under[i].div_ceil(PACKET) as f32),
         }
     });
     let mut kids: Vec<usize> = Vec::with_capacity(L::N);
@@ -143,7 +174,12 @@ pub fn collapse<L: Lanes>(bvh2: &FlatTree, tris: &Triangles) -> WideTree<L> {
         let mut child = L::idx(0);
         let mut count = 0usize;
         for &k in &kids {
-            let r = match nodes[k].kind() {
+            let kind = if choice.is_leaf(k) {
+                NodeKind::Leaf
+            } else {
+                nodes[k].kind()
+            };
+            let r = match kind {
                 NodeKind::Leaf => match emit_leaf(&mut out.packets, k) {
                     Some(r) => {
                         out.depth = out.depth.max(depth + 1);
