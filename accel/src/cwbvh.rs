@@ -60,8 +60,9 @@
 //! binary subtrees of least cost, a subtree of at most 3 triangles either a leaf slot or
 //! a node of its own, whichever costs less (`C_NODE`, `C_TRI`). Every wide node consumes
 //! at least one binary level, so the wide tree is no deeper than the binary one (the
-//! BVH2 with its big leaves split: a leaf of many coincident triangles adds levels). (It replaced a
-//! greedy collapse that opened the largest child of more than 3 triangles; NOTES.md v25.)
+//! BVH2 with its big leaves split: a leaf of many coincident triangles adds levels). It
+//! replaced a greedy collapse that opened the largest child of more than 3 triangles
+//! (NOTES.md v25).
 //!
 //! **Traversal** ([`Cwbvh::intersect_counted`]): the paper's node-group stack. A group
 //! is `(child_base, hits << 24 | imask)`: the hit internal children of one node, by
@@ -82,12 +83,12 @@ use crate::stats::BuildStats;
 use crate::structure::{Accel, StructureKind};
 use crate::wide_children::{Candidate, WideChildren};
 use glam::Vec3;
+use std::time::Instant;
 
 /// The collapse's costs, relative: one node's test of its 8 child boxes, and one
 /// triangle test (about a third of a node's, as the GPU kernel runs them).
 const C_NODE: f32 = 1.0;
 const C_TRI: f32 = 0.3;
-use std::time::Instant;
 
 /// The binary tree the collapse works on: the BVH2 with its big leaves split.
 struct BinNode {

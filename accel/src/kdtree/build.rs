@@ -39,32 +39,25 @@ pub(super) fn build_tree_at(
 
     // Triangles with a non-finite coordinate can never pass the triangle test (their
     // determinant is NaN or infinite); they get a point box at the root's minimum.
+    use rayon::prelude::*;
     let finite = |b: &Aabb| b.min.is_finite() && b.max.is_finite();
-    let mut root = Aabb::EMPTY;
-    for i in 0..n {
-        let b = tris.bounds_of(i);
-        if finite(&b) {
-            root = root.union(&b);
-        }
-    }
+    let mut boxes = tris.boxes();
+    // (an order-preserving reduction: the serial fold's box, bit for bit)
+    let mut root = boxes
+        .par_iter()
+        .filter(|b| finite(b))
+        .copied()
+        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
     if root.is_empty() {
         root = Aabb::new(Vec3::ZERO, Vec3::ZERO);
     }
+    boxes
+        .par_iter_mut()
+        .filter(|b| !finite(b))
+        .for_each(|b| *b = Aabb::new(root.min, root.min));
 
     // Per axis in parallel, then sorted in parallel: keys are distinct (each names its
     // triangle and kind), so the sorted lists do not depend on the push order.
-    use rayon::prelude::*;
-    let boxes: Vec<Aabb> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let b = tris.bounds_of(i);
-            if finite(&b) {
-                b
-            } else {
-                Aabb::new(root.min, root.min)
-            }
-        })
-        .collect();
     let mut ev: Events = Default::default();
     ev.par_iter_mut().enumerate().for_each(|(k, list)| {
         *list = boxes

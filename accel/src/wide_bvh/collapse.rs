@@ -4,9 +4,9 @@
 //! A wide node made from a BVH2 internal node takes as children the forest of at most
 //! `N` BVH2 subtrees of least SAH cost (`crate::wide_children`; cost 1 per wide node and
 //! 1 per leaf packet, each times its area; a BVH2 leaf, or a subtree of at most
-//! `LEAF_TRIS` triangles, is a leaf slot). It replaced a
-//! greedy collapse (open the largest child while the children fit): on the dragon 4%
-//! less SAH cost and 30% fewer nodes (NOTES.md v25). Every wide child box is the BVH2
+//! `LEAF_TRIS` triangles, is a leaf slot). It replaced a greedy collapse (open the
+//! largest child while the children fit): on the dragon 4% less SAH cost and 30% fewer
+//! nodes (NOTES.md v25). Every wide child box is the BVH2
 //! box of that child (which contains its subtree: the BVH2 promises children inside
 //! parents and leaves bounding their triangles), so the traversal's box test stays the
 //! conservative scalar one. A leaf's triangles (those of its BVH2 subtree) are cut into
