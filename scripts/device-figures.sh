@@ -2,12 +2,12 @@
 # The device-machine figures of the open issues in one call (a start costs minutes):
 # the report on the three big scenes at 1920x1080 (oracle figures, ray workloads, the
 # monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's traversal
-# sweep, the one-thread CPU A/B against Embree (AVX and portable box test), and the build
+# sweep, the kd-tree's cost constant on the GPU, the one-thread CPU A/B against Embree (AVX and portable box test), and the build
 # table at 10^5..10^7 triangles. Each step has its own time limit so
 # that whatever ran comes back in one archive.
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
-# A shorter call: REPORT_SCENES, CWBVH_SCENES, AB_RUNS ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and
+# A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, AB_RUNS ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and
 # BUILD_RUNS ("1000000:15 10000000:60", size:seconds; "" for none) override the defaults.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -33,6 +33,13 @@ timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --scenes "${CWBVH_SCENES:-dragon,sphere:1000000,sphere:10000000}" \
   --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
+checkpoint
+# the kd-tree's triangle-test cost on the GPU (old default 1.5 against 0.5 and 0.3,
+# alternating, so a clock ramp shows as a spread between the repeated rows)
+timeout -k 10 "${KDCOST_S:-45}" ./.dev/bin/kd_cost_time --size 1920x1080 --reps 10 \
+  --scenes "${KDCOST_SCENES:-dragon,elephant,sphere:1000000}" --costs 1.5,0.5,0.3,1.5,0.5 \
+  --out "$out/kd_cost.json" > "$out/kd_cost.txt" 2>&1
+echo "kd_cost rc $?" >> "$out/machine.txt"
 checkpoint
 for v in ${AB_RUNS-avx avx16}; do
   t=1; [ $v = avx16 ] && t=$(nproc)

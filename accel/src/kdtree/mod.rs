@@ -131,12 +131,15 @@ pub const MAX_TRIANGLES: usize = if (MAX_COUNT as usize) < (1 << events::TRI_BIT
     1 << events::TRI_BITS
 };
 
-/// Build parameters. Costs are relative to one ray/triangle test.
+/// Build parameters. Costs are relative to one visit of an internal node.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KdTreeParams {
     /// Cost of visiting an internal node (default 1.0).
     pub traversal_cost: f32,
-    /// Cost of one ray/triangle test (default 1.5).
+    /// Cost of one ray/triangle test (default 0.5). Measured, not guessed (NOTES.md
+    /// v26): on the CPU a test costs about 0.75 of a node visit, and against 1.5 (the
+    /// old default) 0.5 builds 15-25% faster, traces at least as fast on the CPU and
+    /// reads about the same bytes per ray on the GPU (fewer nodes, more triangles).
     pub intersect_cost: f32,
     /// Factor applied to the cost of a split with an empty side (default 0.8).
     pub empty_bonus: f32,
@@ -156,7 +159,7 @@ impl Default for KdTreeParams {
     fn default() -> Self {
         KdTreeParams {
             traversal_cost: 1.0,
-            intersect_cost: 1.5,
+            intersect_cost: 0.5,
             empty_bonus: 0.8,
             max_depth: None,
             max_depth_cap: 40,

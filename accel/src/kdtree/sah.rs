@@ -15,14 +15,12 @@ pub(super) fn find_split(w: &Work, prm: &KdTreeParams, parallel: bool) -> Option
         return None;
     }
     let leaf = prm.intersect_cost * w.n as f32;
-    let per_axis: Vec<Option<(f32, Split)>> = if parallel {
-        use rayon::prelude::*;
-        (0..3)
-            .into_par_iter()
-            .map(|k| axis_split(w, prm, k, leaf))
-            .collect()
+    let axis = |k| axis_split(w, prm, k, leaf);
+    let per_axis: [Option<(f32, Split)>; 3] = if parallel {
+        let (x, (y, z)) = rayon::join(|| axis(0), || rayon::join(|| axis(1), || axis(2)));
+        [x, y, z]
     } else {
-        (0..3).map(|k| axis_split(w, prm, k, leaf)).collect()
+        [axis(0), axis(1), axis(2)]
     };
     let mut best: Option<(f32, Split)> = None;
     for (c, s) in per_axis.into_iter().flatten() {

@@ -1,0 +1,124 @@
+//! The kd-tree's SAH cost of a triangle test (`KdTreeParams::intersect_cost`, node
+//! visits cost 1) on the GPU: per scene and cost, the tree's build time, nodes and
+//! references, and `gpu-cast:kdtree`'s GPU time per frame of primary rays (timestamps
+//! through `Renderer::time`, median), its hits checked against Embree's.
+//!
+//! ```text
+//! cargo run --release -p bench --example kd_cost_time -- [--size 1920x1080] [--reps 20]
+//!     [--scenes dragon,elephant,sphere:1000000] [--costs 1.5,0.7,0.5,0.3] [--out FILE.json]
+//! ```
+
+mod common;
+
+use accel::kdtree::{KdTree, KdTreeParams};
+use accel::structure::StructureKind;
+use anyhow::{Context, Result};
+use render::gpu::buffers::storage_init;
+use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
+use render::{camera_for, compare, load_scene, Method, Renderer, View};
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn main() -> Result<()> {
+    let args = common::Args::from_env();
+    let (w, h) = args.size("1920x1080")?;
+    let reps: usize = args.parsed("--reps", 20)?;
+    let scenes = args
+        .value("--scenes")
+        .unwrap_or_else(|| "dragon,elephant,sphere:1000000".into());
+    let costs: Vec<f32> = args
+        .value("--costs")
+        .unwrap_or_else(|| "1.5,0.7,0.5,0.3".into())
+        .split(',')
+        .map(|s| s.parse().with_context(|| format!("--costs: {s} is not a number")))
+        .collect::<Result<_>>()?;
+    let ctx = render::gpu::GpuContext::shared()?;
+    eprintln!(
+        "adapter: {}; {w}x{h}, median of {reps} timed frames",
+        ctx.describe()
+    );
+    println!(
+        "{:<16} {:>6} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6}",
+        "scene", "cost", "build ms", "nodes", "refs", "render ms", "spread", "errors"
+    );
+    let mut rows = Vec::new();
+    for spec in scenes.split(',') {
+        let scene = load_scene(spec, None)?;
+        let cam = camera_for(&scene, View::Base, w, h);
+        let reference = Method::Embree.prepare(&scene)?.render(&cam)?;
+        let tris = scene.triangles();
+        let tris_buf = storage_init(
+            ctx,
+            "triangles",
+            bytemuck::cast_slice(&tris.v),
+            wgpu::BufferUsages::empty(),
+        )?;
+        for &cost in &costs {
+            let prm = KdTreeParams {
+                intersect_cost: cost,
+                ..Default::default()
+            };
+            let kd = KdTree::build_with(&tris, &prm);
+            let tree = kd.tree();
+            let stats = accel::Accel::stats(&kd).clone();
+            let parts = Parts {
+                kind: StructureKind::KdTree,
+                label: format!("kdtree@{cost}"),
+                tris: tris_buf.clone(),
+                nodes: storage_init(
+                    ctx,
+                    "nodes",
+                    bytemuck::cast_slice(&tree.nodes),
+                    wgpu::BufferUsages::empty(),
+                )?,
+                prims: storage_init(
+                    ctx,
+                    "prims",
+                    bytemuck::cast_slice(&tree.prims),
+                    wgpu::BufferUsages::empty(),
+                )?,
+                n_tris: tris.len() as u32,
+                n_nodes: tree.nodes.len() as u32,
+                tree_depth: kd.max_depth(),
+                build_ms: stats.build_ms,
+                upload_ms: 0.0,
+                stats: stats.clone(),
+                build_notes: format!("kdtree with intersect_cost {cost}"),
+            };
+            let mut r = GpuCastRenderer::from_parts(parts, CastOptions::default())?;
+            let errors = compare(&r.render(&cam)?, &reference).errors;
+            let t = r.time(&cam, 3, reps)?;
+            let ms = median(&t.render_ms);
+            let lo = t.render_ms.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = t.render_ms.iter().copied().fold(0.0, f64::max);
+            println!(
+                "{:<16} {:>6} {:>9.1} {:>9} {:>9} {:>10.4} {:>10} {:>6}",
+                scene.name,
+                cost,
+                stats.build_ms,
+                tree.nodes.len(),
+                tree.prims.len(),
+                ms,
+                format!("{lo:.3}-{hi:.3}"),
+                errors
+            );
+            rows.push(serde_json::json!({
+                "scene": scene.name, "triangles": scene.triangle_count(), "intersect_cost": cost,
+                "build_ms": stats.build_ms, "nodes": tree.nodes.len(), "refs": tree.prims.len(),
+                "depth": kd.max_depth(), "width": w, "height": h,
+                "render_ms_median": ms, "render_ms": t.render_ms, "clock": format!("{:?}", t.clock),
+                "gpu_clock_mhz": t.gpu_clock_mhz, "discarded_samples": t.discarded_samples,
+                "errors_vs_embree": errors, "adapter": ctx.describe(),
+            }));
+        }
+    }
+    if let Some(p) = args.value("--out") {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("cannot write {p}"))?;
+    }
+    Ok(())
+}
