@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # The device-machine figures of the open issues in one call (a start costs minutes):
 # the report on the three big scenes at 1920x1080 (oracle figures, ray workloads, the
-# monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's traversal
-# sweep, the kd-tree's cost constant on the GPU, the one-thread CPU A/B against Embree (AVX and portable box test), and the build
-# table at 10^5..10^7 triangles. Each step has its own time limit so
-# that whatever ran comes back in one archive.
+# monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's
+# traversal sweep, the kd-tree's cost constant on the GPU, the one-thread CPU A/B
+# against Embree (AVX and portable box test), and the build table at 10^5..10^7
+# triangles. Each step has its own time limit so that whatever ran comes back in one
+# archive.
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
-# A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, AB_RUNS ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and
-# BUILD_RUNS ("1000000:15 10000000:60", size:seconds; "" for none) override the defaults.
+# A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, AB_RUNS
+# ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and BUILD_RUNS ("1000000:15
+# 10000000:60", size:seconds; "" for none) override the defaults.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
