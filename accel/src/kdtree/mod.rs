@@ -138,8 +138,8 @@ pub struct KdTreeParams {
     pub traversal_cost: f32,
     /// Cost of one ray/triangle test (default 0.5). Measured, not guessed (NOTES.md
     /// v26): on the CPU a test costs about 0.75 of a node visit, and against 1.5 (the
-    /// old default) 0.5 builds 15-25% faster, traces at least as fast on the CPU and
-    /// reads about the same bytes per ray on the GPU (fewer nodes, more triangles).
+    /// old default) 0.5 builds 20-25% faster, traces CPU rays as fast or up to 10% faster,
+    /// and reads about the same bytes per ray on the GPU (fewer nodes, more triangles).
     pub intersect_cost: f32,
     /// Factor applied to the cost of a split with an empty side (default 0.8).
     pub empty_bonus: f32,
