@@ -633,9 +633,12 @@ impl BvhObvhs {
     pub fn build_with(tris: &Triangles, params: &BvhParams) -> BvhObvhs {
         let t0 = Instant::now();
         let mut stages = Vec::new();
-        let tree = build_obvhs_timed(tris, &params.build, &mut stages).0;
+        let (tree, boxes) = build_obvhs_timed(tris, &params.build, &mut stages);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let (flat, depth) = flatten(&tree, tris, None, 1);
+        // the serial conversion's tree (`parallel_flatten_is_the_serial_one`), in parallel:
+        // serially it took about 1 s of untimed wall time at 10^7 triangles
+        let sizes = crate::bvh_flatten::sizes(&tree, None);
+        let (flat, depth) = crate::bvh_flatten::flatten_parallel(&tree, tris, &boxes, &sizes, None);
         let mut stats = BuildStats::from_tree(&flat, build_ms);
         stats.stages = stages;
         BvhObvhs { tree, depth, stats }
