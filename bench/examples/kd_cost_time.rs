@@ -13,7 +13,7 @@ mod common;
 use accel::kdtree::{KdTree, KdTreeParams};
 use accel::structure::StructureKind;
 use anyhow::{Context, Result};
-use render::gpu::buffers::storage_init;
+use render::gpu::buffers::{storage_init, upload_triangles};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
 use render::{camera_for, compare, load_scene, Method, Renderer, View};
 
@@ -34,7 +34,10 @@ fn main() -> Result<()> {
         .value("--costs")
         .unwrap_or_else(|| "1.5,0.7,0.5,0.3".into())
         .split(',')
-        .map(|s| s.parse().with_context(|| format!("--costs: {s} is not a number")))
+        .map(|s| {
+            s.parse()
+                .with_context(|| format!("--costs: {s} is not a number"))
+        })
         .collect::<Result<_>>()?;
     let ctx = render::gpu::GpuContext::shared()?;
     eprintln!(
@@ -51,12 +54,10 @@ fn main() -> Result<()> {
         let cam = camera_for(&scene, View::Base, w, h);
         let reference = Method::Embree.prepare(&scene)?.render(&cam)?;
         let tris = scene.triangles();
-        let tris_buf = storage_init(
-            ctx,
-            "triangles",
-            bytemuck::cast_slice(&tris.v),
-            wgpu::BufferUsages::empty(),
-        )?;
+        let tris_buf = upload_triangles(ctx, "triangles", &tris)?;
+        let upload = |label: &str, bytes: &[u8]| {
+            storage_init(ctx, label, bytes, wgpu::BufferUsages::empty())
+        };
         for &cost in &costs {
             let prm = KdTreeParams {
                 intersect_cost: cost,
@@ -69,18 +70,8 @@ fn main() -> Result<()> {
                 kind: StructureKind::KdTree,
                 label: format!("kdtree@{cost}"),
                 tris: tris_buf.clone(),
-                nodes: storage_init(
-                    ctx,
-                    "nodes",
-                    bytemuck::cast_slice(&tree.nodes),
-                    wgpu::BufferUsages::empty(),
-                )?,
-                prims: storage_init(
-                    ctx,
-                    "prims",
-                    bytemuck::cast_slice(&tree.prims),
-                    wgpu::BufferUsages::empty(),
-                )?,
+                nodes: upload("nodes", bytemuck::cast_slice(&tree.nodes))?,
+                prims: upload("prims", bytemuck::cast_slice(&tree.prims))?,
                 n_tris: tris.len() as u32,
                 n_nodes: tree.nodes.len() as u32,
                 tree_depth: kd.max_depth(),
