@@ -9,8 +9,8 @@
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
 # A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, AB_RUNS
-# ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S and BUILD_RUNS ("1000000:15
-# 10000000:60", size:seconds; "" for none) override the defaults.
+# ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S, GPUBUILD_SIZES ("100000,1000000") and
+# BUILD_RUNS ("1000000:15 10000000:60", size:seconds; "" for none) override the defaults.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?OUTDIR}
@@ -26,8 +26,10 @@ tar -xJf .dev/assets.tar.xz
 export LD_LIBRARY_PATH=$PWD/.embree ACCEL_FONT=$PWD/.dev/DejaVuSans.ttf ACCEL_ASSETS=$PWD/.assets
 { nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader; nproc; lscpu | grep 'Model name'; date -u; } > "$out/machine.txt" 2>&1
 # GPU steps first, while the clock is up from the start; the CPU runs and the report after
-# the GPU LBVH builder against the CPU bvh:fast, with the twin check (NOTES.md v15)
-timeout -k 10 "${GPUBUILD_S:-60}" ./.dev/bin/gpu_build_time --sizes 100000,1000000,10000000 --reps 10 \
+# the GPU LBVH builder against the CPU bvh (fast and quality presets), with the twin
+# check (NOTES.md v15); the dragon and the spheres (#15's trace target)
+timeout -k 10 "${GPUBUILD_S:-75}" ./.dev/bin/gpu_build_time --scenes dragon \
+  --sizes "${GPUBUILD_SIZES:-100000,1000000,10000000}" --reps 10 \
   --out "$out/gpu_build.json" > "$out/gpu_build.txt" 2>&1
 echo "gpu_build rc $?" >> "$out/machine.txt"
 checkpoint

@@ -1,19 +1,24 @@
 //! The GPU LBVH builder (`render::gpu::build`) against the CPU `bvh` with the fast
-//! preset (`BvhParams::fast()`): build time and Mtris/s, and the same `gpu-cast:bvh`
-//! kernel timed over both trees.
+//! preset (`BvhParams::fast()`) and with the default one (`quality`, the tree that
+//! `gpu-cast:bvh` traces): build time and Mtris/s, and the same `gpu-cast:bvh` kernel
+//! timed over every tree.
 //!
 //! ```text
-//! cargo run --release -p bench --example gpu_build_time -- [--sizes 100000,1000000,10000000]
-//!     [--reps 10] [--size 1920x1080] [--trace-reps 10] [--orders dfs,prefix]
-//!     [--no-check] [--out FILE.json]
+//! cargo run --release -p bench --example gpu_build_time -- [--scenes dragon,sphere:1000000]
+//!     [--sizes 100000,1000000,10000000] [--quality-max 2000000] [--reps 10]
+//!     [--size 1920x1080] [--trace-reps 10] [--orders dfs,prefix] [--no-check]
+//!     [--out FILE.json]
 //! ```
-//! `sphere:N` takes any N (the built-in generator). Per size: the GPU build once to warm
-//! up, then the median of `--reps` builds (GPU timestamps where the adapter has trusted
-//! ones, else the wall clock around submit and wait); the CPU build, median of up to 3;
-//! with `--check` (the default) the GPU tree against its CPU twin (`accel::lbvh`) node
-//! for node, and the two images against each other; the kernel's time per frame over
-//! each tree (median of `--trace-reps`, base view) and, from a counting run, node loads
-//! and triangle tests per ray.
+//! `--scenes` takes any scene spec (`sphere:N` for any N); `--sizes N,...` is short for
+//! `sphere:N,...` and is added after them (default: the three spheres when `--scenes` is
+//! not given). Per scene: the GPU build once to warm up, then the median of `--reps`
+//! builds (GPU timestamps where the adapter has trusted ones, else the wall clock around
+//! submit and wait); the CPU builds, median of up to 3 (the quality tree only up to
+//! `--quality-max` triangles: it takes seconds at 10^7); with `--check` (the default) the
+//! GPU tree against its CPU twin (`accel::lbvh`) node for node, and every image against
+//! the fast tree's; the kernel's time per frame over each tree (median of
+//! `--trace-reps`, base view), its ratio to both CPU trees, and, from a counting run,
+//! node loads and triangle tests per ray.
 
 mod common;
 
@@ -22,13 +27,61 @@ use accel::{Accel, StructureKind};
 use anyhow::{Context, Result};
 use render::gpu::build::{upload_tree, upload_triangles, GpuLbvh, Order};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
-use render::{camera_for, compare, Renderer, View};
+use render::{camera_for, compare, load_scene, Renderer, View};
 use std::time::Instant;
 
 fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.partial_cmp(b).unwrap());
     s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// A CPU-built `bvh` with the given preset: the median build time of up to 3, the tree
+/// uploaded, as a tree to trace.
+fn cpu_tree(
+    tris: &accel::Triangles,
+    tris_buf: &wgpu::Buffer,
+    upload_ms: f64,
+    reps: usize,
+    preset: &str,
+) -> Result<Tree> {
+    let params = match preset {
+        "fast" => BvhParams::fast(),
+        _ => BvhParams::quality(),
+    };
+    let mut ms = Vec::new();
+    let mut built = None;
+    for _ in 0..reps.clamp(1, 3) {
+        let t0 = Instant::now();
+        let b = Bvh::build_with(tris, &params);
+        ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        built = Some(b);
+    }
+    let b = built.expect("at least one build");
+    let st = b.stats().clone();
+    let (nodes, prims) = upload_tree(b.tree())?;
+    Ok(Tree {
+        name: format!("bvh:{preset} (CPU)"),
+        parts: Parts {
+            kind: StructureKind::Bvh,
+            label: format!("bvh:{preset}"),
+            tris: tris_buf.clone(),
+            nodes,
+            prims,
+            n_tris: tris.len() as u32,
+            n_nodes: b.tree().nodes.len() as u32,
+            tree_depth: st.max_leaf_depth,
+            build_ms: median(&ms),
+            upload_ms,
+            stats: st,
+            build_notes: format!("bvh, {preset} preset (CPU)"),
+        },
+        build_all: ms.clone(),
+        wall_all: ms,
+        clock: "cpu-wall",
+        check: String::new(),
+        _builder: None,
+    })
 }
 
 /// A cast renderer over a tree already in GPU buffers.
@@ -69,11 +122,20 @@ struct Tree {
 fn main() -> Result<()> {
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
-    let sizes: Vec<usize> = arg("--sizes")
-        .unwrap_or_else(|| "100000,1000000,10000000".into())
-        .split(',')
-        .map(|s| s.parse().with_context(|| format!("--sizes: {s}")))
-        .collect::<Result<_>>()?;
+    let mut scenes: Vec<String> = match arg("--scenes") {
+        Some(list) => list.split(',').map(String::from).collect(),
+        None => Vec::new(),
+    };
+    let sizes = arg("--sizes").or_else(|| {
+        scenes
+            .is_empty()
+            .then(|| "100000,1000000,10000000".to_string())
+    });
+    for n in sizes.iter().flat_map(|s| s.split(',')) {
+        let n: usize = n.parse().with_context(|| format!("--sizes: {n}"))?;
+        scenes.push(format!("sphere:{n}"));
+    }
+    let quality_max: usize = args.parsed("--quality-max", 2_000_000)?;
     let reps: usize = args.parsed("--reps", 10)?;
     let trace_reps: usize = args.parsed("--trace-reps", 10)?;
     let (w, h) = args.size("1920x1080")?;
@@ -96,7 +158,8 @@ fn main() -> Result<()> {
         ctx.limits.max_storage_buffer_binding_size / 1048576
     );
     println!(
-        "{:>9} {:<18} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>8} {:>8} {:>8}  {}",
+        "{:<16} {:>9} {:<18} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>7} {:>7} {:>8} {:>8}  {}",
+        "scene",
         "tris",
         "tree",
         "build ms",
@@ -105,61 +168,28 @@ fn main() -> Result<()> {
         "depth",
         "MB",
         "trace ms",
-        "x bvh",
+        "x fast",
+        "x qual",
         "nodes/r",
         "tris/r",
         "check"
     );
     let mut rows = Vec::new();
-    for &n in &sizes {
-        let scene = render::builtin::sphere(n);
+    for spec in &scenes {
+        let scene = load_scene(spec, None)?;
         let tris = scene.triangles();
         let nt = tris.len();
         let cam = camera_for(&scene, View::Base, w, h);
         let rays = w as f64 * h as f64;
 
-        // the CPU tree, fast preset
-        let cpu_reps = reps.clamp(1, 3);
-        let mut cpu_ms = Vec::new();
-        let mut cpu = None;
-        for _ in 0..cpu_reps {
-            let t0 = Instant::now();
-            let b = Bvh::build_with(&tris, &BvhParams::fast());
-            cpu_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-            cpu = Some(b);
-        }
-        let cpu = cpu.unwrap();
-        let cpu_build = median(&cpu_ms);
-
-        // the CPU tree in GPU buffers
+        // the CPU trees in GPU buffers: fast first (every image is compared with its)
         let t0 = Instant::now();
         let tris_buf = upload_triangles(&tris)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let cs = cpu.stats().clone();
-        let cpu_tree = cpu.tree();
-        let (cpu_nodes, cpu_prims) = upload_tree(cpu_tree)?;
-        let mut trees = vec![Tree {
-            name: "bvh:fast (CPU)".into(),
-            parts: Parts {
-                kind: StructureKind::Bvh,
-                label: "bvh:fast".into(),
-                tris: tris_buf.clone(),
-                nodes: cpu_nodes,
-                prims: cpu_prims,
-                n_tris: nt as u32,
-                n_nodes: cpu_tree.nodes.len() as u32,
-                tree_depth: cs.max_leaf_depth,
-                build_ms: cpu_build,
-                upload_ms,
-                stats: cs.clone(),
-                build_notes: "bvh, fast preset (CPU)".into(),
-            },
-            build_all: cpu_ms.clone(),
-            wall_all: cpu_ms.clone(),
-            clock: "cpu-wall",
-            check: String::new(),
-            _builder: None,
-        }];
+        let mut trees = vec![cpu_tree(&tris, &tris_buf, upload_ms, reps, "fast")?];
+        if nt <= quality_max {
+            trees.push(cpu_tree(&tris, &tris_buf, upload_ms, reps, "quality")?);
+        }
         // the GPU trees
         for &order in &orders {
             let g = GpuLbvh::new_with(&tris_buf, nt as u32, order)?;
@@ -225,6 +255,7 @@ fn main() -> Result<()> {
 
         // the same kernel over every tree
         let mut base: Option<(f64, render::HitBuffer)> = None;
+        let mut quality_ms: Option<f64> = None;
         for t in &trees {
             let mut counted = caster(&t.parts, true)?;
             let img = counted.render(&cam)?;
@@ -238,6 +269,10 @@ fn main() -> Result<()> {
                 None => (tms, None),
                 Some((ms, im)) => (*ms, Some(compare(&img, im))),
             };
+            if t.parts.label == "bvh:quality" {
+                quality_ms = Some(tms);
+            }
+            let vs_quality = quality_ms.map(|q| tms / q);
             let st = &t.parts.stats;
             let build_ms = t.parts.build_ms;
             let line_check = match diff {
@@ -250,7 +285,8 @@ fn main() -> Result<()> {
                 None => String::new(),
             };
             println!(
-                "{:>9} {:<18} {:>10.3} {:>9.1} {:>8.2} {:>6} {:>8.1} {:>10.4} {:>8.3} {:>8.1} {:>8.2}  {}",
+                "{:<16} {:>9} {:<18} {:>10.3} {:>9.1} {:>8.2} {:>6} {:>8.1} {:>10.4} {:>7.3} {:>7} {:>8.1} {:>8.2}  {}",
+                scene.name,
                 nt,
                 t.name,
                 build_ms,
@@ -260,18 +296,20 @@ fn main() -> Result<()> {
                 st.bytes as f64 / 1e6,
                 tms,
                 tms / base_ms,
+                vs_quality.map_or("-".into(), |r| format!("{r:.3}")),
                 v.node_loads as f64 / rays,
                 v.tri_tests as f64 / rays,
                 line_check
             );
             rows.push(serde_json::json!({
-                "triangles": nt, "tree": t.name, "build_ms": build_ms,
+                "scene": scene.name, "triangles": nt, "tree": t.name, "build_ms": build_ms,
                 "build_ms_all": t.build_all, "build_wall_ms_all": t.wall_all,
                 "build_clock": t.clock,
                 "mtris_per_s": nt as f64 / build_ms / 1e3,
                 "sah": st.sah_cost, "depth": st.max_leaf_depth, "nodes": st.nodes, "bytes": st.bytes,
                 "trace_ms_median": tms, "trace_ms_all": tt.render_ms, "trace_clock": format!("{:?}", tt.clock),
                 "gpu_clock_mhz": tt.gpu_clock_mhz, "trace_vs_cpu_bvh": tms / base_ms,
+                "trace_vs_cpu_bvh_quality": vs_quality,
                 "node_loads_per_ray": v.node_loads as f64 / rays, "tri_tests_per_ray": v.tri_tests as f64 / rays,
                 "bytes_per_ray": v.bytes_per_ray(rays as u64),
                 "width": w, "height": h, "check": line_check,

@@ -185,6 +185,7 @@ impl Builder<'_> {
                     );
                     nodes[w.node as usize] =
                         Node::new(&stored_box(&w.cell), NodeKind::Leaf, first, w.n as u32, 0);
+                    scratch.recycle(w.ev);
                 }
                 Some(s) => {
                     let first = nodes.len() as u32;

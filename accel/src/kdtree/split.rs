@@ -49,6 +49,22 @@ pub(super) struct Scratch {
     pub(super) straddlers: Vec<u32>,
     pub(super) new_l: Events,
     pub(super) new_r: Events,
+    /// Event lists of finished leaves, reused for right children (most splits are of
+    /// small nodes, where three allocations per split would cost more than the work).
+    pub(super) pool: Vec<Vec<u64>>,
+}
+
+impl Scratch {
+    /// Gives a finished node's event lists back for reuse.
+    pub(super) fn recycle(&mut self, ev: Events) {
+        for mut v in ev {
+            v.clear();
+            self.pool.push(v);
+        }
+    }
+    fn take_list(&mut self) -> Vec<u64> {
+        self.pool.pop().unwrap_or_default()
+    }
 }
 
 /// Distributes the node's events to the two children (node indices `first`,
@@ -75,37 +91,31 @@ pub(super) fn split_node(
 
     // Classify by the split axis' events: a box ending on the plane is left only, one
     // starting on it right only, planar ones on it go where the SAH put them. One pass:
-    // a box's start comes before its end in the sorted list.
+    // a box's start comes before its end in the sorted list, so its side is final at its
+    // end (or planar) event, where it is counted.
     let list = &w.ev[k];
-    for &e in list {
-        let pos = ev_pos(e);
-        let t = ev_tri(e);
-        match ev_kind(e) {
-            END => {
-                if pos <= p {
-                    side[t] = Side::Left;
-                }
-            }
-            START => side[t] = if pos >= p { Side::Right } else { Side::Both },
-            _ => {
-                side[t] = if pos < p || (pos == p && s.planar == Side::Left) {
-                    Side::Left
-                } else {
-                    Side::Right
-                }
-            }
-        }
-    }
     let (mut nl, mut nr) = (0usize, 0usize);
     sc.straddlers.clear();
     for &e in list {
-        if ev_kind(e) == END {
-            continue;
-        }
-        match side[ev_tri(e)] {
-            Side::Left => nl += 1,
-            Side::Right => nr += 1,
-            Side::Both => sc.straddlers.push(ev_tri(e) as u32),
+        let pos = ev_pos(e);
+        let t = ev_tri(e);
+        let s = match ev_kind(e) {
+            START => {
+                side[t] = if pos >= p { Side::Right } else { Side::Both };
+                continue;
+            }
+            // (a box that starts at or above the plane cannot end at or below it: it
+            // would be flat, one planar event)
+            END if pos <= p => Side::Left,
+            END => side[t],
+            _ if pos < p || (pos == p && s.planar == Side::Left) => Side::Left,
+            _ => Side::Right,
+        };
+        side[t] = s;
+        nl += (s == Side::Left) as usize;
+        nr += (s == Side::Right) as usize;
+        if s == Side::Both {
+            sc.straddlers.push(t as u32);
         }
     }
 
@@ -142,8 +152,8 @@ pub(super) fn split_node(
     }
 
     let mut lev = w.ev;
-    let mut rev: Events = Default::default();
-    let side = &*side;
+    let mut rev: Events = [sc.take_list(), sc.take_list(), sc.take_list()];
+    let side = &sc.side;
     // one axis: its events split by side, the straddlers' new ones merged in (the new
     // lists' push order does not matter: they are sorted, and keys are distinct)
     let distribute = |((v, r), (new_l, new_r)): (
