@@ -2,7 +2,7 @@
 //! nodes, each a leaf or split in two ([`super::split`]); big nodes split on their own
 //! rayon task, with the same result bit for bit.
 
-use super::events::{axis_events, ev_kind, ev_tri, Events, END};
+use super::events::{ev_kind, ev_tri, root_events, Events, END};
 use super::sah::find_split;
 use super::split::{split_node, Scratch, Side, Split, Work};
 use super::{KdTreeParams, BOX_MIN_ULPS, MAX_TRIANGLES};
@@ -56,17 +56,11 @@ pub(super) fn build_tree_at(
         .filter(|b| !finite(b))
         .for_each(|b| *b = Aabb::new(root.min, root.min));
 
-    // Per axis in parallel, then sorted in parallel: keys are distinct (each names its
-    // triangle and kind), so the sorted lists do not depend on the push order.
+    // The three axes in parallel, each written and sorted in parallel.
     let mut ev: Events = Default::default();
-    ev.par_iter_mut().enumerate().for_each(|(k, list)| {
-        *list = boxes
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(i, b)| axis_events(b, k, i as u32))
-            .collect();
-        list.par_sort_unstable();
-    });
+    ev.par_iter_mut()
+        .enumerate()
+        .for_each(|(k, list)| *list = root_events(&boxes, k));
     drop(boxes);
 
     let depth_limit = prm.depth_limit(n);

@@ -25,6 +25,7 @@
 //! triangle id (one fixed order, so the build is deterministic).
 
 use crate::geom::Aabb;
+use rayon::prelude::*;
 
 pub(super) const TRI_BITS: u32 = 30;
 pub(super) const TRI_MASK: u64 = (1 << TRI_BITS) - 1;
@@ -104,4 +105,40 @@ pub(super) fn merge_into(v: &mut Vec<u64>, b: &[u64]) {
             v[o] = b[j];
         }
     }
+}
+
+/// The root's sorted events on axis `k` (triangle `i`'s box is `boxes[i]`): written in
+/// parallel, each chunk of boxes into its own part of the list (counted first: a
+/// collect of unknown length gathers pieces and copies them, twice the time), then
+/// sorted. Keys are distinct (each names its triangle and kind), so the sorted list
+/// does not depend on the order they were written in.
+pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
+    const CHUNK: usize = 1 << 15;
+    let chunks = boxes.par_chunks(CHUNK);
+    let counts: Vec<usize> = chunks
+        .clone()
+        .map(|c| c.iter().map(|b| 1 + (b.min[k] != b.max[k]) as usize).sum())
+        .collect();
+    let mut list = vec![0u64; counts.iter().sum()];
+    let mut parts = Vec::with_capacity(counts.len());
+    let mut rest = list.as_mut_slice();
+    for &c in &counts {
+        let (part, r) = rest.split_at_mut(c);
+        parts.push(part);
+        rest = r;
+    }
+    parts
+        .into_par_iter()
+        .zip(chunks.enumerate())
+        .for_each(|(part, (ci, chunk))| {
+            let evs = chunk
+                .iter()
+                .enumerate()
+                .flat_map(|(i, b)| axis_events(b, k, (ci * CHUNK + i) as u32));
+            for (slot, e) in part.iter_mut().zip(evs) {
+                *slot = e;
+            }
+        });
+    list.par_sort_unstable();
+    list
 }

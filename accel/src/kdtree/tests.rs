@@ -3,7 +3,9 @@
 
 use super::build::build_tree_at;
 use super::clip::clip_triangle_bounds;
-use super::events::{ev_kind, ev_pos, ev_tri, event, from_ord, ord_bits, PLANAR};
+use super::events::{
+    axis_events, ev_kind, ev_pos, ev_tri, event, from_ord, ord_bits, root_events, PLANAR,
+};
 use super::*;
 use crate::brute::intersect_all;
 use crate::geom::Aabb;
@@ -353,6 +355,36 @@ fn events_keep_float_order() {
     assert_eq!(ord_bits(-0.0), ord_bits(0.0));
     let e = event(-2.5, PLANAR, 12345);
     assert_eq!((ev_pos(e), ev_kind(e), ev_tri(e)), (-2.5, PLANAR, 12345));
+}
+
+/// The root's lists, written by chunks in parallel, are the serial lists sorted: many
+/// chunks, flat boxes (one planar event) and repeated coordinates included.
+#[test]
+fn root_events_are_every_box_event_sorted() {
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    for n in [0usize, 1, 5, 100_000] {
+        let boxes: Vec<Aabb> = (0..n)
+            .map(|_| {
+                let q = |rng: &mut ChaCha8Rng| rng.gen_range(-8i32..8) as f32 * 0.125;
+                let a = Vec3::new(q(&mut rng), q(&mut rng), q(&mut rng));
+                let b = if rng.gen_bool(0.25) {
+                    a
+                } else {
+                    Vec3::new(q(&mut rng), q(&mut rng), q(&mut rng))
+                };
+                Aabb::new(a.min(b), a.max(b))
+            })
+            .collect();
+        for k in 0..3 {
+            let mut want: Vec<u64> = boxes
+                .iter()
+                .enumerate()
+                .flat_map(|(i, b)| axis_events(b, k, i as u32))
+                .collect();
+            want.sort_unstable();
+            assert_eq!(root_events(&boxes, k), want, "{n} boxes, axis {k}");
+        }
+    }
 }
 
 #[test]
