@@ -66,4 +66,6 @@ timeout -s INT -k 20 "$report_s" ./.dev/bin/bench --assets .assets report \
 echo "report rc $?" >> "$out/machine.txt"
 checkpoint
 date -u >> "$out/machine.txt"
+# the issues' target figures in one page (scripts/device-summary.py reads what ran)
+command -v python3 > /dev/null && python3 scripts/device-summary.py "$out" > "$out/summary.md" 2>&1
 checkpoint

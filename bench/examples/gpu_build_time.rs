@@ -276,12 +276,14 @@ fn main() -> Result<()> {
             let st = &t.parts.stats;
             let build_ms = t.parts.build_ms;
             let line_check = match diff {
-                Some(d) => format!(
-                    "{}; image vs bvh:fast: {} errors, {} ties",
-                    t.check,
-                    d.errors,
-                    d.ties()
-                ),
+                Some(d) => {
+                    let img = format!("image vs bvh:fast: {} errors, {} ties", d.errors, d.ties());
+                    if t.check.is_empty() {
+                        img
+                    } else {
+                        format!("{}; {img}", t.check)
+                    }
+                }
                 None => String::new(),
             };
             println!(
