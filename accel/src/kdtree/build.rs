@@ -117,6 +117,7 @@ impl Builder<'_> {
             sc.side.resize(self.tris.len(), Side::Both);
         }
         let r = f(&mut sc);
+        sc.pool.clear();
         SCRATCH.set(sc);
         r
     }

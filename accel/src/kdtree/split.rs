@@ -50,7 +50,8 @@ pub(super) struct Scratch {
     pub(super) new_l: Events,
     pub(super) new_r: Events,
     /// Event lists of finished leaves, reused for right children (most splits are of
-    /// small nodes, where three allocations per split would cost more than the work).
+    /// small nodes, where three allocations per split would cost more than the work);
+    /// emptied after each use of the scratch, so no list outlives its build.
     pub(super) pool: Vec<Vec<u64>>,
 }
 
@@ -99,7 +100,7 @@ pub(super) fn split_node(
     for &e in list {
         let pos = ev_pos(e);
         let t = ev_tri(e);
-        let s = match ev_kind(e) {
+        let got = match ev_kind(e) {
             START => {
                 side[t] = if pos >= p { Side::Right } else { Side::Both };
                 continue;
@@ -111,10 +112,10 @@ pub(super) fn split_node(
             _ if pos < p || (pos == p && s.planar == Side::Left) => Side::Left,
             _ => Side::Right,
         };
-        side[t] = s;
-        nl += (s == Side::Left) as usize;
-        nr += (s == Side::Right) as usize;
-        if s == Side::Both {
+        side[t] = got;
+        nl += (got == Side::Left) as usize;
+        nr += (got == Side::Right) as usize;
+        if got == Side::Both {
             sc.straddlers.push(t as u32);
         }
     }
