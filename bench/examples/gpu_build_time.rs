@@ -22,7 +22,7 @@
 
 mod common;
 
-use accel::bvh::{Bvh, BvhParams};
+use accel::bvh::{Bvh, BvhParams, BvhPreset};
 use accel::{Accel, StructureKind};
 use anyhow::{Context, Result};
 use render::gpu::build::{upload_tree, upload_triangles, GpuLbvh, Order};
@@ -43,12 +43,10 @@ fn cpu_tree(
     tris_buf: &wgpu::Buffer,
     upload_ms: f64,
     reps: usize,
-    preset: &str,
+    preset: BvhPreset,
 ) -> Result<Tree> {
-    let params = match preset {
-        "fast" => BvhParams::fast(),
-        _ => BvhParams::quality(),
-    };
+    let params = BvhParams::preset(preset);
+    let preset = preset.name();
     let mut ms = Vec::new();
     let mut built = None;
     for _ in 0..reps.clamp(1, 3) {
@@ -186,9 +184,21 @@ fn main() -> Result<()> {
         let t0 = Instant::now();
         let tris_buf = upload_triangles(&tris)?;
         let upload_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let mut trees = vec![cpu_tree(&tris, &tris_buf, upload_ms, reps, "fast")?];
+        let mut trees = vec![cpu_tree(
+            &tris,
+            &tris_buf,
+            upload_ms,
+            reps,
+            BvhPreset::Fast,
+        )?];
         if nt <= quality_max {
-            trees.push(cpu_tree(&tris, &tris_buf, upload_ms, reps, "quality")?);
+            trees.push(cpu_tree(
+                &tris,
+                &tris_buf,
+                upload_ms,
+                reps,
+                BvhPreset::Quality,
+            )?);
         }
         // the GPU trees
         for &order in &orders {
