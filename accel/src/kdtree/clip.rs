@@ -6,18 +6,36 @@ use super::PAD_ULPS;
 use crate::geom::{Aabb, Triangles};
 use glam::{DVec3, Vec3};
 
-/// Conservative box of the part of triangle `t` inside `cell`: the triangle clipped to
-/// the cell grown by the pad, its bounds rounded outwards and padded, then cut to the
-/// triangle's own box and the cell. `None` when the triangle's box does not meet the
-/// cell or the triangle stays farther than the pad from it.
-pub(super) fn clipped_bounds(tris: &Triangles, t: usize, cell: &Aabb) -> Option<Aabb> {
-    let tb = tris.bounds_of(t);
+/// Conservative boxes of the parts of triangle `t` inside `left` and inside `right` (a
+/// straddler's two children; the triangle read and prepared once): for each cell, the
+/// triangle clipped to the cell grown by the pad, its bounds rounded outwards and
+/// padded, then cut to the triangle's own box and the cell. `None` where the triangle's
+/// box does not meet the cell or the triangle stays farther than the pad from it.
+pub(super) fn clipped_bounds_pair(
+    tris: &Triangles,
+    t: usize,
+    left: &Aabb,
+    right: &Aabb,
+) -> (Option<Aabb>, Option<Aabb>) {
+    let [a, b, c] = tris.verts(t);
+    let tb = Aabb {
+        min: a.min(b).min(c),
+        max: a.max(b).max(c),
+    };
     let mag = tb.min.abs().max(tb.max.abs()).max_element() as f64;
     let pad = PAD_ULPS * f32::EPSILON as f64 * mag;
+    let v = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];
+    (
+        clipped_to(v, &tb, pad, left),
+        clipped_to(v, &tb, pad, right),
+    )
+}
+
+/// [`clipped_bounds_pair`] for one cell: `v` the triangle in f64, `tb` its box.
+fn clipped_to(v: [DVec3; 3], tb: &Aabb, pad: f64, cell: &Aabb) -> Option<Aabb> {
     let lo = cell.min.as_dvec3() - DVec3::splat(pad);
     let hi = cell.max.as_dvec3() + DVec3::splat(pad);
-    let [a, b, c] = tris.verts(t);
-    let (pmin, pmax) = clip_triangle_bounds([a.as_dvec3(), b.as_dvec3(), c.as_dvec3()], lo, hi)?;
+    let (pmin, pmax) = clip_triangle_bounds(v, lo, hi)?;
     let down = |x: f64| {
         let f = x as f32;
         if f as f64 > x {
@@ -36,7 +54,7 @@ pub(super) fn clipped_bounds(tris: &Triangles, t: usize, cell: &Aabb) -> Option<
     };
     let bmin = Vec3::new(down(pmin.x - pad), down(pmin.y - pad), down(pmin.z - pad));
     let bmax = Vec3::new(up(pmax.x + pad), up(pmax.y + pad), up(pmax.z + pad));
-    let r = Aabb::new(bmin, bmax).intersection(&tb).intersection(cell);
+    let r = Aabb::new(bmin, bmax).intersection(tb).intersection(cell);
     if r.is_empty() {
         None
     } else {

@@ -3,7 +3,7 @@
 //! distribution of the node's events to the children, with the straddling triangles
 //! clipped to each child cell ([`super::clip`]).
 
-use super::clip::clipped_bounds;
+use super::clip::clipped_bounds_pair;
 use super::events::{ev_kind, ev_pos, ev_tri, merge_into, push_events, Events, END, START};
 use crate::geom::{Aabb, Triangles};
 
@@ -125,12 +125,7 @@ pub(super) fn split_node(
         sc.new_l[a].clear();
         sc.new_r[a].clear();
     }
-    let clip = |t: u32| {
-        (
-            clipped_bounds(tris, t as usize, &lcell),
-            clipped_bounds(tris, t as usize, &rcell),
-        )
-    };
+    let clip = |t: u32| clipped_bounds_pair(tris, t as usize, &lcell, &rcell);
     let mut add = |t: u32, (l, r): (Option<Aabb>, Option<Aabb>)| {
         if let Some(b) = l {
             push_events(&b, t, &mut sc.new_l);
