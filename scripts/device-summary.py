@@ -6,7 +6,8 @@
 Reads what the run left (a step that timed out or failed is reported as missing, never
 guessed): the build tables at 10^6 and 10^7 (`bvh:fast` against Embree, the kd-tree
 against `bvh:fast`), the GPU builder (build time, trace against the CPU trees), the
-kd-tree's cost constant on the GPU, and the CPU traversal ratios at one and all threads.
+kd-tree's cost constant on the GPU, the GPU casters' primary-ray times (the dragon's
+best, the sphere growth), and the CPU traversal ratios at one and all threads.
 Every ratio is between rows of the same run.
 """
 
@@ -67,6 +68,34 @@ def kd_cost(out):
         )
 
 
+def cwbvh(out):
+    print("## GPU casters, primary rays (cwbvh_time)")
+    rows = load(os.path.join(out, "cwbvh.json")) or []
+    best = {}
+    for r in rows:
+        wg = "x".join(str(x) for x in r["workgroup"])
+        print(
+            f"- {r['scene']} {r['width']}x{r['height']} {r['method']} wg {wg} {r['pixel_order']}:"
+            f" {r['render_ms_median']:.4f} ms"
+            f" ({r['clock']}, {r['discarded_samples']} discarded), {r['bytes_per_ray']:.0f} B/ray,"
+            f" {r['errors_vs_embree']} errors vs Embree"
+        )
+        b = best.get(r["scene"])
+        if b is None or r["render_ms_median"] < b["render_ms_median"]:
+            best[r["scene"]] = r
+    if "dragon" in best:
+        b = best["dragon"]
+        print(f"  - dragon best: {b['method']} {b['render_ms_median']:.4f} ms (target <= 0.17 ms)")
+    spheres = sorted((r["triangles"], r) for k, r in best.items() if k.startswith("sphere:"))
+    if len(spheres) >= 2:
+        (n0, a), (n1, z) = spheres[0], spheres[-1]
+        print(
+            f"  - best gpu-cast growth {n0:,} -> {n1:,} triangles: "
+            f"{z['render_ms_median'] / a['render_ms_median']:.2f}x (target <= 3x from 10^5 to 10^7)"
+        )
+    print("  (the diffuse-workload cwbvh / bvh ratio is in the report's workload table)")
+
+
 def cpu_ab(out):
     print("## CPU traversal (cpu_trace_ab, ratio to Embree rtcIntersect1 robust)")
     for name in ("cpu_trace_ab_avx.txt", "cpu_trace_ab_avx16.txt", "cpu_trace_ab_noavx.txt"):
@@ -97,6 +126,7 @@ def main():
     builds(out)
     gpu_builder(out)
     kd_cost(out)
+    cwbvh(out)
     cpu_ab(out)
 
 
