@@ -2,9 +2,9 @@
 # The device-machine figures of the open issues in one call (a start costs minutes):
 # the report on the three big scenes at 1920x1080 (oracle figures, ray workloads, the
 # monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's
-# traversal sweep, the kd-tree's cost constant on the GPU, the one-thread CPU A/B
-# against Embree (AVX and portable box test), and the build table at 10^5..10^7
-# triangles. Each step has its own time limit so that whatever ran comes back in one
+# traversal sweep, the kd-tree's cost constant on the GPU, the CPU A/B against Embree
+# at one and at all threads (AB_RUNS; `noavx` adds the portable box test), and the
+# build table at 10^6 and 10^7 triangles. Each step has its own time limit so that whatever ran comes back in one
 # archive.
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]

@@ -21,6 +21,13 @@ impl Aabb {
     pub fn is_empty(&self) -> bool {
         self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
     }
+    /// The box of a triangle's three vertices.
+    pub fn of_triangle([a, b, c]: [Vec3; 3]) -> Aabb {
+        Aabb {
+            min: a.min(b).min(c),
+            max: a.max(b).max(c),
+        }
+    }
     pub fn grow(&mut self, p: Vec3) {
         self.min = self.min.min(p);
         self.max = self.max.max(p);
@@ -110,11 +117,7 @@ impl Triangles {
         ]
     }
     pub fn bounds_of(&self, tri: usize) -> Aabb {
-        let [a, b, c] = self.verts(tri);
-        Aabb {
-            min: a.min(b).min(c),
-            max: a.max(b).max(c),
-        }
+        Aabb::of_triangle(self.verts(tri))
     }
     /// Every triangle's box, in triangle order (computed in parallel).
     pub fn boxes(&self) -> Vec<Aabb> {

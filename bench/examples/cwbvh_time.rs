@@ -20,11 +20,7 @@ use anyhow::{bail, Context, Result};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, PixelOrder};
 use render::{camera_for, compare, load_scene, Method, Renderer, Scene, View};
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
-}
+use common::median;
 
 fn scene_of(spec: &str) -> Result<Scene> {
     if let Some(n) = spec.strip_prefix("sphere:") {

@@ -30,11 +30,7 @@ use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
 use render::{camera_for, compare, load_scene, Renderer, View};
 use std::time::Instant;
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
-}
+use common::median;
 
 /// A CPU-built `bvh` with the given preset: the median build time of up to 3, the tree
 /// uploaded, as a tree to trace.

@@ -17,11 +17,7 @@ use render::gpu::buffers::{storage_init, upload_triangles};
 use render::gpu::cast::{CastOptions, GpuCastRenderer, Parts};
 use render::{camera_for, compare, load_scene, Method, Renderer, View};
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
-}
+use common::median;
 
 fn main() -> Result<()> {
     let args = common::Args::from_env();

@@ -14,15 +14,7 @@ use render::raster::gpu_triangle::{GpuTriangleOptions, GpuTriangleRenderer, KeyM
 use render::raster::Cull;
 use render::{camera_for, compare, load_scene, Method, Renderer, View};
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    if s.is_empty() {
-        f64::NAN
-    } else {
-        s[s.len() / 2]
-    }
-}
+use common::median;
 
 /// Image-space distance in pixels from the centre of pixel (x, y) to the nearest edge
 /// line of triangle `id` projected in f64 with the f32 view-projection matrix (negative:

@@ -18,10 +18,7 @@ pub(super) fn clipped_bounds_pair(
     right: &Aabb,
 ) -> (Option<Aabb>, Option<Aabb>) {
     let [a, b, c] = tris.verts(t);
-    let tb = Aabb {
-        min: a.min(b).min(c),
-        max: a.max(b).max(c),
-    };
+    let tb = Aabb::of_triangle([a, b, c]);
     let mag = tb.min.abs().max(tb.max.abs()).max_element() as f64;
     let pad = PAD_ULPS * f32::EPSILON as f64 * mag;
     let v = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];

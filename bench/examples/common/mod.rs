@@ -10,6 +10,13 @@ mod size_arg;
 use anyhow::{Context, Result};
 use std::str::FromStr;
 
+/// The middle value of `v` (the upper one of an even count; NaN for none).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
 /// The command line of an example.
 pub struct Args(Vec<String>);
 
