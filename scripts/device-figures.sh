@@ -3,12 +3,13 @@
 # the report on the three big scenes at 1920x1080 (oracle figures, ray workloads, the
 # monastery's views, the wide CPU BVHs at all threads), the compressed wide BVH's
 # traversal sweep, the kd-tree's cost constant on the GPU, the CPU A/B against Embree
-# at one and at all threads (AB_RUNS; `noavx` adds the portable box test), and the
-# build table at 10^6 and 10^7 triangles. Each step has its own time limit so that whatever ran comes back in one
+# at one and at all threads (AB_RUNS; `noavx` adds the portable box test), the kd-tree
+# build with and without its chunked top levels, and the build table at 10^6 and 10^7
+# triangles. Each step has its own time limit so that whatever ran comes back in one
 # archive.
 #   here:   bash scripts/gpu-report.sh pack
 #   there:  bash scripts/device-figures.sh OUTDIR [REPORT_S CWBVH_S]
-# A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, AB_RUNS
+# A shorter call: REPORT_SCENES, CWBVH_SCENES, KDCOST_SCENES, KDCOST_S, KDPAR_SCENES, KDPAR_S, AB_RUNS
 # ("avx avx16"), AB_WORKLOADS, AB_S, GPUBUILD_S, GPUBUILD_SIZES ("100000,1000000") and
 # BUILD_RUNS ("1000000:15 10000000:60", size:seconds; "" for none) override the defaults.
 set -uo pipefail
@@ -54,6 +55,12 @@ for v in ${AB_RUNS-avx avx16}; do
   unset ACCEL_NO_AVX
   checkpoint
 done
+# the kd-tree's top levels in parallel chunks or not, at all threads (the same tree:
+# the hashes must agree; NOTES.md v29), alternating
+timeout -k 5 "${KDPAR_S:-40}" ./.dev/bin/kd_build_time --scenes "${KDPAR_SCENES:-sphere:1000000,sphere:10000000}" \
+  --reps 3 --chunks-above max,131072 > "$out/kd_par.txt" 2>&1
+echo "kd_par rc $?" >> "$out/machine.txt"
+checkpoint
 for n in ${BUILD_RUNS-1000000:15 10000000:60}; do s=${n#*:}; n=${n%:*}
   timeout -k 10 "$s" ./.dev/bin/bench build --scene "sphere:$n" --json > "$out/build_$n.json" 2> "$out/build_$n.log"
   echo "build $n rc $?" >> "$out/machine.txt"

@@ -114,6 +114,26 @@ def cpu_ab(out):
     print("  (targets: primary >= 1.0x, diffuse >= 0.8x, at all threads)")
 
 
+def kd_par(out):
+    print("## kd-tree build, top levels chunked or not (kd_build_time, all threads)")
+    path = os.path.join(out, "kd_par.txt")
+    if not os.path.exists(path):
+        print("  missing: kd_par.txt")
+        return
+    times, hashes = {}, {}
+    for l in open(path).read().splitlines():
+        m = re.match(r"(\S+)\s+(\S+)\s+([\d.]+)\s+\d+\s+\d+\s+\d+\s+([0-9a-f]{16})$", l)
+        if m:
+            times.setdefault((m.group(1), m.group(2)), []).append(float(m.group(3)))
+            hashes.setdefault(m.group(1), set()).add(m.group(4))
+    if not times:
+        print("  missing: no rows in kd_par.txt")
+    for (scene, above), ts in sorted(times.items()):
+        print(f"- {scene}, chunks above {above}: {min(ts):.1f}-{max(ts):.1f} ms ({len(ts)} builds)")
+    for scene, h in sorted(hashes.items()):
+        print(f"  - {scene}: {'one tree' if len(h) == 1 else 'TREES DIFFER: ' + ', '.join(sorted(h))}")
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit(__doc__)
@@ -128,6 +148,7 @@ def main():
     kd_cost(out)
     cwbvh(out)
     cpu_ab(out)
+    kd_par(out)
 
 
 if __name__ == "__main__":

@@ -10,11 +10,11 @@ cd "$(dirname "$0")/.."
 case "${1:-}" in
 pack)
   cargo build --release -p bench
-  cargo build --release -p bench --example tiled_sizes --example cwbvh_time --example cpu_trace_ab --example gpu_build_time --example kd_cost_time
+  cargo build --release -p bench --example tiled_sizes --example cwbvh_time --example cpu_trace_ab --example gpu_build_time --example kd_cost_time --example kd_build_time
   rm -rf .dev && mkdir -p .dev/bin .assets
   cp ../shared/assets/*.obj .assets/
   strip -o .dev/bin/bench target/release/bench
-  for e in tiled_sizes cwbvh_time cpu_trace_ab gpu_build_time kd_cost_time; do strip -o .dev/bin/$e target/release/examples/$e; done
+  for e in tiled_sizes cwbvh_time cpu_trace_ab gpu_build_time kd_cost_time kd_build_time; do strip -o .dev/bin/$e target/release/examples/$e; done
   # packed: the device call's tree (tracked files and carry) must stay under 64 MiB
   tar -cJf .dev/bin.tar.xz -C .dev bin && rm -r .dev/bin
   tar -cJf .dev/embree.tar.xz .embree

@@ -2,24 +2,21 @@
 //! nodes, each a leaf or split in two ([`super::split`]); big nodes split on their own
 //! rayon task, with the same result bit for bit.
 
+use super::chunked::Parallelism;
 use super::events::{ev_kind, ev_tri, root_events, Events, END};
 use super::sah::find_split;
 use super::split::{split_node, Scratch, Side, Split, Work};
-use super::{KdTreeParams, BOX_MIN_ULPS, MAX_TRIANGLES};
+use super::{KdParallel, KdTreeParams, BOX_MIN_ULPS, MAX_TRIANGLES};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
 use glam::Vec3;
 
-pub(super) fn build_tree(tris: &Triangles, prm: &KdTreeParams) -> (FlatTree, u32) {
-    build_tree_at(tris, prm, PARALLEL_ABOVE)
-}
-
-/// [`build_tree`], nodes of more than `parallel_above` references split on their own
-/// rayon task (`usize::MAX`: serial).
-pub(super) fn build_tree_at(
+/// The tree for `tris`, run in parallel where `par` says (the same tree whatever it
+/// says).
+pub(super) fn build_tree(
     tris: &Triangles,
     prm: &KdTreeParams,
-    parallel_above: usize,
+    par: &KdParallel,
 ) -> (FlatTree, u32) {
     let n = tris.len();
     assert!(
@@ -76,7 +73,7 @@ pub(super) fn build_tree_at(
         tris,
         prm,
         depth_limit,
-        parallel_above,
+        par: *par,
     };
     let piece = b.subtree_parallel(root);
     let max_depth = piece.depth() as u32;
@@ -84,22 +81,30 @@ pub(super) fn build_tree_at(
     (FlatTree { nodes, prims }, max_depth)
 }
 
-/// Nodes with more references than this are split on their own rayon task.
-pub(super) const PARALLEL_ABOVE: usize = 16_384;
-
 pub(super) struct Builder<'a> {
     tris: &'a Triangles,
     prm: &'a KdTreeParams,
     depth_limit: u32,
-    parallel_above: usize,
+    par: KdParallel,
 }
 
 impl Builder<'_> {
-    fn split_of(&self, w: &Work) -> Option<Split> {
+    fn split_of(&self, w: &Work, par: Parallelism) -> Option<Split> {
         if w.n > self.prm.leaf_size && w.depth < self.depth_limit {
-            find_split(w, self.prm, w.n > self.parallel_above)
+            find_split(w, self.prm, par)
         } else {
             None
+        }
+    }
+
+    /// How the split work of a node of `n` references runs.
+    fn parallelism(&self, n: usize) -> Parallelism {
+        if n > self.par.chunks_above {
+            Parallelism::Chunks(self.par.chunk_len)
+        } else if n > self.par.tasks_above {
+            Parallelism::Tasks
+        } else {
+            Parallelism::Serial
         }
     }
 
@@ -128,10 +133,11 @@ impl Builder<'_> {
     /// serial build's bit for bit (pieces, not arrays concatenated at every level: that
     /// copied every node once per parallel level).
     fn subtree_parallel(&self, mut w: Work) -> Piece {
-        let split = if w.n <= self.parallel_above {
+        let par = self.parallelism(w.n);
+        let split = if w.n <= self.par.tasks_above {
             None
         } else {
-            self.split_of(&w)
+            self.split_of(&w, par)
         };
         let Some(s) = split else {
             let (nodes, prims, depth) = self.with_scratch(|sc| self.subtree(w, sc));
@@ -144,7 +150,7 @@ impl Builder<'_> {
         let cell = w.cell;
         w.node = 0;
         // The scratch is released before the join: this thread may run the halves.
-        let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc, true));
+        let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc, par));
         let (left, right) = rayon::join(
             || self.subtree_parallel(left),
             || self.subtree_parallel(right),
@@ -168,7 +174,7 @@ impl Builder<'_> {
         let mut max_depth = 0u32;
         let mut stack = vec![w];
         while let Some(w) = stack.pop() {
-            match self.split_of(&w) {
+            match self.split_of(&w, Parallelism::Serial) {
                 None => {
                     max_depth = max_depth.max(w.depth);
                     let first = prims.len() as u32;
@@ -193,7 +199,8 @@ impl Builder<'_> {
                         2,
                         s.axis as u32,
                     );
-                    let (left, right) = split_node(self.tris, w, &s, first, scratch, false);
+                    let (left, right) =
+                        split_node(self.tris, w, &s, first, scratch, Parallelism::Serial);
                     stack.push(right);
                     stack.push(left);
                 }

@@ -75,12 +75,14 @@
 //! # Modules
 //!
 //! `traverse` the stack traversal; `build` the builder (work list,
-//! parallel subtrees, stored boxes); `events` the packed event key and its lists;
+//! parallel subtrees, stored boxes); `chunked` the big nodes' passes cut into parallel
+//! chunks; `events` the packed event key and its lists;
 //! `sah` the SAH sweep that picks a plane; `split` a node's split into its children
 //! (which side each reference goes to); `clip` the clipped boxes of straddling
 //! triangles.
 
 mod build;
+mod chunked;
 mod clip;
 mod events;
 mod sah;
@@ -180,6 +182,35 @@ impl KdTreeParams {
     }
 }
 
+/// Where the build runs in parallel. None of it changes the tree: every setting builds
+/// the serial build's tree, bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KdParallel {
+    /// Nodes with more references are split on their own rayon task, their three axes
+    /// and their straddlers' clipping as parallel tasks (default 16,384; `usize::MAX`:
+    /// serial). Smaller subtrees are built serially, many at once.
+    pub tasks_above: usize,
+    /// Nodes with more references (and more than `tasks_above`) also cut each axis'
+    /// sweep, their classification and each axis' distribution into parallel chunks
+    /// (`usize::MAX`: never). These are the top levels, whose serial passes would be the
+    /// critical path at many threads. Default: never, for now. On 2 cores the chunks'
+    /// extra passes cost 2-5% (NOTES.md v29), and the gain at 16 threads is not yet
+    /// measured (`kd_build_time --chunks-above 131072,max` on the device machine).
+    pub chunks_above: usize,
+    /// Events per chunk (default 32,768).
+    pub chunk_len: usize,
+}
+
+impl Default for KdParallel {
+    fn default() -> Self {
+        KdParallel {
+            tasks_above: 16_384,
+            chunks_above: usize::MAX,
+            chunk_len: 32_768,
+        }
+    }
+}
+
 /// A built kd-tree.
 pub struct KdTree {
     tree: FlatTree,
@@ -196,8 +227,14 @@ impl KdTree {
     /// Builds with the given parameters. Panics only for more than [`MAX_TRIANGLES`]
     /// triangles.
     pub fn build_with(tris: &Triangles, params: &KdTreeParams) -> KdTree {
+        Self::build_parallel(tris, params, &KdParallel::default())
+    }
+
+    /// Builds with the given parameters and parallel settings (which do not change the
+    /// tree: for timing them).
+    pub fn build_parallel(tris: &Triangles, params: &KdTreeParams, par: &KdParallel) -> KdTree {
         let t0 = Instant::now();
-        let (tree, max_depth) = build::build_tree(tris, params);
+        let (tree, max_depth) = build::build_tree(tris, params, par);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let stats = BuildStats::from_tree(&tree, build_ms);
         KdTree {

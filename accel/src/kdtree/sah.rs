@@ -2,21 +2,28 @@
 //! evaluates the SAH at every event position and picks the cheapest plane, if it beats
 //! a leaf and stays within the node's duplication budget.
 
-use super::events::{ev_kind, from_ord, END, PLANAR};
+use super::chunked::{group_bounds, Parallelism};
+use super::events::{ev_kind, from_ord, END, PLANAR, START};
 use super::split::{Side, Split, Work};
 use super::KdTreeParams;
+use rayon::prelude::*;
 
 /// Sweeps the three sorted event lists and returns the cheapest plane, if it beats a
-/// leaf. With `parallel`, the three axes are swept at once (the same result: each
-/// axis's first cheapest plane, the earlier axis winning a tie, as one sweep gives).
-pub(super) fn find_split(w: &Work, prm: &KdTreeParams, parallel: bool) -> Option<Split> {
+/// leaf. In parallel, the three axes are swept at once, and with `Chunks` each axis in
+/// chunks (the same result: each axis's first cheapest plane, the earlier axis winning
+/// a tie, as one sweep gives).
+pub(super) fn find_split(w: &Work, prm: &KdTreeParams, par: Parallelism) -> Option<Split> {
     let sa = w.cell.area();
     if !(sa > 0.0 && sa.is_finite()) {
         return None;
     }
     let leaf = prm.intersect_cost * w.n as f32;
-    let axis = |k| axis_split(w, prm, k, leaf);
-    let per_axis: [Option<(f32, Split)>; 3] = if parallel {
+    let chunk = match par {
+        Parallelism::Chunks(len) => Some(len),
+        _ => None,
+    };
+    let axis = |k| axis_split(w, prm, k, leaf, chunk);
+    let per_axis: [Option<(f32, Split)>; 3] = if par != Parallelism::Serial {
         let (x, (y, z)) = rayon::join(|| axis(0), || rayon::join(|| axis(1), || axis(2)));
         [x, y, z]
     } else {
@@ -31,8 +38,15 @@ pub(super) fn find_split(w: &Work, prm: &KdTreeParams, parallel: bool) -> Option
     best.map(|(_, s)| s)
 }
 
-/// The first cheapest plane on axis `k` below the cost `limit`, with its cost.
-fn axis_split(w: &Work, prm: &KdTreeParams, k: usize, limit: f32) -> Option<(f32, Split)> {
+/// The first cheapest plane on axis `k` below the cost `limit`, with its cost; with
+/// `chunk`, the sweep is cut into parallel chunks of about that many events.
+fn axis_split(
+    w: &Work,
+    prm: &KdTreeParams,
+    k: usize,
+    limit: f32,
+    chunk: Option<usize>,
+) -> Option<(f32, Split)> {
     let cell = &w.cell;
     let inv_sa = 1.0 / cell.area();
     let ext = cell.extent();
@@ -44,8 +58,6 @@ fn axis_split(w: &Work, prm: &KdTreeParams, k: usize, limit: f32) -> Option<(f32
             c
         }
     };
-    let mut best_cost = limit;
-    let mut best: Option<Split> = None;
     let (lo, hi) = (cell.min[k], cell.max[k]);
     if !(lo < hi) {
         return None;
@@ -53,35 +65,92 @@ fn axis_split(w: &Work, prm: &KdTreeParams, k: usize, limit: f32) -> Option<(f32
     let (e1, e2) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
     let face = 2.0 * e1 * e2;
     let girth = 2.0 * (e1 + e2);
-    // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
-    // the plane (which go to the cheaper side).
-    let mut eval = |p: f32, nl: usize, nr: usize, np: usize| {
-        // References on both sides (classified as `split_node` does): a split
-        // that would duplicate more than the node's budget is not a candidate.
-        if (nl + nr + np).saturating_sub(w.n) > w.budget {
-            return;
-        }
-        let pl = (face + girth * (p - lo)) * inv_sa;
-        let pr = (face + girth * (hi - p)) * inv_sa;
-        let cl = sah(pl, pr, nl + np, nr);
-        let cr = sah(pl, pr, nl, nr + np);
-        let (c, planar) = if cl <= cr {
-            (cl, Side::Left)
-        } else {
-            (cr, Side::Right)
+    // The first cheapest plane of the events `part`, which start a position group, with
+    // `nl` references left of its first position and `nr` right.
+    let best_in = |part: &[u64], nl: usize, nr: usize| -> Option<(f32, Split)> {
+        let mut best_cost = limit;
+        let mut best: Option<Split> = None;
+        // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
+        // the plane (which go to the cheaper side).
+        let eval = |p: f32, nl: usize, nr: usize, np: usize| {
+            // References on both sides (classified as `split_node` does): a split
+            // that would duplicate more than the node's budget is not a candidate.
+            if !(p > lo && p < hi) || (nl + nr + np).saturating_sub(w.n) > w.budget {
+                return;
+            }
+            let pl = (face + girth * (p - lo)) * inv_sa;
+            let pr = (face + girth * (hi - p)) * inv_sa;
+            let cl = sah(pl, pr, nl + np, nr);
+            let cr = sah(pl, pr, nl, nr + np);
+            let (c, planar) = if cl <= cr {
+                (cl, Side::Left)
+            } else {
+                (cr, Side::Right)
+            };
+            if c < best_cost {
+                best_cost = c;
+                best = Some(Split {
+                    axis: k,
+                    pos: p,
+                    planar,
+                });
+            }
         };
-        if c < best_cost {
-            best_cost = c;
-            best = Some(Split {
-                axis: k,
-                pos: p,
-                planar,
-            });
-        }
+        sweep(part, nl, nr, eval);
+        best.map(|s| (best_cost, s))
     };
 
     let list = &w.ev[k];
+    let Some(len) = chunk else {
+        return best_in(list, 0, w.n);
+    };
+    // Each chunk's counts, their prefix sums (the sweep's state at each chunk's start),
+    // each chunk's first cheapest plane, then the first cheapest of those.
+    let bounds = group_bounds(list, len);
+    let counts: Vec<(usize, usize)> = bounds
+        .par_windows(2)
+        .map(|b| {
+            // (references that start or lie here, references that end or lie here)
+            let (mut l, mut r) = (0, 0);
+            for &e in &list[b[0]..b[1]] {
+                let kind = ev_kind(e);
+                l += (kind != END) as usize;
+                r += (kind != START) as usize;
+            }
+            (l, r)
+        })
+        .collect();
+    let mut starts = Vec::with_capacity(counts.len());
     let (mut nl, mut nr) = (0usize, w.n);
+    for &(l, r) in &counts {
+        starts.push((nl, nr));
+        nl += l;
+        nr -= r;
+    }
+    let bests: Vec<Option<(f32, Split)>> = bounds
+        .par_windows(2)
+        .zip(starts)
+        .map(|(b, (nl, nr))| best_in(&list[b[0]..b[1]], nl, nr))
+        .collect();
+    let mut best: Option<(f32, Split)> = None;
+    for (c, s) in bests.into_iter().flatten() {
+        if best.is_none_or(|(b, _)| c < b) {
+            best = Some((c, s));
+        }
+    }
+    best
+}
+
+/// The sweep over the sorted events `list` (which starts a position group): at each
+/// position, `eval(pos, left, right, planar)` with the references left of it, right of
+/// it and lying in it, starting from `nl` left and `nr` right.
+#[inline(always)]
+fn sweep(
+    list: &[u64],
+    mut nl: usize,
+    mut nr: usize,
+    mut eval: impl FnMut(f32, usize, usize, usize),
+) {
     let mut i = 0;
     while i < list.len() {
         let key = list[i] >> 32;
@@ -96,10 +165,7 @@ fn axis_split(w: &Work, prm: &KdTreeParams, k: usize, limit: f32) -> Option<(f32
             i += 1;
         }
         nr -= pe + pp;
-        if pos > lo && pos < hi {
-            eval(pos, nl, nr, pp);
-        }
+        eval(pos, nl, nr, pp);
         nl += ps + pp;
     }
-    best.map(|s| (best_cost, s))
 }

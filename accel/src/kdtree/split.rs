@@ -3,6 +3,7 @@
 //! distribution of the node's events to the children, with the straddling triangles
 //! clipped to each child cell ([`super::clip`]).
 
+use super::chunked::{filter_merge, Parallelism};
 use super::clip::clipped_bounds_pair;
 use super::events::{ev_kind, ev_pos, ev_tri, merge_into, push_events, Events, END, START};
 use crate::geom::{Aabb, Triangles};
@@ -72,16 +73,18 @@ impl Scratch {
 /// `first + 1`), clipping the straddling triangles to each child cell. The left child
 /// reuses the node's buffers (a stable in-place compaction), the right one gets buffers
 /// of the exact size; the straddlers' new events are sorted and merged in from the back.
-/// With `parallel` (big nodes, whose split would otherwise hold up the build's first
-/// levels) the clipping and the three axes run as parallel tasks: the same result.
+/// In parallel (big nodes, whose split would otherwise hold up the build's first
+/// levels) the clipping and the three axes run as parallel tasks, and with `Chunks` the
+/// classification and each axis' distribution run in chunks too: the same result.
 pub(super) fn split_node(
     tris: &Triangles,
     w: Work,
     s: &Split,
     first: u32,
     sc: &mut Scratch,
-    parallel: bool,
+    par: Parallelism,
 ) -> (Work, Work) {
+    let parallel = par != Parallelism::Serial;
     use rayon::prelude::*;
     let (k, p) = (s.axis, s.pos);
     let mut lcell = w.cell;
@@ -90,35 +93,11 @@ pub(super) fn split_node(
     rcell.min[k] = p;
     let side = &mut sc.side;
 
-    // Classify by the split axis' events: a box ending on the plane is left only, one
-    // starting on it right only, planar ones on it go where the SAH put them. One pass:
-    // a box's start comes before its end in the sorted list, so its side is final at its
-    // end (or planar) event, where it is counted.
     let list = &w.ev[k];
-    let (mut nl, mut nr) = (0usize, 0usize);
-    sc.straddlers.clear();
-    for &e in list {
-        let pos = ev_pos(e);
-        let t = ev_tri(e);
-        let got = match ev_kind(e) {
-            START => {
-                side[t] = if pos >= p { Side::Right } else { Side::Both };
-                continue;
-            }
-            // (a box that starts at or above the plane cannot end at or below it: it
-            // would be flat, one planar event)
-            END if pos <= p => Side::Left,
-            END => side[t],
-            _ if pos < p || (pos == p && s.planar == Side::Left) => Side::Left,
-            _ => Side::Right,
-        };
-        side[t] = got;
-        nl += (got == Side::Left) as usize;
-        nr += (got == Side::Right) as usize;
-        if got == Side::Both {
-            sc.straddlers.push(t as u32);
-        }
-    }
+    let (mut nl, mut nr) = match par {
+        Parallelism::Chunks(len) => classify_chunked(list, s, side, &mut sc.straddlers, len),
+        _ => classify(list, s, side, &mut sc.straddlers),
+    };
 
     let nr_only = nr;
     for a in 0..3 {
@@ -148,6 +127,38 @@ pub(super) fn split_node(
     }
 
     let mut lev = w.ev;
+    if let Parallelism::Chunks(len) = par {
+        // each axis' two lists written anew, in parallel chunks
+        let side = &sc.side;
+        let lists: Vec<(Vec<u64>, Vec<u64>)> = lev
+            .par_iter()
+            .zip(sc.new_l.par_iter_mut().zip(sc.new_r.par_iter_mut()))
+            .map(|(v, (new_l, new_r))| {
+                new_l.sort_unstable();
+                new_r.sort_unstable();
+                let on = |want: Side| move |e: u64| side[ev_tri(e)] == want;
+                rayon::join(
+                    || filter_merge(v, on(Side::Left), new_l, len),
+                    || filter_merge(v, on(Side::Right), new_r, len),
+                )
+            })
+            .collect();
+        let mut rev: Events = Default::default();
+        for (a, (l, r)) in lists.into_iter().enumerate() {
+            lev[a] = l;
+            rev[a] = r;
+        }
+        return children(
+            w.cell,
+            w.depth,
+            w.n,
+            w.budget,
+            first,
+            s,
+            (nl, lev),
+            (nr, rev),
+        );
+    }
     let mut rev: Events = [sc.take_list(), sc.take_list(), sc.take_list()];
     let side = &sc.side;
     // one axis: its events split by side, the straddlers' new ones merged in (the new
@@ -187,10 +198,39 @@ pub(super) fn split_node(
             .zip(sc.new_l.iter_mut().zip(sc.new_r.iter_mut()))
             .for_each(distribute);
     }
-    let depth = w.depth + 1;
+    children(
+        w.cell,
+        w.depth,
+        w.n,
+        w.budget,
+        first,
+        s,
+        (nl, lev),
+        (nr, rev),
+    )
+}
+
+/// The two children's work items: cells cut at the plane, reference counts and event
+/// lists as distributed, and what is left of the node's budget.
+#[allow(clippy::too_many_arguments)]
+fn children(
+    cell: Aabb,
+    depth: u32,
+    n: usize,
+    budget: usize,
+    first: u32,
+    s: &Split,
+    (nl, lev): (usize, Events),
+    (nr, rev): (usize, Events),
+) -> (Work, Work) {
+    let mut lcell = cell;
+    lcell.max[s.axis] = s.pos;
+    let mut rcell = cell;
+    rcell.min[s.axis] = s.pos;
+    let depth = depth + 1;
     // What is left of the budget after this split's duplicates, shared by reference
     // count (floors: the children's budgets never add up to more).
-    let left_over = w.budget.saturating_sub((nl + nr).saturating_sub(w.n));
+    let left_over = budget.saturating_sub((nl + nr).saturating_sub(n));
     let share = |k: usize| (left_over as u128 * k as u128 / (nl + nr).max(1) as u128) as usize;
     (
         Work {
@@ -210,4 +250,107 @@ pub(super) fn split_node(
             ev: rev,
         },
     )
+}
+
+/// Classifies the references of a node by the split axis' sorted events `list`: writes
+/// every reference's side, collects the straddlers, and returns the references that go
+/// left and right only. A box ending on the plane is left only, one starting on it right
+/// only, planar ones on it go where the SAH put them. One pass: a box's start comes
+/// before its end in the sorted list, so its side is final at its end (or planar)
+/// event, where it is counted.
+fn classify(
+    list: &[u64],
+    s: &Split,
+    side: &mut [Side],
+    straddlers: &mut Vec<u32>,
+) -> (usize, usize) {
+    let p = s.pos;
+    let (mut nl, mut nr) = (0usize, 0usize);
+    straddlers.clear();
+    for &e in list {
+        let pos = ev_pos(e);
+        let t = ev_tri(e);
+        let got = match ev_kind(e) {
+            START => {
+                side[t] = if pos >= p { Side::Right } else { Side::Both };
+                continue;
+            }
+            // (a box that starts at or above the plane cannot end at or below it: it
+            // would be flat, one planar event)
+            END if pos <= p => Side::Left,
+            END => side[t],
+            _ => planar_side(pos, s),
+        };
+        side[t] = got;
+        nl += (got == Side::Left) as usize;
+        nr += (got == Side::Right) as usize;
+        if got == Side::Both {
+            straddlers.push(t as u32);
+        }
+    }
+    (nl, nr)
+}
+
+/// The side of a box flat on the split axis at `pos`.
+#[inline(always)]
+fn planar_side(pos: f32, s: &Split) -> Side {
+    if pos < s.pos || (pos == s.pos && s.planar == Side::Left) {
+        Side::Left
+    } else {
+        Side::Right
+    }
+}
+
+/// [`classify`] in parallel chunks of about `len` events, with the same sides, counts
+/// and straddlers (these in another order, which the split does not see: their new
+/// events are sorted). No pass depends on the order of a box's two events: every
+/// reference is first marked `Both` (at its start or planar event), then its deciding
+/// event, if any, overwrites that (a start at or above the plane: right; an end at or
+/// below it: left; a planar event: the planar rule); a reference has at most one.
+fn classify_chunked(
+    list: &[u64],
+    s: &Split,
+    side: &mut [Side],
+    straddlers: &mut Vec<u32>,
+    len: usize,
+) -> (usize, usize) {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU8, Ordering::Relaxed};
+    let p = s.pos;
+    // SAFETY: `Side` is `repr(u8)` and `AtomicU8` has the layout of `u8`; only valid
+    // `Side` values are stored, and the exclusive borrow is held for the whole function.
+    let cells: &[AtomicU8] = unsafe { &*(side as *mut [Side] as *const [AtomicU8]) };
+    let put = |t: usize, v: Side| cells[t].store(v as u8, Relaxed);
+    let chunks = list.par_chunks(len.max(1));
+    chunks.clone().for_each(|c| {
+        for &e in c.iter().filter(|&&e| ev_kind(e) != END) {
+            put(ev_tri(e), Side::Both);
+        }
+    });
+    let (nl, nr) = chunks
+        .clone()
+        .map(|c| {
+            let (mut l, mut r) = (0usize, 0usize);
+            for &e in c {
+                let pos = ev_pos(e);
+                let got = match ev_kind(e) {
+                    START if pos >= p => Side::Right,
+                    END if pos <= p => Side::Left,
+                    START | END => continue,
+                    _ => planar_side(pos, s),
+                };
+                put(ev_tri(e), got);
+                l += (got == Side::Left) as usize;
+                r += (got == Side::Right) as usize;
+            }
+            (l, r)
+        })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let both = |e: u64| cells[ev_tri(e)].load(Relaxed) == Side::Both as u8;
+    *straddlers = list
+        .par_iter()
+        .filter(|&&e| ev_kind(e) == START && both(e))
+        .map(|&e| ev_tri(e) as u32)
+        .collect();
+    (nl, nr)
 }

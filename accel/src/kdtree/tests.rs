@@ -1,7 +1,7 @@
 //! Tests of the kd-tree: build invariants, traversal against brute force, degenerate
 //! inputs, the parallel build, the event key.
 
-use super::build::build_tree_at;
+use super::build::build_tree;
 use super::clip::clip_triangle_bounds;
 use super::events::{
     axis_events, ev_kind, ev_pos, ev_tri, event, from_ord, ord_bits, root_events, PLANAR,
@@ -334,14 +334,53 @@ fn parallel_build_is_the_serial_one() {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
     let sphere = uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0, 150, 200, Quads::AbcNoPoles);
     let s = soup(&mut rng, 40_000, 2.0, 0.05);
-    for tris in [sphere, s] {
+    let serial = KdParallel {
+        tasks_above: usize::MAX,
+        chunks_above: usize::MAX,
+        chunk_len: 1,
+    };
+    // tasks only; tasks and chunks of 64 events (chunk bounds inside the sphere's long
+    // runs of equal coordinates); chunks of one event from 100 references down
+    let settings = [(2_000, usize::MAX, 1), (2_000, 4_000, 64), (100, 100, 1)].map(
+        |(tasks_above, chunks_above, chunk_len)| KdParallel {
+            tasks_above,
+            chunks_above,
+            chunk_len,
+        },
+    );
+    // 2,000 coincident copies among the soup (one position group of 2,000 events per
+    // axis), and a fan of 5,000 thin triangles sharing one vertex
+    let mut copies = soup(&mut rng, 3_000, 2.0, 0.05);
+    for _ in 0..2_000 {
+        copies.v.extend_from_slice(&[
+            [0.1, 0.2, 0.3, 0.0],
+            [0.5, 0.25, 0.3, 0.0],
+            [0.2, 0.6, 0.35, 0.0],
+        ]);
+    }
+    let mut fan = Triangles::default();
+    for i in 0..5_000 {
+        let a = i as f32 * (std::f32::consts::TAU / 5_000.0);
+        let b = a + 0.9 * (std::f32::consts::TAU / 5_000.0);
+        fan.v.extend_from_slice(&[
+            [0.0, 0.0, 0.0, 0.0],
+            [a.cos(), a.sin(), 0.01 * a, 0.0],
+            [b.cos(), b.sin(), 0.01 * b, 0.0],
+        ]);
+    }
+    for tris in [sphere, s, copies, fan] {
         let p = KdTreeParams::default();
-        let (a, da) = build_tree_at(&tris, &p, usize::MAX);
-        let (b, db) = build_tree_at(&tris, &p, 2_000);
-        assert!(a.nodes.len() > 1000);
-        assert_eq!(da, db);
-        assert_eq!(a.prims, b.prims);
-        assert!(bytemuck::cast_slice::<_, u8>(&a.nodes) == bytemuck::cast_slice::<_, u8>(&b.nodes));
+        let (a, da) = build_tree(&tris, &p, &serial);
+        assert!(a.nodes.len() > 200, "{} nodes", a.nodes.len());
+        for par in &settings {
+            let (b, db) = build_tree(&tris, &p, par);
+            assert_eq!(da, db, "{par:?}");
+            assert_eq!(a.prims, b.prims, "{par:?}");
+            assert!(
+                bytemuck::cast_slice::<_, u8>(&a.nodes) == bytemuck::cast_slice::<_, u8>(&b.nodes),
+                "{par:?}"
+            );
+        }
     }
 }
 
