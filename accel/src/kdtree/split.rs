@@ -127,110 +127,54 @@ pub(super) fn split_node(
     }
 
     let mut lev = w.ev;
-    if let Parallelism::Chunks(len) = par {
-        // each axis' two lists written anew, in parallel chunks
-        let side = &sc.side;
-        let lists: Vec<(Vec<u64>, Vec<u64>)> = lev
-            .par_iter()
-            .zip(sc.new_l.par_iter_mut().zip(sc.new_r.par_iter_mut()))
-            .map(|(v, (new_l, new_r))| {
-                new_l.sort_unstable();
-                new_r.sort_unstable();
-                let on = |want: Side| move |e: u64| side[ev_tri(e)] == want;
-                rayon::join(
-                    || filter_merge(v, on(Side::Left), new_l, len),
-                    || filter_merge(v, on(Side::Right), new_r, len),
-                )
-            })
-            .collect();
-        let mut rev: Events = Default::default();
-        for (a, (l, r)) in lists.into_iter().enumerate() {
-            lev[a] = l;
-            rev[a] = r;
-        }
-        return children(
-            w.cell,
-            w.depth,
-            w.n,
-            w.budget,
-            first,
-            s,
-            (nl, lev),
-            (nr, rev),
-        );
-    }
-    let mut rev: Events = [sc.take_list(), sc.take_list(), sc.take_list()];
-    let side = &sc.side;
-    // one axis: its events split by side, the straddlers' new ones merged in (the new
-    // lists' push order does not matter: they are sorted, and keys are distinct)
-    let distribute = |((v, r), (new_l, new_r)): (
-        (&mut Vec<u64>, &mut Vec<u64>),
-        (&mut Vec<u64>, &mut Vec<u64>),
-    )| {
-        // At most two events per reference.
-        r.reserve_exact(2 * nr_only + new_r.len());
-        let mut wl = 0;
-        for i in 0..v.len() {
-            let e = v[i];
-            match side[ev_tri(e)] {
-                Side::Left => {
-                    v[wl] = e;
-                    wl += 1;
-                }
-                Side::Right => r.push(e),
-                Side::Both => {}
-            }
-        }
-        v.truncate(wl);
-        new_l.sort_unstable();
-        new_r.sort_unstable();
-        merge_into(v, new_l);
-        merge_into(r, new_r);
-    };
-    if parallel {
-        lev.par_iter_mut()
-            .zip(rev.par_iter_mut())
-            .zip(sc.new_l.par_iter_mut().zip(sc.new_r.par_iter_mut()))
-            .for_each(distribute);
+    let rev = if let Parallelism::Chunks(len) = par {
+        distribute_chunked(&mut lev, &mut sc.new_l, &mut sc.new_r, &sc.side, len)
     } else {
-        lev.iter_mut()
-            .zip(rev.iter_mut())
-            .zip(sc.new_l.iter_mut().zip(sc.new_r.iter_mut()))
-            .for_each(distribute);
-    }
-    children(
-        w.cell,
-        w.depth,
-        w.n,
-        w.budget,
-        first,
-        s,
-        (nl, lev),
-        (nr, rev),
-    )
-}
-
-/// The two children's work items: cells cut at the plane, reference counts and event
-/// lists as distributed, and what is left of the node's budget.
-#[allow(clippy::too_many_arguments)]
-fn children(
-    cell: Aabb,
-    depth: u32,
-    n: usize,
-    budget: usize,
-    first: u32,
-    s: &Split,
-    (nl, lev): (usize, Events),
-    (nr, rev): (usize, Events),
-) -> (Work, Work) {
-    let mut lcell = cell;
-    lcell.max[s.axis] = s.pos;
-    let mut rcell = cell;
-    rcell.min[s.axis] = s.pos;
-    let depth = depth + 1;
+        let mut rev: Events = [sc.take_list(), sc.take_list(), sc.take_list()];
+        let side = &sc.side;
+        // one axis: its events split by side, the straddlers' new ones merged in (the
+        // new lists' push order does not matter: they are sorted, and keys are distinct)
+        let distribute = |((v, r), (new_l, new_r)): (
+            (&mut Vec<u64>, &mut Vec<u64>),
+            (&mut Vec<u64>, &mut Vec<u64>),
+        )| {
+            // At most two events per reference.
+            r.reserve_exact(2 * nr_only + new_r.len());
+            let mut wl = 0;
+            for i in 0..v.len() {
+                let e = v[i];
+                match side[ev_tri(e)] {
+                    Side::Left => {
+                        v[wl] = e;
+                        wl += 1;
+                    }
+                    Side::Right => r.push(e),
+                    Side::Both => {}
+                }
+            }
+            v.truncate(wl);
+            new_l.sort_unstable();
+            new_r.sort_unstable();
+            merge_into(v, new_l);
+            merge_into(r, new_r);
+        };
+        if parallel {
+            lev.par_iter_mut()
+                .zip(rev.par_iter_mut())
+                .zip(sc.new_l.par_iter_mut().zip(sc.new_r.par_iter_mut()))
+                .for_each(distribute);
+        } else {
+            lev.iter_mut()
+                .zip(rev.iter_mut())
+                .zip(sc.new_l.iter_mut().zip(sc.new_r.iter_mut()))
+                .for_each(distribute);
+        }
+        rev
+    };
+    let depth = w.depth + 1;
     // What is left of the budget after this split's duplicates, shared by reference
     // count (floors: the children's budgets never add up to more).
-    let left_over = budget.saturating_sub((nl + nr).saturating_sub(n));
+    let left_over = w.budget.saturating_sub((nl + nr).saturating_sub(w.n));
     let share = |k: usize| (left_over as u128 * k as u128 / (nl + nr).max(1) as u128) as usize;
     (
         Work {
@@ -250,6 +194,38 @@ fn children(
             ev: rev,
         },
     )
+}
+
+/// The distribution of [`split_node`] in parallel chunks: each axis' two lists written
+/// anew, the node's events of each side merged with that side's sorted new events
+/// ([`filter_merge`]). Returns the right child's lists; `lev` becomes the left one's.
+fn distribute_chunked(
+    lev: &mut Events,
+    new_l: &mut Events,
+    new_r: &mut Events,
+    side: &[Side],
+    len: usize,
+) -> Events {
+    use rayon::prelude::*;
+    let lists: Vec<(Vec<u64>, Vec<u64>)> = lev
+        .par_iter()
+        .zip(new_l.par_iter_mut().zip(new_r.par_iter_mut()))
+        .map(|(v, (new_l, new_r))| {
+            new_l.sort_unstable();
+            new_r.sort_unstable();
+            let on = |want: Side| move |e: u64| side[ev_tri(e)] == want;
+            rayon::join(
+                || filter_merge(v, on(Side::Left), new_l, len),
+                || filter_merge(v, on(Side::Right), new_r, len),
+            )
+        })
+        .collect();
+    let mut rev: Events = Default::default();
+    for (a, (l, r)) in lists.into_iter().enumerate() {
+        lev[a] = l;
+        rev[a] = r;
+    }
+    rev
 }
 
 /// Classifies the references of a node by the split axis' sorted events `list`: writes
