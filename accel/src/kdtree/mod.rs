@@ -193,9 +193,10 @@ pub struct KdParallel {
     /// Nodes with more references (and more than `tasks_above`) also cut each axis'
     /// sweep, their classification and each axis' distribution into parallel chunks
     /// (`usize::MAX`: never). These are the top levels, whose serial passes would be the
-    /// critical path at many threads. Default: never, for now. On 2 cores the chunks'
-    /// extra passes cost 2-5% (NOTES.md v29), and the gain at 16 threads is not yet
-    /// measured (`kd_build_time --chunks-above 131072,max` on the device machine).
+    /// critical path at many threads. Default: never, for now. On 2 cores the chunks
+    /// make no difference beyond the noise (two runs: 2-5% slower, then 3-5% faster;
+    /// NOTES.md v29), and the gain at 16 threads is not yet measured
+    /// (`kd_build_time --chunks-above max,131072` on the device machine).
     pub chunks_above: usize,
     /// Events per chunk (default 32,768).
     pub chunk_len: usize,
