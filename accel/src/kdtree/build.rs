@@ -97,14 +97,15 @@ impl Builder<'_> {
         }
     }
 
-    /// How the split work of a node of `n` references runs.
+    /// How the split work of a node of `n` references runs (chunks only for nodes that
+    /// also get their own task, as `KdParallel` says).
     fn parallelism(&self, n: usize) -> Parallelism {
-        if n > self.par.chunks_above {
-            Parallelism::Chunks(self.par.chunk_len)
-        } else if n > self.par.tasks_above {
-            Parallelism::Tasks
-        } else {
+        if n <= self.par.tasks_above {
             Parallelism::Serial
+        } else if n > self.par.chunks_above {
+            Parallelism::Chunks(self.par.chunk_len)
+        } else {
+            Parallelism::Tasks
         }
     }
 
@@ -134,7 +135,7 @@ impl Builder<'_> {
     /// copied every node once per parallel level).
     fn subtree_parallel(&self, mut w: Work) -> Piece {
         let par = self.parallelism(w.n);
-        let split = if w.n <= self.par.tasks_above {
+        let split = if par == Parallelism::Serial {
             None
         } else {
             self.split_of(&w, par)

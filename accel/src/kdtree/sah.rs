@@ -29,13 +29,19 @@ pub(super) fn find_split(w: &Work, prm: &KdTreeParams, par: Parallelism) -> Opti
     } else {
         [axis(0), axis(1), axis(2)]
     };
+    first_cheapest(per_axis).map(|(_, s)| s)
+}
+
+/// The first of the cheapest candidates (`(cost, plane)`, `None` for none), in order:
+/// what one sweep over the candidates keeps.
+fn first_cheapest(c: impl IntoIterator<Item = Option<(f32, Split)>>) -> Option<(f32, Split)> {
     let mut best: Option<(f32, Split)> = None;
-    for (c, s) in per_axis.into_iter().flatten() {
+    for (c, s) in c.into_iter().flatten() {
         if best.is_none_or(|(b, _)| c < b) {
             best = Some((c, s));
         }
     }
-    best.map(|(_, s)| s)
+    best
 }
 
 /// The first cheapest plane on axis `k` below the cost `limit`, with its cost; with
@@ -132,13 +138,7 @@ fn axis_split(
         .zip(starts)
         .map(|(b, (nl, nr))| best_in(&list[b[0]..b[1]], nl, nr))
         .collect();
-    let mut best: Option<(f32, Split)> = None;
-    for (c, s) in bests.into_iter().flatten() {
-        if best.is_none_or(|(b, _)| c < b) {
-            best = Some((c, s));
-        }
-    }
-    best
+    first_cheapest(bests)
 }
 
 /// The sweep over the sorted events `list` (which starts a position group): at each
