@@ -4,19 +4,30 @@
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
 //!     [--reps 3] [--cost 0.5] [--tasks-above 16384] [--chunks-above max,131072]
-//!     [--chunk-len 32768]
+//!     [--chunk-len 32768] [--small-nodes 0,64] [--trace 960x540]
+//!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
 //! Per scene and build: the wall time of `KdTree::build_parallel` (`RAYON_NUM_THREADS`
 //! sets the threads), nodes, references, depth and a 64-bit hash of the node and
 //! reference arrays' bytes (equal hashes: the same tree, bit for bit). The parallel
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
-//! the same minutes.
+//! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
+//! changes the tree; every pair of the two lists is built in turn. With `--trace`, each
+//! scene's trees (one per `--small-nodes` value) then trace the workloads on one thread,
+//! in interleaved chunks of 4,096 rays (each tree traces a chunk, median of `--passes`,
+//! before any traces the next), with Möller–Trumbore; the rows give Mrays/s and the
+//! ratio to the first tree, and every tree's hits must be the first one's, bit for bit
+//! (each is exact: the brute-force hits; for any-hit rays, whether they hit).
 
 mod common;
 
+use accel::intersect::{Hit, Isect};
 use accel::kdtree::{KdParallel, KdTree, KdTreeParams};
-use anyhow::Result;
+use accel::structure::Accel;
+use anyhow::{bail, Result};
+use render::workload::{self, Workload};
+use render::{camera_for, View};
 use std::hash::{Hash, Hasher};
 use std::time::Instant;
 
@@ -26,10 +37,33 @@ fn main() -> Result<()> {
         .value("--scenes")
         .unwrap_or_else(|| "sphere:1000000,dragon".into());
     let reps: usize = args.parsed("--reps", 3)?;
-    let params = KdTreeParams {
+    let trace = args
+        .value("--trace")
+        .map(|_| args.size_of("--trace", "960x540"))
+        .transpose()?;
+    let workloads: Vec<Workload> = args
+        .value("--workloads")
+        .unwrap_or_else(|| "primary,diffuse,shadow".into())
+        .split(',')
+        .map(Workload::parse)
+        .collect::<Result<_>>()?;
+    let passes: usize = args.parsed("--passes", 3)?;
+    if passes == 0 {
+        bail!("--passes must be positive");
+    }
+    let base = KdTreeParams {
         intersect_cost: args.parsed("--cost", KdTreeParams::default().intersect_cost)?,
         ..Default::default()
     };
+    let smalls = args
+        .value("--small-nodes")
+        .unwrap_or_else(|| base.small_nodes.to_string())
+        .split(',')
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|e| anyhow::anyhow!("--small-nodes {s:?}: {e}"))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let d = KdParallel::default();
     let count = |s: &str| -> Result<usize> {
         if s == "max" {
@@ -57,19 +91,29 @@ fn main() -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     println!(
-        "{:<16} {:>13} {:>10} {:>9} {:>9} {:>6}  tree hash ({} thread(s))",
+        "{:<16} {:>13} {:>6} {:>10} {:>9} {:>9} {:>6} {:>8}  tree hash ({} thread(s))",
         "scene",
         "chunks above",
+        "small",
         "build ms",
         "nodes",
         "refs",
         "depth",
+        "SAH",
         rayon::current_num_threads()
     );
     for spec in scenes.split(',') {
         let scene = render::load_scene(spec, None)?;
         let tris = scene.triangles();
-        for par in (0..reps).flat_map(|_| &pars) {
+        let configs: Vec<_> = smalls
+            .iter()
+            .flat_map(|&s| pars.iter().map(move |p| (s, p)))
+            .collect();
+        for &(small, par) in (0..reps).flat_map(|_| &configs) {
+            let params = KdTreeParams {
+                small_nodes: small,
+                ..base.clone()
+            };
             let t0 = Instant::now();
             let kd = KdTree::build_parallel(&tris, &params, par);
             let ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -82,14 +126,98 @@ fn main() -> Result<()> {
                 n => n.to_string(),
             };
             println!(
-                "{:<16} {:>13} {:>10.1} {:>9} {:>9} {:>6}  {:016x}",
+                "{:<16} {:>13} {:>6} {:>10.1} {:>9} {:>9} {:>6} {:>8.3}  {:016x}",
                 scene.name,
                 above,
+                small,
                 ms,
                 t.nodes.len(),
                 t.prims.len(),
                 kd.max_depth(),
+                kd.stats().sah_cost,
                 h.finish()
+            );
+        }
+        if let Some(size) = &trace {
+            let trees: Vec<KdTree> = smalls
+                .iter()
+                .map(|&small| {
+                    let params = KdTreeParams {
+                        small_nodes: small,
+                        ..base.clone()
+                    };
+                    KdTree::build_with(&tris, &params)
+                })
+                .collect();
+            trace_trees(&scene, &tris, &trees, &smalls, *size, &workloads, passes)?;
+        }
+    }
+    Ok(())
+}
+
+/// Traces each workload through every tree (one thread, interleaved chunks) and prints
+/// Mrays/s per tree; fails if a tree's hits are not the first tree's.
+fn trace_trees(
+    scene: &render::Scene,
+    tris: &accel::Triangles,
+    trees: &[KdTree],
+    labels: &[usize],
+    (w, h): (u32, u32),
+    workloads: &[Workload],
+    passes: usize,
+) -> Result<()> {
+    let cam = camera_for(scene, View::Base, w, h);
+    println!(
+        "{:<16} {:<8} {:>6} {:>9} {:>9}",
+        "scene", "rays", "small", "Mrays/s", "vs first"
+    );
+    for &wl in workloads {
+        let g = workload::generate(scene, &cam, wl, 1592590355)?;
+        let q = g.query;
+        let rays: Vec<accel::Ray> = g.rays.rays.iter().map(|r| r.ray()).collect();
+        let mut secs = vec![0.0f64; trees.len()];
+        let mut hits: Vec<Vec<Hit>> = vec![Vec::with_capacity(rays.len()); trees.len()];
+        let mut samples = vec![0.0f64; passes];
+        for c in rays.chunks(4096) {
+            for (i, kd) in trees.iter().enumerate() {
+                let mut out = Vec::new();
+                for s in samples.iter_mut() {
+                    let t0 = Instant::now();
+                    out = c
+                        .iter()
+                        .map(|r| kd.trace(tris, r, Isect::MollerTrumbore, q))
+                        .collect();
+                    *s = t0.elapsed().as_secs_f64();
+                    std::hint::black_box(&out);
+                }
+                secs[i] += common::median(&samples);
+                hits[i].extend(out);
+            }
+        }
+        for (i, &t) in secs.iter().enumerate() {
+            // any-hit rays may stop at another triangle: only whether they hit is fixed
+            let any = q == accel::intersect::Query::Any;
+            let same = |a: &Hit, b: &Hit| {
+                a.is_hit() == b.is_hit()
+                    && (any || (a.prim == b.prim && a.t.to_bits() == b.t.to_bits()))
+            };
+            if let Some(r) = (0..rays.len()).find(|&r| !same(&hits[i][r], &hits[0][r])) {
+                bail!(
+                    "{} {}: the tree with small nodes {} hits ray {r} as {:?}, the first as {:?}",
+                    scene.name,
+                    wl.name(),
+                    labels[i],
+                    hits[i][r],
+                    hits[0][r]
+                );
+            }
+            println!(
+                "{:<16} {:<8} {:>6} {:>9.3} {:>9.3}",
+                scene.name,
+                wl.name(),
+                labels[i],
+                rays.len() as f64 / t / 1e6,
+                secs[0] / t,
             );
         }
     }

@@ -4,9 +4,12 @@
 
 use super::chunked::Parallelism;
 use super::events::{ev_kind, ev_tri, root_events, Events, END};
+use super::node_record::{leaf_node, split_node_record};
 use super::sah::find_split;
-use super::split::{split_node, Scratch, Side, Split, Work};
-use super::{KdParallel, KdTreeParams, BOX_MIN_ULPS, MAX_TRIANGLES};
+use super::small::{self, MAX_SMALL};
+use super::split::{split_node, Scratch};
+use super::work::{Side, Split, Work};
+use super::{KdParallel, KdTreeParams, MAX_TRIANGLES};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
 use glam::Vec3;
@@ -121,6 +124,7 @@ impl Builder<'_> {
         let mut sc = SCRATCH.take();
         if sc.side.len() < self.tris.len() {
             sc.side.resize(self.tris.len(), Side::Both);
+            sc.slot.resize(self.tris.len(), 0);
         }
         let r = f(&mut sc);
         sc.pool.clear();
@@ -157,7 +161,7 @@ impl Builder<'_> {
             || self.subtree_parallel(right),
         );
         Piece::Split {
-            root: Node::new(&stored_box(&cell), NodeKind::Internal, 0, 2, s.axis as u32),
+            root: split_node_record(&cell, 0, s.axis),
             sizes: [
                 left.nodes() + right.nodes() + 1,
                 left.prims() + right.prims(),
@@ -174,7 +178,22 @@ impl Builder<'_> {
         let mut prims: Vec<u32> = Vec::new();
         let mut max_depth = 0u32;
         let mut stack = vec![w];
+        let small = self.prm.small_nodes.min(MAX_SMALL);
         while let Some(w) = stack.pop() {
+            if w.n <= small && w.n > self.prm.leaf_size && w.depth < self.depth_limit {
+                scratch.small.set_up(&w, &mut scratch.slot);
+                let d = small::subtree(
+                    &scratch.small,
+                    &w,
+                    self.prm,
+                    self.depth_limit,
+                    &mut nodes,
+                    &mut prims,
+                );
+                max_depth = max_depth.max(d);
+                scratch.recycle(w.ev);
+                continue;
+            }
             match self.split_of(&w, Parallelism::Serial) {
                 None => {
                     max_depth = max_depth.max(w.depth);
@@ -185,21 +204,14 @@ impl Builder<'_> {
                             .filter(|&&e| ev_kind(e) != END)
                             .map(|&e| ev_tri(e) as u32),
                     );
-                    nodes[w.node as usize] =
-                        Node::new(&stored_box(&w.cell), NodeKind::Leaf, first, w.n as u32, 0);
+                    nodes[w.node as usize] = leaf_node(&w.cell, first, w.n as u32);
                     scratch.recycle(w.ev);
                 }
                 Some(s) => {
                     let first = nodes.len() as u32;
                     nodes.push(Node::default());
                     nodes.push(Node::default());
-                    nodes[w.node as usize] = Node::new(
-                        &stored_box(&w.cell),
-                        NodeKind::Internal,
-                        first,
-                        2,
-                        s.axis as u32,
-                    );
+                    nodes[w.node as usize] = split_node_record(&w.cell, first, s.axis);
                     let (left, right) =
                         split_node(self.tris, w, &s, first, scratch, Parallelism::Serial);
                     stack.push(right);
@@ -209,19 +221,6 @@ impl Builder<'_> {
         }
         (nodes, prims, max_depth)
     }
-}
-
-/// The box a node stores for its cell: the minimum `BOX_MIN_ULPS` ulps lower (module
-/// notes).
-pub(super) fn stored_box(cell: &Aabb) -> Aabb {
-    let down = |mut x: f32| {
-        for _ in 0..BOX_MIN_ULPS {
-            x = x.next_down();
-        }
-        x
-    };
-    let m = cell.min;
-    Aabb::new(Vec3::new(down(m.x), down(m.y), down(m.z)), cell.max)
 }
 
 /// A subtree built by [`Builder::subtree_parallel`]: serially built arrays (root at

@@ -14,6 +14,16 @@
 //! sweep per axis and node evaluates the SAH at every event position, so a node costs
 //! O(N) plus the sort of its straddlers, and the build O(n log n).
 //!
+//! Small nodes (at most [`KdTreeParams::small_nodes`] references, 64 by default) build
+//! their whole subtree on bit sets instead (after Zhou et al. 2008): their references'
+//! clipped boxes are kept below them, not clipped again, so every candidate plane is one
+//! of those boxes' bounds and the references left of, right of and in each plane are
+//! 64-bit masks, made once per small node; below it, a node's SAH counts are popcounts
+//! and its split two ANDs. The same cost, the same budget, so the bounds below hold. The
+//! tree differs a little from the exact one (boxes that are not re-clipped are looser):
+//! on the 2-core dev machine the build is 1.3-1.6x faster and CPU rays 0-3% slower
+//! (NOTES.md v30); `small_nodes: 0` builds the exact tree.
+//!
 //! Cost model (relative, per ray): `traversal_cost + intersect_cost * (P_L N_L + P_R N_R)`,
 //! multiplied by `empty_bonus` when one side is empty (so empty space is cut off); a
 //! leaf costs `intersect_cost * N`. Planar triangles in the split plane go to the side
@@ -48,6 +58,9 @@
 //!   outwards, padded again) are intersected with the triangle's own box and the cell.
 //!   A box ending on the split plane goes below only, one starting on it above only:
 //!   the closed cells share the plane, and `ray_box` accepts rays lying in a face plane.
+//!   Below a small node a reference keeps its box from there, which still holds the
+//!   triangle's part in every cell below, and goes to each side its box reaches by the
+//!   same rule.
 //! * The triangle test accepts some hits just outside the triangle's box: a ray with a
 //!   zero y component running one ulp below a mesh edge that lies in a plane y = c is
 //!   reported to hit the triangle above the edge, whose box starts at c. So every node
@@ -79,17 +92,21 @@
 //! chunks; `events` the packed event key and its lists;
 //! `sah` the SAH sweep that picks a plane; `split` a node's split into its children
 //! (which side each reference goes to); `clip` the clipped boxes of straddling
-//! triangles.
+//! triangles; `small` the small nodes' subtrees on bit sets; `node_record` the nodes
+//! both builders write; `work` the work item, plane and side they pass around.
 
 mod build;
 mod chunked;
 mod clip;
 mod events;
+mod node_record;
 mod sah;
+mod small;
 mod split;
 #[cfg(test)]
 mod tests;
 mod traverse;
+mod work;
 
 pub use traverse::{intersect_tree, intersect_tree_with, trace_tree};
 
@@ -155,6 +172,12 @@ pub struct KdTreeParams {
     /// hold, as a multiple of the triangle count (default 3.0, so at most `4 n`
     /// references). See *Bounds* in the module docs.
     pub dup_budget: f32,
+    /// Nodes with at most this many references (capped at 64) build their subtree on
+    /// bit sets, their clipped boxes kept as they are below them (*Build* in the module
+    /// docs; default 64; 0: never, the exact tree). On the 2-core dev machine, 64 builds
+    /// the dragon 1.5x and the 10^6 sphere 1.3x faster, for CPU rays 0-3% slower
+    /// (NOTES.md v30).
+    pub small_nodes: usize,
 }
 
 impl Default for KdTreeParams {
@@ -167,6 +190,7 @@ impl Default for KdTreeParams {
             max_depth_cap: 40,
             leaf_size: 1,
             dup_budget: 3.0,
+            small_nodes: 64,
         }
     }
 }

@@ -4,8 +4,9 @@
 
 use super::chunked::{group_bounds, Parallelism};
 use super::events::{ev_kind, from_ord, END, PLANAR, START};
-use super::split::{Side, Split, Work};
+use super::work::{Side, Split, Work};
 use super::KdTreeParams;
+use crate::geom::Aabb;
 use rayon::prelude::*;
 
 /// Sweeps the three sorted event lists and returns the cheapest plane, if it beats a
@@ -44,6 +45,83 @@ fn first_cheapest(c: impl IntoIterator<Item = Option<(f32, Split)>>) -> Option<(
     best
 }
 
+/// The SAH of one node's candidate planes on one axis (shared by the event sweep and
+/// the small nodes' bit sets, `super::small`).
+pub(super) struct AxisCost<'a> {
+    prm: &'a KdTreeParams,
+    /// The cell's extent on the axis.
+    lo: f32,
+    hi: f32,
+    /// Area of the two faces normal to the axis, and the rate at which the side faces'
+    /// area grows along it.
+    face: f32,
+    girth: f32,
+    inv_sa: f32,
+    n: usize,
+    budget: usize,
+}
+
+impl<'a> AxisCost<'a> {
+    /// For a node of cell `cell`, `n` references and duplication budget `budget`; `None`
+    /// when the cell is flat on axis `k` (no plane lies strictly inside it).
+    pub(super) fn new(
+        cell: &Aabb,
+        k: usize,
+        prm: &'a KdTreeParams,
+        n: usize,
+        budget: usize,
+    ) -> Option<Self> {
+        let (lo, hi) = (cell.min[k], cell.max[k]);
+        if !(lo < hi) {
+            return None;
+        }
+        let ext = cell.extent();
+        let (e1, e2) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
+        Some(AxisCost {
+            prm,
+            lo,
+            hi,
+            face: 2.0 * e1 * e2,
+            girth: 2.0 * (e1 + e2),
+            inv_sa: 1.0 / cell.area(),
+            n,
+            budget,
+        })
+    }
+
+    /// The cost of the plane at `p` with `nl` references left of it, `nr` right and `np`
+    /// lying in it (which go to the cheaper side, returned with the cost); `None` when
+    /// `p` is not strictly inside the cell, or when the split would duplicate more
+    /// references than the node's budget (the references on both sides, classified as
+    /// `split_node` does).
+    #[inline(always)]
+    pub(super) fn eval(&self, p: f32, nl: usize, nr: usize, np: usize) -> Option<(f32, Side)> {
+        if !(p > self.lo && p < self.hi) || (nl + nr + np).saturating_sub(self.n) > self.budget {
+            return None;
+        }
+        let prm = self.prm;
+        let pl = (self.face + self.girth * (p - self.lo)) * self.inv_sa;
+        let pr = (self.face + self.girth * (self.hi - p)) * self.inv_sa;
+        let sah = |nl: usize, nr: usize| {
+            let c = prm.traversal_cost + prm.intersect_cost * (pl * nl as f32 + pr * nr as f32);
+            if nl == 0 || nr == 0 {
+                c * prm.empty_bonus
+            } else {
+                c
+            }
+        };
+        if np == 0 {
+            return Some((sah(nl, nr), Side::Left));
+        }
+        let (cl, cr) = (sah(nl + np, nr), sah(nl, nr + np));
+        Some(if cl <= cr {
+            (cl, Side::Left)
+        } else {
+            (cr, Side::Right)
+        })
+    }
+}
+
 /// The first cheapest plane on axis `k` below the cost `limit`, with its cost; with
 /// `chunk`, the sweep is cut into parallel chunks of about that many events.
 fn axis_split(
@@ -53,57 +131,26 @@ fn axis_split(
     limit: f32,
     chunk: Option<usize>,
 ) -> Option<(f32, Split)> {
-    let cell = &w.cell;
-    let inv_sa = 1.0 / cell.area();
-    let ext = cell.extent();
-    let sah = |pl: f32, pr: f32, nl: usize, nr: usize| {
-        let c = prm.traversal_cost + prm.intersect_cost * (pl * nl as f32 + pr * nr as f32);
-        if nl == 0 || nr == 0 {
-            c * prm.empty_bonus
-        } else {
-            c
-        }
-    };
-    let (lo, hi) = (cell.min[k], cell.max[k]);
-    if !(lo < hi) {
-        return None;
-    }
-    let (e1, e2) = (ext[(k + 1) % 3], ext[(k + 2) % 3]);
-    let face = 2.0 * e1 * e2;
-    let girth = 2.0 * (e1 + e2);
+    let cost = AxisCost::new(&w.cell, k, prm, w.n, w.budget)?;
     // The first cheapest plane of the events `part`, which start a position group, with
     // `nl` references left of its first position and `nr` right.
     let best_in = |part: &[u64], nl: usize, nr: usize| -> Option<(f32, Split)> {
-        let mut best_cost = limit;
-        let mut best: Option<Split> = None;
-        // Evaluates the plane at `p` with `nl` references left, `nr` right and `np` in
-        // the plane (which go to the cheaper side).
-        let eval = |p: f32, nl: usize, nr: usize, np: usize| {
-            // References on both sides (classified as `split_node` does): a split
-            // that would duplicate more than the node's budget is not a candidate.
-            if !(p > lo && p < hi) || (nl + nr + np).saturating_sub(w.n) > w.budget {
-                return;
+        let mut best: Option<(f32, Split)> = None;
+        sweep(part, nl, nr, |p, nl, nr, np| {
+            if let Some((c, planar)) = cost.eval(p, nl, nr, np) {
+                if c < best.map_or(limit, |b| b.0) {
+                    best = Some((
+                        c,
+                        Split {
+                            axis: k,
+                            pos: p,
+                            planar,
+                        },
+                    ));
+                }
             }
-            let pl = (face + girth * (p - lo)) * inv_sa;
-            let pr = (face + girth * (hi - p)) * inv_sa;
-            let cl = sah(pl, pr, nl + np, nr);
-            let cr = sah(pl, pr, nl, nr + np);
-            let (c, planar) = if cl <= cr {
-                (cl, Side::Left)
-            } else {
-                (cr, Side::Right)
-            };
-            if c < best_cost {
-                best_cost = c;
-                best = Some(Split {
-                    axis: k,
-                    pos: p,
-                    planar,
-                });
-            }
-        };
-        sweep(part, nl, nr, eval);
-        best.map(|s| (best_cost, s))
+        });
+        best
     };
 
     let list = &w.ev[k];

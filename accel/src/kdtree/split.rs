@@ -1,46 +1,13 @@
-//! A node's split into its two children: the node as a work item ([`Work`]), the
-//! chosen plane ([`Split`]), which side each reference goes to ([`Side`]), and the
+//! A node's split into its two children: which side each reference goes to, and the
 //! distribution of the node's events to the children, with the straddling triangles
 //! clipped to each child cell ([`super::clip`]).
 
 use super::chunked::{filter_merge, Parallelism};
 use super::clip::clipped_bounds_pair;
 use super::events::{ev_kind, ev_pos, ev_tri, merge_into, push_events, Events, END, START};
+use super::small::SmallRoot;
+use super::work::{child_budgets, Side, Split, Work};
 use crate::geom::{Aabb, Triangles};
-
-/// A node to build: its slot, cell, depth, references (as events) and budget.
-pub(super) struct Work {
-    pub(super) node: u32,
-    pub(super) cell: Aabb,
-    pub(super) depth: u32,
-    /// References in this node.
-    pub(super) n: usize,
-    /// Extra references (duplicates) this node's subtree may still create.
-    pub(super) budget: usize,
-    pub(super) ev: Events,
-}
-
-/// A split plane: `axis`, position `pos`.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Split {
-    pub(super) axis: usize,
-    pub(super) pos: f32,
-    /// Where references lying in the plane go (`Left` or `Right`).
-    pub(super) planar: Side,
-}
-
-/// Which child a reference goes to.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[repr(u8)]
-pub(super) enum Side {
-    /// Both: it straddles the plane, and is clipped to each child cell.
-    #[default]
-    Both,
-    /// The child below the plane.
-    Left,
-    /// The child above the plane.
-    Right,
-}
 
 /// Buffers reused by every split.
 #[derive(Default)]
@@ -54,6 +21,9 @@ pub(super) struct Scratch {
     /// small nodes, where three allocations per split would cost more than the work);
     /// emptied after each use of the scratch, so no list outlives its build.
     pub(super) pool: Vec<Vec<u64>>,
+    /// The small node being built ([`super::small`]), and each triangle's index in it.
+    pub(super) small: Box<SmallRoot>,
+    pub(super) slot: Vec<u8>,
 }
 
 impl Scratch {
@@ -172,17 +142,14 @@ pub(super) fn split_node(
         rev
     };
     let depth = w.depth + 1;
-    // What is left of the budget after this split's duplicates, shared by reference
-    // count (floors: the children's budgets never add up to more).
-    let left_over = w.budget.saturating_sub((nl + nr).saturating_sub(w.n));
-    let share = |k: usize| (left_over as u128 * k as u128 / (nl + nr).max(1) as u128) as usize;
+    let (bl, br) = child_budgets(w.budget, w.n, nl, nr);
     (
         Work {
             node: first,
             cell: lcell,
             depth,
             n: nl,
-            budget: share(nl),
+            budget: bl,
             ev: lev,
         },
         Work {
@@ -190,7 +157,7 @@ pub(super) fn split_node(
             cell: rcell,
             depth,
             n: nr,
-            budget: share(nr),
+            budget: br,
             ev: rev,
         },
     )

@@ -53,8 +53,25 @@ fn grid(v: &mut Vec<[f32; 4]>, axis: usize, c: f32, n: i32, flip: bool) {
     }
 }
 
-fn build_checked(tris: &Triangles) -> KdTree {
-    let kd = KdTree::build(tris);
+/// The two builds every correctness test runs: the default (small nodes on bit sets)
+/// and the event sweep all the way down (`small_nodes: 0`).
+fn params_to_test() -> [KdTreeParams; 2] {
+    let d = KdTreeParams::default();
+    assert!(
+        d.small_nodes > 0,
+        "the default no longer builds small nodes on bit sets"
+    );
+    [
+        d.clone(),
+        KdTreeParams {
+            small_nodes: 0,
+            ..d
+        },
+    ]
+}
+
+fn build_checked(tris: &Triangles, p: &KdTreeParams) -> KdTree {
+    let kd = KdTree::build_with(tris, p);
     let r = kd
         .tree()
         .validate(tris.len(), |i| tris.bounds_of(i), PROMISES);
@@ -86,7 +103,8 @@ fn check(tris: &Triangles, kd: &KdTree, rays: &[Ray]) -> usize {
 /// Rays from outside towards the box and from inside in random directions, with
 /// some direction components set to +0 or -0 and lengths from 0.01 to 100.
 /// Rays whose origin lies exactly on a split plane of the tree (or one ulp either
-/// side), most with a zero direction component on that axis so they stay in it.
+/// side), most with a zero direction component on that axis so they stay in it (none
+/// for a tree without splits).
 fn split_plane_rays(rng: &mut ChaCha8Rng, kd: &KdTree, count: usize) -> Vec<Ray> {
     let nodes = &kd.tree().nodes;
     let splits: Vec<(usize, f32)> = nodes
@@ -99,6 +117,9 @@ fn split_plane_rays(rng: &mut ChaCha8Rng, kd: &KdTree, count: usize) -> Vec<Ray>
             )
         })
         .collect();
+    if splits.is_empty() {
+        return Vec::new();
+    }
     let b = nodes[0].bounds();
     (0..count)
         .map(|i| {
@@ -170,21 +191,85 @@ fn random_rays(rng: &mut ChaCha8Rng, b: &Aabb, count: usize) -> Vec<Ray> {
 
 #[test]
 fn sphere_and_soup_match_brute_force() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 32, 48, Quads::AbcNoPoles);
-    let kd = build_checked(&sphere);
-    let rays = random_rays(&mut rng, &sphere.bounds(), 4000);
-    let hits = check(&sphere, &kd, &rays);
-    assert!(hits > 1000, "only {hits} hits");
-    check_coverage(&sphere, &kd);
-    check(&sphere, &kd, &split_plane_rays(&mut rng, &kd, 2000));
+    for p in &params_to_test() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let sphere = uv_sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 32, 48, Quads::AbcNoPoles);
+        let kd = build_checked(&sphere, p);
+        let rays = random_rays(&mut rng, &sphere.bounds(), 4000);
+        let hits = check(&sphere, &kd, &rays);
+        assert!(hits > 1000, "only {hits} hits");
+        check_coverage(&sphere, &kd);
+        check(&sphere, &kd, &split_plane_rays(&mut rng, &kd, 2000));
 
-    let s = soup(&mut rng, 3000, 10.0, 0.6);
-    let kd = build_checked(&s);
-    let rays = random_rays(&mut rng, &s.bounds(), 4000);
-    let hits = check(&s, &kd, &rays);
-    assert!(hits > 1000, "only {hits} hits");
-    check_coverage(&s, &kd);
+        let s = soup(&mut rng, 3000, 10.0, 0.6);
+        let kd = build_checked(&s, p);
+        let rays = random_rays(&mut rng, &s.bounds(), 4000);
+        let hits = check(&s, &kd, &rays);
+        assert!(hits > 1000, "only {hits} hits");
+        check_coverage(&s, &kd);
+    }
+}
+
+/// Scenes of at most 64 triangles, so the default build makes the whole tree on bit
+/// sets from the root (`small`): flat triangles on a few shared levels of each axis
+/// (where planar references go to either side of a split in their plane), coincident
+/// copies and random triangles, checked against brute force on random rays and on rays
+/// through every flat triangle along its normal, from both sides.
+#[test]
+fn small_scenes_with_flat_triangles_match_brute_force() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut flat_hits = 0;
+    for _ in 0..300 {
+        let n = rng.gen_range(4..=64);
+        let mut v = Vec::new();
+        let mut flats = Vec::new();
+        while v.len() < 3 * n {
+            let c = Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 4.0;
+            match rng.gen_range(0..4) {
+                0 | 1 => {
+                    // flat on axis k at one of three levels
+                    let k = rng.gen_range(0..3);
+                    let level = rng.gen_range(0..3) as f32 * 1.5;
+                    let mut p = [c; 3];
+                    for q in &mut p[1..] {
+                        *q += Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 1.5;
+                    }
+                    for q in &mut p {
+                        q[k] = level;
+                        v.push([q.x, q.y, q.z, 0.0]);
+                    }
+                    flats.push((k, (p[0] + p[1] + p[2]) / 3.0));
+                }
+                2 if !v.is_empty() => {
+                    let t = rng.gen_range(0..v.len() / 3);
+                    let copy = v[3 * t..3 * t + 3].to_vec();
+                    v.extend(copy);
+                }
+                _ => {
+                    for _ in 0..3 {
+                        let q = c + Vec3::new(rng.gen(), rng.gen(), rng.gen()) * 1.5;
+                        v.push([q.x, q.y, q.z, 0.0]);
+                    }
+                }
+            }
+        }
+        let tris = Triangles { v };
+        let mut rays = random_rays(&mut rng, &tris.bounds(), 200);
+        for &(k, at) in &flats {
+            for dir in [1.0f32, -1.0] {
+                let mut d = Vec3::ZERO;
+                d[k] = dir;
+                rays.push(Ray::new(at - d * 10.0, d));
+            }
+        }
+        for p in &params_to_test() {
+            let kd = build_checked(&tris, p);
+            check(&tris, &kd, &rays);
+            check(&tris, &kd, &split_plane_rays(&mut rng, &kd, 50));
+        }
+        flat_hits += flats.len();
+    }
+    assert!(flat_hits > 1000, "only {flat_hits} flat triangles");
 }
 
 /// Every triangle part strictly inside a leaf cell (by an f64 clip of the cell shrunk
@@ -217,116 +302,120 @@ fn check_coverage(tris: &Triangles, kd: &KdTree) {
 
 #[test]
 fn grid_lines_and_split_planes_match_brute_force() {
-    // Axis-aligned grids: two floors with opposite diagonals and walls on integer
-    // planes, so split planes coincide with triangle edges and faces.
-    let tris = grid_mesh();
-    let kd = build_checked(&tris);
-    let mut rays = Vec::new();
-    for i in -1..=13 {
-        for j in -1..=13 {
-            for (di, dj) in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)] {
-                let (x, y) = (i as f32 + di, j as f32 + dj);
-                for z in [5.0f32, 1.5, 3.0, 0.0] {
-                    rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(0.0, 0.0, -1.0)));
-                    rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(-0.0, 0.0, -1.0)));
-                    rays.push(Ray::new(
-                        Vec3::new(x, y, z - 6.0),
-                        Vec3::new(0.0, -0.0, 1.0),
-                    ));
-                    rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(1.0, 1.0, -1.0)));
-                    rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(-1.0, 0.0, -2.0)));
-                    rays.push(Ray::new(Vec3::new(x, z, y), Vec3::new(0.0, 1.0, 0.0)));
-                    rays.push(Ray::new(Vec3::new(x, z, y), Vec3::new(0.0, -1.0, -0.0)));
-                    rays.push(Ray::new(Vec3::new(z, x, y), Vec3::new(1.0, 0.0, 0.0)));
-                    rays.push(Ray::new(Vec3::new(z, x, y), Vec3::new(1.0, 0.5, 0.25)));
+    for p in &params_to_test() {
+        // Axis-aligned grids: two floors with opposite diagonals and walls on integer
+        // planes, so split planes coincide with triangle edges and faces.
+        let tris = grid_mesh();
+        let kd = build_checked(&tris, p);
+        let mut rays = Vec::new();
+        for i in -1..=13 {
+            for j in -1..=13 {
+                for (di, dj) in [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (0.5, 0.5)] {
+                    let (x, y) = (i as f32 + di, j as f32 + dj);
+                    for z in [5.0f32, 1.5, 3.0, 0.0] {
+                        rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(0.0, 0.0, -1.0)));
+                        rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(-0.0, 0.0, -1.0)));
+                        rays.push(Ray::new(
+                            Vec3::new(x, y, z - 6.0),
+                            Vec3::new(0.0, -0.0, 1.0),
+                        ));
+                        rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(1.0, 1.0, -1.0)));
+                        rays.push(Ray::new(Vec3::new(x, y, z), Vec3::new(-1.0, 0.0, -2.0)));
+                        rays.push(Ray::new(Vec3::new(x, z, y), Vec3::new(0.0, 1.0, 0.0)));
+                        rays.push(Ray::new(Vec3::new(x, z, y), Vec3::new(0.0, -1.0, -0.0)));
+                        rays.push(Ray::new(Vec3::new(z, x, y), Vec3::new(1.0, 0.0, 0.0)));
+                        rays.push(Ray::new(Vec3::new(z, x, y), Vec3::new(1.0, 0.5, 0.25)));
+                    }
                 }
             }
         }
+        let hits = check(&tris, &kd, &rays);
+        assert!(hits > rays.len() / 4, "only {hits} of {} hit", rays.len());
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        check(&tris, &kd, &random_rays(&mut rng, &tris.bounds(), 3000));
+        check_coverage(&tris, &kd);
+        check(&tris, &kd, &split_plane_rays(&mut rng, &kd, 3000));
     }
-    let hits = check(&tris, &kd, &rays);
-    assert!(hits > rays.len() / 4, "only {hits} of {} hit", rays.len());
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
-    check(&tris, &kd, &random_rays(&mut rng, &tris.bounds(), 3000));
-    check_coverage(&tris, &kd);
-    check(&tris, &kd, &split_plane_rays(&mut rng, &kd, 3000));
 }
 
 #[test]
 fn degenerate_inputs() {
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for p in &params_to_test() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
 
-    // Empty scene.
-    let empty = Triangles::default();
-    let kd = build_checked(&empty);
-    assert!(kd.tree().nodes.len() <= 1);
-    assert_eq!(
-        kd.intersect(&empty, &Ray::new(Vec3::ZERO, Vec3::X)),
-        Hit::NONE
-    );
+        // Empty scene.
+        let empty = Triangles::default();
+        let kd = build_checked(&empty, p);
+        assert!(kd.tree().nodes.len() <= 1);
+        assert_eq!(
+            kd.intersect(&empty, &Ray::new(Vec3::ZERO, Vec3::X)),
+            Hit::NONE
+        );
 
-    // Single triangle.
-    let one = crate::test_util::one_triangle();
-    let kd = build_checked(&one);
-    let h = kd.intersect(&one, &Ray::new(Vec3::new(0.2, 0.2, 1.0), Vec3::NEG_Z));
-    assert_eq!(h.prim, 0);
-    check(&one, &kd, &random_rays(&mut rng, &one.bounds(), 500));
+        // Single triangle.
+        let one = crate::test_util::one_triangle();
+        let kd = build_checked(&one, p);
+        let h = kd.intersect(&one, &Ray::new(Vec3::new(0.2, 0.2, 1.0), Vec3::NEG_Z));
+        assert_eq!(h.prim, 0);
+        check(&one, &kd, &random_rays(&mut rng, &one.bounds(), 500));
 
-    // 1000 copies of one triangle: the lowest id wins.
-    let mut v = Vec::new();
-    for _ in 0..1000 {
-        v.extend_from_slice(&[
-            [0.0, 0.0, 0.0, 0.0],
-            [1.0, 0.2, 0.1, 0.0],
-            [0.3, 1.0, -0.2, 0.0],
-        ]);
+        // 1000 copies of one triangle: the lowest id wins.
+        let mut v = Vec::new();
+        for _ in 0..1000 {
+            v.extend_from_slice(&[
+                [0.0, 0.0, 0.0, 0.0],
+                [1.0, 0.2, 0.1, 0.0],
+                [0.3, 1.0, -0.2, 0.0],
+            ]);
+        }
+        let copies = Triangles { v };
+        let kd = build_checked(&copies, p);
+        let h = kd.intersect(&copies, &Ray::new(Vec3::new(0.4, 0.4, 2.0), Vec3::NEG_Z));
+        assert_eq!(h.prim, 0);
+        check(&copies, &kd, &random_rays(&mut rng, &copies.bounds(), 500));
+
+        // All triangles at one point (zero area), plus a few real ones.
+        let mut v = vec![[1.0, 2.0, 3.0, 0.0]; 3 * 500];
+        v.extend_from_slice(soup(&mut rng, 50, 4.0, 0.5).v.as_slice());
+        let point = Triangles { v };
+        let kd = build_checked(&point, p);
+        check(&point, &kd, &random_rays(&mut rng, &point.bounds(), 1000));
+        let only_point = Triangles {
+            v: vec![[1.0, 2.0, 3.0, 0.0]; 3 * 500],
+        };
+        let kd = build_checked(&only_point, p);
+        check(
+            &only_point,
+            &kd,
+            &random_rays(&mut rng, &point.bounds(), 200),
+        );
+
+        // Far from the origin.
+        let far = uv_sphere(Vec3::splat(1.0e6), 10.0, 24, 32, Quads::AbcNoPoles);
+        let kd = build_checked(&far, p);
+        let hits = check(&far, &kd, &random_rays(&mut rng, &far.bounds(), 2000));
+        assert!(hits > 300);
+
+        // A NaN triangle among good ones: never hit, never a panic.
+        let mut s = soup(&mut rng, 200, 3.0, 0.5);
+        s.v[30] = [f32::NAN, 0.0, 0.0, 0.0];
+        let kd = build_checked(&s, p);
+        check(&s, &kd, &random_rays(&mut rng, &s.bounds(), 500));
+
+        // Depth limits and leaf sizes from the parameters are respected.
+        let limited = KdTreeParams {
+            max_depth: Some(3),
+            leaf_size: 4,
+            ..p.clone()
+        };
+        let kd = KdTree::build_with(&s, &limited);
+        assert!(kd.max_depth() <= 3);
+        assert!(kd
+            .tree()
+            .validate(s.len(), |i| s.bounds_of(i), PROMISES)
+            .is_ok());
+        check(&s, &kd, &random_rays(&mut rng, &s.bounds(), 300));
     }
-    let copies = Triangles { v };
-    let kd = build_checked(&copies);
-    let h = kd.intersect(&copies, &Ray::new(Vec3::new(0.4, 0.4, 2.0), Vec3::NEG_Z));
-    assert_eq!(h.prim, 0);
-    check(&copies, &kd, &random_rays(&mut rng, &copies.bounds(), 500));
-
-    // All triangles at one point (zero area), plus a few real ones.
-    let mut v = vec![[1.0, 2.0, 3.0, 0.0]; 3 * 500];
-    v.extend_from_slice(soup(&mut rng, 50, 4.0, 0.5).v.as_slice());
-    let point = Triangles { v };
-    let kd = build_checked(&point);
-    check(&point, &kd, &random_rays(&mut rng, &point.bounds(), 1000));
-    let only_point = Triangles {
-        v: vec![[1.0, 2.0, 3.0, 0.0]; 3 * 500],
-    };
-    let kd = build_checked(&only_point);
-    check(
-        &only_point,
-        &kd,
-        &random_rays(&mut rng, &point.bounds(), 200),
-    );
-
-    // Far from the origin.
-    let far = uv_sphere(Vec3::splat(1.0e6), 10.0, 24, 32, Quads::AbcNoPoles);
-    let kd = build_checked(&far);
-    let hits = check(&far, &kd, &random_rays(&mut rng, &far.bounds(), 2000));
-    assert!(hits > 300);
-
-    // A NaN triangle among good ones: never hit, never a panic.
-    let mut s = soup(&mut rng, 200, 3.0, 0.5);
-    s.v[30] = [f32::NAN, 0.0, 0.0, 0.0];
-    let kd = build_checked(&s);
-    check(&s, &kd, &random_rays(&mut rng, &s.bounds(), 500));
-
-    // Depth limits and leaf sizes from the parameters are respected.
-    let p = KdTreeParams {
-        max_depth: Some(3),
-        leaf_size: 4,
-        ..Default::default()
-    };
-    let kd = KdTree::build_with(&s, &p);
-    assert!(kd.max_depth() <= 3);
-    assert!(kd
-        .tree()
-        .validate(s.len(), |i| s.bounds_of(i), PROMISES)
-        .is_ok());
-    check(&s, &kd, &random_rays(&mut rng, &s.bounds(), 300));
 }
 
 #[test]
@@ -368,12 +457,14 @@ fn parallel_build_is_the_serial_one() {
             [b.cos(), b.sin(), 0.01 * b, 0.0],
         ]);
     }
-    for tris in [sphere, s, copies, fan] {
-        let p = KdTreeParams::default();
-        let (a, da) = build_tree(&tris, &p, &serial);
+    for (tris, p) in [sphere, s, copies, fan]
+        .iter()
+        .flat_map(|t| params_to_test().map(|p| (t, p)))
+    {
+        let (a, da) = build_tree(tris, &p, &serial);
         assert!(a.nodes.len() > 200, "{} nodes", a.nodes.len());
         for par in &settings {
-            let (b, db) = build_tree(&tris, &p, par);
+            let (b, db) = build_tree(tris, &p, par);
             assert_eq!(da, db, "{par:?}");
             assert_eq!(a.prims, b.prims, "{par:?}");
             assert!(
@@ -429,7 +520,7 @@ fn root_events_are_every_box_event_sorted() {
 #[test]
 fn mesh_100k_build_and_rays() {
     let sphere = uv_sphere(Vec3::ZERO, 1.0, 224, 224, Quads::AbcNoPoles);
-    let kd = build_checked(&sphere);
+    let kd = build_checked(&sphere, &KdTreeParams::default());
     let s = kd.stats();
     println!(
         "kdtree on {} triangles: {:.1} ms, {} nodes, {} leaves, depth {} (limit {}), {:.2} refs/tri, {:.2} prims/leaf, SAH {:.1}",
@@ -458,7 +549,7 @@ fn mesh_1m_build_and_rays() {
         uv_sphere(Vec3::ZERO, 1.0, 708, 708, Quads::AbcNoPoles),
         soup(&mut rng, 1_000_000, 100.0, 0.8),
     ] {
-        let kd = build_checked(&tris);
+        let kd = build_checked(&tris, &KdTreeParams::default());
         let s = kd.stats();
         println!(
             "kdtree on {} triangles: {:.0} ms, {} nodes, {} leaves, depth {}, {:.2} refs/tri",
@@ -485,30 +576,32 @@ fn grid_mesh() -> Triangles {
 /// Rays that once disagreed with brute force (see `BOX_MIN_ULPS`, `T_MAX_SLACK`).
 #[test]
 fn regressions() {
-    // In the plane one ulp below a ring of the sphere, with a zero y component: the
-    // triangle test accepts a triangle whose box starts one ulp above the ray.
-    let s = uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0, 40, 60, Quads::AbcNoPoles);
-    let kd = build_checked(&s);
-    let r = Ray::new(
-        Vec3::new(0.7827371, -0.10901704, 0.15281379),
-        Vec3::new(0.88166714, 0.0, -0.28438425),
-    );
-    assert_eq!(check(&s, &kd, &[r]), 1);
-    // Through a vertex 10^6 from the origin: the triangle's `t` lies 5.4e-7 before
-    // the slab distance of the cell face through that vertex.
-    let s = uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40, Quads::AbcNoPoles);
-    let kd = build_checked(&s);
-    let r = Ray::new(
-        Vec3::new(1000005.75, 1000009.94, 999999.0),
-        Vec3::new(-0.86553526, 0.0, 0.0),
-    );
-    assert_eq!(check(&s, &kd, &[r]), 1);
-    // The slab test of the triangle's own box, with t_max = its Möller–Trumbore t,
-    // rejects it: 2*gamma(3) does not cover that t's error, `T_MAX_SLACK` does.
-    let h = intersect_all(&s, &r);
-    let tb = s.bounds_of(h.prim as usize);
-    assert_eq!(crate::intersect::ray_aabb(&r, &tb, h.t), None);
-    assert!(crate::intersect::ray_aabb(&r, &tb, h.t * T_MAX_SLACK).is_some());
+    for p in &params_to_test() {
+        // In the plane one ulp below a ring of the sphere, with a zero y component: the
+        // triangle test accepts a triangle whose box starts one ulp above the ray.
+        let s = uv_sphere(Vec3::new(0.1, 0.2, -0.3), 1.0, 40, 60, Quads::AbcNoPoles);
+        let kd = build_checked(&s, p);
+        let r = Ray::new(
+            Vec3::new(0.7827371, -0.10901704, 0.15281379),
+            Vec3::new(0.88166714, 0.0, -0.28438425),
+        );
+        assert_eq!(check(&s, &kd, &[r]), 1);
+        // Through a vertex 10^6 from the origin: the triangle's `t` lies 5.4e-7 before
+        // the slab distance of the cell face through that vertex.
+        let s = uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40, Quads::AbcNoPoles);
+        let kd = build_checked(&s, p);
+        let r = Ray::new(
+            Vec3::new(1000005.75, 1000009.94, 999999.0),
+            Vec3::new(-0.86553526, 0.0, 0.0),
+        );
+        assert_eq!(check(&s, &kd, &[r]), 1);
+        // The slab test of the triangle's own box, with t_max = its Möller–Trumbore t,
+        // rejects it: 2*gamma(3) does not cover that t's error, `T_MAX_SLACK` does.
+        let h = intersect_all(&s, &r);
+        let tb = s.bounds_of(h.prim as usize);
+        assert_eq!(crate::intersect::ray_aabb(&r, &tb, h.t), None);
+        assert!(crate::intersect::ray_aabb(&r, &tb, h.t * T_MAX_SLACK).is_some());
+    }
 }
 
 /// Millions of rays against brute force (about 3 minutes in the test profile):
@@ -516,31 +609,33 @@ fn regressions() {
 #[test]
 #[ignore]
 fn soak() {
-    for seed in 0..12u64 {
-        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
-        let meshes = vec![
-            uv_sphere(
-                Vec3::new(0.1, 0.2, -0.3),
-                1.0 + seed as f32,
-                40,
-                60,
-                Quads::AbcNoPoles,
-            ),
-            uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40, Quads::AbcNoPoles),
-            grid_mesh(),
-            soup(&mut rng, 3000, 10.0, 0.6),
-            soup(&mut rng, 2000, 1.0e5, 40.0),
-        ];
-        for tris in meshes {
-            let kd = build_checked(&tris);
-            let mut rays = random_rays(&mut rng, &tris.bounds(), 30000);
-            rays.extend(split_plane_rays(&mut rng, &kd, 30000));
-            check(&tris, &kd, &rays);
-            println!(
-                "seed {seed}: {} triangles, {} rays agree",
-                tris.len(),
-                rays.len()
-            );
+    for p in &params_to_test() {
+        for seed in 0..12u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+            let meshes = vec![
+                uv_sphere(
+                    Vec3::new(0.1, 0.2, -0.3),
+                    1.0 + seed as f32,
+                    40,
+                    60,
+                    Quads::AbcNoPoles,
+                ),
+                uv_sphere(Vec3::splat(1.0e6), 10.0, 30, 40, Quads::AbcNoPoles),
+                grid_mesh(),
+                soup(&mut rng, 3000, 10.0, 0.6),
+                soup(&mut rng, 2000, 1.0e5, 40.0),
+            ];
+            for tris in meshes {
+                let kd = build_checked(&tris, p);
+                let mut rays = random_rays(&mut rng, &tris.bounds(), 30000);
+                rays.extend(split_plane_rays(&mut rng, &kd, 30000));
+                check(&tris, &kd, &rays);
+                println!(
+                    "seed {seed}: {} triangles, {} rays agree",
+                    tris.len(),
+                    rays.len()
+                );
+            }
         }
     }
 }

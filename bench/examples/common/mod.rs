@@ -48,6 +48,11 @@ impl Args {
     }
     /// `--size WxH`, else `default` (the same checks as `bench --size`).
     pub fn size(&self, default: &str) -> Result<(u32, u32)> {
-        size_arg::parse_size(&self.value("--size").unwrap_or_else(|| default.into()))
+        self.size_of("--size", default)
+    }
+    /// An image size `WxH` given as `name`, else `default`.
+    pub fn size_of(&self, name: &str, default: &str) -> Result<(u32, u32)> {
+        size_arg::parse_size(&self.value(name).unwrap_or_else(|| default.into()))
+            .with_context(|| name.to_string())
     }
 }

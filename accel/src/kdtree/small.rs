@@ -1,0 +1,454 @@
+//! Small nodes on bit sets, after Zhou et al. (2008, "Real-time kd-tree construction on
+//! graphics hardware", its small-node stage).
+//!
+//! Below [`KdTreeParams::small_nodes`](super::KdTreeParams::small_nodes) references (at
+//! most [`MAX_SMALL`]), a node's subtree is built without event lists: the references'
+//! clipped boxes of that node, the *small root*, are kept for the whole subtree (not
+//! clipped again to the cells below it), so every candidate plane below is one of their
+//! bounds, and the references left of, right of and lying in each such plane are bit
+//! masks over the small root's references, computed once ([`SmallRoot::set_up`]). A node
+//! below is the mask of its references; its SAH counts are popcounts of that mask with a
+//! plane's masks, and its split two ANDs. No events are distributed, merged or sorted
+//! and no triangle is clipped.
+//!
+//! The counts are those of the event sweep for boxes cut to the node's cell (a box's
+//! bound outside the cell is never a candidate, and `lo < p` is `max(lo, cell) < p` for a
+//! plane inside the cell), with the same cost ([`AxisCost`]) and the same duplication
+//! budget, so the bounds of the module notes hold. The boxes are conservative for the
+//! triangle's part inside the small root's cell, so every child that can hold a point of
+//! the triangle gets its reference (exactness), but a reference may also go to a child
+//! its triangle misses, and planes are the small root's bounds, not the tighter ones a
+//! re-clipped box would give: a slightly different tree, for a faster build (NOTES.md
+//! v30 has the figures).
+
+use super::events::{ev_kind, ev_pos, ev_tri, ord_bits, END, START};
+use super::node_record::{leaf_node, split_node_record};
+use super::sah::AxisCost;
+use super::work::{child_budgets, Side, Work};
+use super::KdTreeParams;
+use crate::geom::Aabb;
+use crate::layout::Node;
+
+/// The most references a small root may have (the bits of a `u64`).
+pub const MAX_SMALL: usize = 64;
+const CANDIDATES: usize = 2 * MAX_SMALL;
+
+/// A small root's references and, per axis, its candidate planes: candidate `2j` is
+/// reference `j`'s lower bound, `2j + 1` its upper bound.
+pub(super) struct SmallRoot {
+    n: usize,
+    ids: [u32; MAX_SMALL],
+    pos: [[f32; CANDIDATES]; 3],
+    /// The references whose lower bound is below the candidate.
+    below: [[u64; CANDIDATES]; 3],
+    /// The references whose upper bound is above the candidate.
+    above: [[u64; CANDIDATES]; 3],
+    /// The references flat at the candidate (both bounds on it).
+    flat: [[u64; CANDIDATES]; 3],
+    /// The candidate's position group (candidates at one position are one plane).
+    group: [[u8; CANDIDATES]; 3],
+}
+
+impl Default for SmallRoot {
+    fn default() -> Self {
+        SmallRoot {
+            n: 0,
+            ids: [0; MAX_SMALL],
+            pos: [[0.0; CANDIDATES]; 3],
+            below: [[0; CANDIDATES]; 3],
+            above: [[0; CANDIDATES]; 3],
+            flat: [[0; CANDIDATES]; 3],
+            group: [[0; CANDIDATES]; 3],
+        }
+    }
+}
+
+/// The mask of the first `n` references.
+fn all(n: usize) -> u64 {
+    if n >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << n) - 1
+    }
+}
+
+/// The bits of `m`, lowest first.
+fn bits(mut m: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (m != 0).then(|| {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            i
+        })
+    })
+}
+
+impl SmallRoot {
+    /// Takes the references of `w` (at most [`MAX_SMALL`]) and their boxes from its
+    /// events, in the order of its first list; `slot` is scratch indexed by triangle id.
+    pub(super) fn set_up(&mut self, w: &Work, slot: &mut [u8]) {
+        assert!(w.n <= MAX_SMALL, "small root of {} references", w.n);
+        let mut n = 0;
+        for &e in w.ev[0].iter().filter(|&&e| ev_kind(e) != END) {
+            self.ids[n] = ev_tri(e) as u32;
+            slot[ev_tri(e)] = n as u8;
+            n += 1;
+        }
+        debug_assert_eq!(n, w.n);
+        self.n = n;
+        for k in 0..3 {
+            let pos = &mut self.pos[k];
+            for &e in &w.ev[k] {
+                let j = slot[ev_tri(e)] as usize;
+                let p = ev_pos(e);
+                match ev_kind(e) {
+                    START => pos[2 * j] = p,
+                    END => pos[2 * j + 1] = p,
+                    _ => [pos[2 * j], pos[2 * j + 1]] = [p, p],
+                }
+            }
+            self.masks(k);
+        }
+    }
+
+    /// Axis `k`'s masks: one walk over the candidates sorted by position, a group of
+    /// equal positions at a time.
+    fn masks(&mut self, k: usize) {
+        let m = 2 * self.n;
+        let mut keys = [0u64; CANDIDATES];
+        for (c, key) in keys[..m].iter_mut().enumerate() {
+            *key = (ord_bits(self.pos[k][c]) as u64) << 32 | c as u64;
+        }
+        keys[..m].sort_unstable();
+        let everyone = all(self.n);
+        let (mut started, mut ended) = (0u64, 0u64);
+        let (mut i, mut group) = (0, 0u8);
+        while i < m {
+            let g = keys[i] >> 32;
+            let end = i + keys[i..m].iter().take_while(|&&e| e >> 32 == g).count();
+            let (mut lows, mut highs) = (0u64, 0u64);
+            for &e in &keys[i..end] {
+                let c = (e & 0xffff_ffff) as usize;
+                let bit = 1u64 << (c / 2);
+                if c.is_multiple_of(2) {
+                    lows |= bit;
+                } else {
+                    highs |= bit;
+                }
+            }
+            ended |= highs;
+            for &e in &keys[i..end] {
+                let c = (e & 0xffff_ffff) as usize;
+                self.below[k][c] = started;
+                self.above[k][c] = everyone & !ended;
+                self.flat[k][c] = lows & highs;
+                self.group[k][c] = group;
+            }
+            started |= lows;
+            i = end;
+            group += 1;
+        }
+    }
+}
+
+/// A node below the small root: its references as a mask.
+struct Item {
+    node: u32,
+    cell: Aabb,
+    depth: u32,
+    set: u64,
+    n: usize,
+    budget: usize,
+}
+
+/// A small node's chosen plane: axis, candidate and where flat references go.
+#[derive(Clone, Copy)]
+struct Plane {
+    axis: usize,
+    c: usize,
+    planar: Side,
+}
+
+/// The first cheapest plane of `it` that beats a leaf (axes in order, then the
+/// references' candidates in mask order), as [`super::sah::find_split`] picks one.
+#[inline(always)]
+fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams) -> Option<Plane> {
+    let sa = it.cell.area();
+    if !(sa > 0.0 && sa.is_finite()) {
+        return None;
+    }
+    let mut best_cost = prm.intersect_cost * it.n as f32;
+    let mut best = None;
+    let count = |m: u64| (it.set & m).count_ones() as usize;
+    for k in 0..3 {
+        let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
+            continue;
+        };
+        // each plane once (the references of a mesh share their bounds at vertices)
+        let mut seen = 0u128;
+        for j in bits(it.set) {
+            for c in [2 * j, 2 * j + 1] {
+                let g = 1u128 << r.group[k][c];
+                if seen & g != 0 {
+                    continue;
+                }
+                seen |= g;
+                let flat = r.flat[k][c];
+                let np = if flat == 0 { 0 } else { count(flat) };
+                let (nl, nr) = (count(r.below[k][c]), count(r.above[k][c]));
+                if let Some((cost, planar)) = cost.eval(r.pos[k][c], nl, nr, np) {
+                    if cost < best_cost {
+                        best_cost = cost;
+                        best = Some(Plane { axis: k, c, planar });
+                    }
+                }
+            }
+        }
+    }
+    best
+}
+
+/// The subtree of the small root `w` (set up in `r`), appended to `nodes` and `prims`
+/// in the order the event builder writes them (a split appends its two children, the
+/// left one is built first); returns its deepest leaf's depth.
+#[inline(always)]
+fn build(
+    r: &SmallRoot,
+    w: &Work,
+    prm: &KdTreeParams,
+    depth_limit: u32,
+    nodes: &mut Vec<Node>,
+    prims: &mut Vec<u32>,
+) -> u32 {
+    let mut max_depth = 0;
+    let mut stack = Vec::with_capacity(2 * depth_limit as usize + 2);
+    stack.push(Item {
+        node: w.node,
+        cell: w.cell,
+        depth: w.depth,
+        set: all(r.n),
+        n: r.n,
+        budget: w.budget,
+    });
+    while let Some(it) = stack.pop() {
+        let plane = if it.n > prm.leaf_size && it.depth < depth_limit {
+            find_plane(r, &it, prm)
+        } else {
+            None
+        };
+        let Some(s) = plane else {
+            max_depth = max_depth.max(it.depth);
+            let first = prims.len() as u32;
+            prims.extend(bits(it.set).map(|j| r.ids[j]));
+            nodes[it.node as usize] = leaf_node(&it.cell, first, it.n as u32);
+            continue;
+        };
+        let (k, c) = (s.axis, s.c);
+        let flat = r.flat[k][c];
+        let to = |side: Side| if s.planar == side { flat } else { 0 };
+        let left = it.set & (r.below[k][c] | to(Side::Left));
+        let right = it.set & (r.above[k][c] | to(Side::Right));
+        let (nl, nr) = (left.count_ones() as usize, right.count_ones() as usize);
+        let (bl, br) = child_budgets(it.budget, it.n, nl, nr);
+        let first = nodes.len() as u32;
+        nodes.push(Node::default());
+        nodes.push(Node::default());
+        nodes[it.node as usize] = split_node_record(&it.cell, first, k);
+        let p = r.pos[k][c];
+        let (mut lcell, mut rcell) = (it.cell, it.cell);
+        lcell.max[k] = p;
+        rcell.min[k] = p;
+        let child = |node, cell, set, n, budget| Item {
+            node,
+            cell,
+            depth: it.depth + 1,
+            set,
+            n,
+            budget,
+        };
+        stack.push(child(first + 1, rcell, right, nr, br));
+        stack.push(child(first, lcell, left, nl, bl));
+    }
+    max_depth
+}
+
+/// [`build`] compiled with the `popcnt` instruction (baseline x86-64 has none, and
+/// `count_ones` is then a dozen instructions; the same counts either way).
+///
+/// # Safety
+/// Call only where the CPU has `popcnt`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "popcnt")]
+unsafe fn build_popcnt(
+    r: &SmallRoot,
+    w: &Work,
+    prm: &KdTreeParams,
+    depth_limit: u32,
+    nodes: &mut Vec<Node>,
+    prims: &mut Vec<u32>,
+) -> u32 {
+    build(r, w, prm, depth_limit, nodes, prims)
+}
+
+/// Builds the subtree of the small node `w` (set up in `r`) into `nodes` (where
+/// `w.node` is its slot) and `prims`; returns its deepest leaf's depth.
+pub(super) fn subtree(
+    r: &SmallRoot,
+    w: &Work,
+    prm: &KdTreeParams,
+    depth_limit: u32,
+    nodes: &mut Vec<Node>,
+    prims: &mut Vec<u32>,
+) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("popcnt") {
+        // SAFETY: checked just above.
+        return unsafe { build_popcnt(r, w, prm, depth_limit, nodes, prims) };
+    }
+    build(r, w, prm, depth_limit, nodes, prims)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kdtree::events::push_events;
+    use glam::Vec3;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Random boxes on a coarse grid (so bounds coincide and flat boxes occur), as a
+    /// node's events.
+    fn random_work(rng: &mut ChaCha8Rng, n: usize) -> (Work, Vec<Aabb>) {
+        let mut ev: super::super::events::Events = Default::default();
+        let mut boxes = Vec::new();
+        for t in 0..n {
+            let a = Vec3::new(
+                rng.gen_range(0..8) as f32,
+                rng.gen_range(0..8) as f32,
+                rng.gen_range(0..8) as f32,
+            );
+            let d = Vec3::new(
+                rng.gen_range(0..3) as f32,
+                rng.gen_range(0..3) as f32,
+                rng.gen_range(0..3) as f32,
+            );
+            let b = Aabb::new(a, a + d);
+            push_events(&b, 3 * t as u32 + 1, &mut ev);
+            boxes.push(b);
+        }
+        for l in &mut ev {
+            l.sort_unstable();
+        }
+        let w = Work {
+            node: 0,
+            cell: Aabb::new(Vec3::ZERO, Vec3::splat(10.0)),
+            depth: 0,
+            n,
+            budget: 3 * n,
+            ev,
+        };
+        (w, boxes)
+    }
+
+    /// Every candidate's masks are the references left of, right of and flat in its
+    /// plane, counted directly from the boxes.
+    #[test]
+    fn masks_are_the_boxes_sides() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut slot = vec![0u8; 3 * MAX_SMALL + 2];
+        let mut r = Box::<SmallRoot>::default();
+        for n in [1, 2, 7, 33, 63, 64] {
+            for _ in 0..20 {
+                let (w, boxes) = random_work(&mut rng, n);
+                r.set_up(&w, &mut slot);
+                assert_eq!(r.n, n);
+                for k in 0..3 {
+                    for c in 0..2 * n {
+                        let p = r.pos[k][c];
+                        let j = c / 2;
+                        let id = r.ids[j] as usize;
+                        let b = &boxes[(id - 1) / 3];
+                        assert_eq!(p, if c % 2 == 0 { b.min[k] } else { b.max[k] });
+                        let want = |f: &dyn Fn(&Aabb) -> bool| {
+                            (0..n)
+                                .filter(|&i| f(&boxes[(r.ids[i] as usize - 1) / 3]))
+                                .fold(0u64, |m, i| m | 1 << i)
+                        };
+                        assert_eq!(r.below[k][c], want(&|b| b.min[k] < p));
+                        assert_eq!(r.above[k][c], want(&|b| b.max[k] > p));
+                        assert_eq!(r.flat[k][c], want(&|b| b.min[k] == p && b.max[k] == p));
+                    }
+                }
+            }
+        }
+    }
+
+    /// At the small root (whose boxes are the events'), the bit sets find a plane of
+    /// exactly the event sweep's cost, or none where it finds none.
+    #[test]
+    fn root_plane_costs_what_the_sweep_finds() {
+        use crate::kdtree::chunked::Parallelism;
+        use crate::kdtree::sah::find_split;
+        let prm = KdTreeParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut slot = vec![0u8; 3 * MAX_SMALL + 2];
+        let mut r = Box::<SmallRoot>::default();
+        let (mut found, mut none) = (0, 0);
+        for n in [2, 3, 10, 40, 64] {
+            for _ in 0..50 {
+                let (mut w, _) = random_work(&mut rng, n);
+                w.budget = rng.gen_range(0..2 * n);
+                r.set_up(&w, &mut slot);
+                let it = Item {
+                    node: 0,
+                    cell: w.cell,
+                    depth: 0,
+                    set: all(n),
+                    n,
+                    budget: w.budget,
+                };
+                let got = find_plane(&r, &it, &prm);
+                let want = find_split(&w, &prm, Parallelism::Serial);
+                match (got, want) {
+                    (None, None) => none += 1,
+                    (Some(g), Some(s)) => {
+                        let cost = |k, p, nl, nr, np| {
+                            AxisCost::new(&w.cell, k, &prm, n, w.budget)
+                                .unwrap()
+                                .eval(p, nl, nr, np)
+                                .unwrap()
+                                .0
+                        };
+                        let m = |x: u64| x.count_ones() as usize;
+                        let (k, c) = (g.axis, g.c);
+                        let gc = cost(
+                            k,
+                            r.pos[k][c],
+                            m(r.below[k][c]),
+                            m(r.above[k][c]),
+                            m(r.flat[k][c]),
+                        );
+                        // the sweep's plane, counted with the masks of a candidate there
+                        let sc = (0..2 * n)
+                            .find(|&c| r.pos[s.axis][c] == s.pos)
+                            .map(|c| {
+                                let k = s.axis;
+                                cost(
+                                    k,
+                                    s.pos,
+                                    m(r.below[k][c]),
+                                    m(r.above[k][c]),
+                                    m(r.flat[k][c]),
+                                )
+                            })
+                            .unwrap();
+                        assert_eq!(gc.to_bits(), sc.to_bits(), "n {n}");
+                        found += 1;
+                    }
+                    (g, s) => panic!("n {n}: bit sets {:?}, sweep {:?}", g.is_some(), s),
+                }
+            }
+        }
+        assert!(found > 100 && none > 0, "found {found}, none {none}");
+    }
+}
