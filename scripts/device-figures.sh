@@ -39,10 +39,11 @@ timeout -k 10 "$cwbvh_s" ./.dev/bin/cwbvh_time --size 1920x1080 --reps 10 \
   --methods gpu-cast:bvh,gpu-cast:cwbvh --wg 8x8,8x4 --order row --out "$out/cwbvh.json" > "$out/cwbvh.txt" 2>&1
 echo "cwbvh rc $?" >> "$out/machine.txt"
 checkpoint
-# the kd-tree's triangle-test cost on the GPU (old default 1.5 against 0.5 and 0.3,
-# alternating, so a clock ramp shows as a spread between the repeated rows)
+# the kd-tree on the GPU: its triangle-test cost (old default 1.5 against 0.5, 0.5
+# repeated so a clock ramp shows as a spread), each with the small nodes on bit sets
+# (the default, 64) and with the exact tree (0)
 timeout -k 10 "${KDCOST_S:-45}" ./.dev/bin/kd_cost_time --size 1920x1080 --reps 10 \
-  --scenes "${KDCOST_SCENES:-dragon,elephant,sphere:1000000}" --costs 1.5,0.5,0.3,1.5,0.5 \
+  --scenes "${KDCOST_SCENES:-dragon,elephant,sphere:1000000}" --costs 0.5,1.5,0.5 --small-nodes 64,0 \
   --out "$out/kd_cost.json" > "$out/kd_cost.txt" 2>&1
 echo "kd_cost rc $?" >> "$out/machine.txt"
 checkpoint

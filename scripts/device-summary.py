@@ -62,7 +62,8 @@ def kd_cost(out):
     print("## kd-tree cost constant on the GPU (kd_cost_time)")
     for r in load(os.path.join(out, "kd_cost.json")) or []:
         print(
-            f"- {r['scene']} cost {r['intersect_cost']}: {r['nodes']:,} nodes, render median"
+            f"- {r['scene']} cost {r['intersect_cost']}, small nodes {r.get('small_nodes', 0)}:"
+            f" {r['nodes']:,} nodes, render median"
             f" {r['render_ms_median']:.4f} ms ({r['clock']}, {r['discarded_samples']} discarded),"
             f" {r['errors_vs_embree']} errors vs Embree"
         )

@@ -5,8 +5,11 @@
 //!
 //! ```text
 //! cargo run --release -p bench --example kd_cost_time -- [--size 1920x1080] [--reps 20]
-//!     [--scenes dragon,elephant,sphere:1000000] [--costs 1.5,0.7,0.5,0.3] [--out FILE.json]
+//!     [--scenes dragon,elephant,sphere:1000000] [--costs 1.5,0.7,0.5,0.3]
+//!     [--small-nodes 64] [--out FILE.json]
 //! ```
+//! With several `--small-nodes` values (`KdTreeParams::small_nodes`; 0 builds the exact
+//! tree), every cost is built and timed with each, in turn.
 
 mod common;
 
@@ -35,14 +38,23 @@ fn main() -> Result<()> {
                 .with_context(|| format!("--costs: {s} is not a number"))
         })
         .collect::<Result<_>>()?;
+    let smalls: Vec<usize> = args
+        .value("--small-nodes")
+        .unwrap_or_else(|| KdTreeParams::default().small_nodes.to_string())
+        .split(',')
+        .map(|s| {
+            s.parse()
+                .with_context(|| format!("--small-nodes: {s} is not a count"))
+        })
+        .collect::<Result<_>>()?;
     let ctx = render::gpu::GpuContext::shared()?;
     eprintln!(
         "adapter: {}; {w}x{h}, median of {reps} timed frames",
         ctx.describe()
     );
     println!(
-        "{:<16} {:>6} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6}",
-        "scene", "cost", "build ms", "nodes", "refs", "render ms", "spread", "errors"
+        "{:<16} {:>6} {:>6} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6}",
+        "scene", "cost", "small", "build ms", "nodes", "refs", "render ms", "spread", "errors"
     );
     let mut rows = Vec::new();
     for spec in scenes.split(',') {
@@ -54,9 +66,13 @@ fn main() -> Result<()> {
         let upload = |label: &str, bytes: &[u8]| {
             storage_init(ctx, label, bytes, wgpu::BufferUsages::empty())
         };
-        for &cost in &costs {
+        let trees = costs
+            .iter()
+            .flat_map(|&c| smalls.iter().map(move |&s| (c, s)));
+        for (cost, small) in trees {
             let prm = KdTreeParams {
                 intersect_cost: cost,
+                small_nodes: small,
                 ..Default::default()
             };
             let kd = KdTree::build_with(&tris, &prm);
@@ -64,7 +80,7 @@ fn main() -> Result<()> {
             let stats = accel::Accel::stats(&kd).clone();
             let parts = Parts {
                 kind: StructureKind::KdTree,
-                label: format!("kdtree@{cost}"),
+                label: format!("kdtree@{cost}/{small}"),
                 tris: tris_buf.clone(),
                 nodes: upload("nodes", bytemuck::cast_slice(&tree.nodes))?,
                 prims: upload("prims", bytemuck::cast_slice(&tree.prims))?,
@@ -74,7 +90,7 @@ fn main() -> Result<()> {
                 build_ms: stats.build_ms,
                 upload_ms: 0.0,
                 stats: stats.clone(),
-                build_notes: format!("kdtree with intersect_cost {cost}"),
+                build_notes: format!("kdtree with intersect_cost {cost}, small_nodes {small}"),
             };
             let mut r = GpuCastRenderer::from_parts(parts, CastOptions::default())?;
             let errors = compare(&r.render(&cam)?, &reference).errors;
@@ -83,9 +99,10 @@ fn main() -> Result<()> {
             let lo = t.render_ms.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = t.render_ms.iter().copied().fold(0.0, f64::max);
             println!(
-                "{:<16} {:>6} {:>9.1} {:>9} {:>9} {:>10.4} {:>10} {:>6}",
+                "{:<16} {:>6} {:>6} {:>9.1} {:>9} {:>9} {:>10.4} {:>10} {:>6}",
                 scene.name,
                 cost,
+                small,
                 stats.build_ms,
                 tree.nodes.len(),
                 tree.prims.len(),
@@ -95,6 +112,7 @@ fn main() -> Result<()> {
             );
             rows.push(serde_json::json!({
                 "scene": scene.name, "triangles": scene.triangle_count(), "intersect_cost": cost,
+                "small_nodes": small,
                 "build_ms": stats.build_ms, "nodes": tree.nodes.len(), "refs": tree.prims.len(),
                 "depth": kd.max_depth(), "width": w, "height": h,
                 "render_ms_median": ms, "render_ms": t.render_ms, "clock": format!("{:?}", t.clock),
