@@ -21,7 +21,7 @@
 //! re-clipped box would give: a slightly different tree, for a faster build (NOTES.md
 //! v30 has the figures).
 
-use super::events::{ev_kind, ev_pos, ev_tri, ord_bits, END, START};
+use super::events::{ev_kind, ev_pos, ev_tri, END, START};
 use super::node_record::{leaf_node, split_node_record};
 use super::sah::AxisCost;
 use super::work::{child_budgets, Side, Work};
@@ -97,55 +97,47 @@ impl SmallRoot {
         debug_assert_eq!(n, w.n);
         self.n = n;
         for k in 0..3 {
-            let pos = &mut self.pos[k];
-            for &e in &w.ev[k] {
-                let j = slot[ev_tri(e)] as usize;
-                let p = ev_pos(e);
-                match ev_kind(e) {
-                    START => pos[2 * j] = p,
-                    END => pos[2 * j + 1] = p,
-                    _ => [pos[2 * j], pos[2 * j + 1]] = [p, p],
-                }
-            }
-            self.masks(k);
+            self.axis(k, &w.ev[k], slot);
         }
     }
 
-    /// Axis `k`'s masks: one walk over the candidates sorted by position, a group of
-    /// equal positions at a time.
-    fn masks(&mut self, k: usize) {
-        let m = 2 * self.n;
-        let mut keys = [0u64; CANDIDATES];
-        for (c, key) in keys[..m].iter_mut().enumerate() {
-            *key = (ord_bits(self.pos[k][c]) as u64) << 32 | c as u64;
-        }
-        keys[..m].sort_unstable();
+    /// Axis `k`'s candidates and masks: one walk over its sorted events, a group of
+    /// equal positions at a time (a start is candidate `2j`, an end `2j + 1`, a planar
+    /// event both).
+    fn axis(&mut self, k: usize, list: &[u64], slot: &[u8]) {
         let everyone = all(self.n);
         let (mut started, mut ended) = (0u64, 0u64);
         let (mut i, mut group) = (0, 0u8);
-        while i < m {
-            let g = keys[i] >> 32;
-            let end = i + keys[i..m].iter().take_while(|&&e| e >> 32 == g).count();
-            let (mut lows, mut highs) = (0u64, 0u64);
-            for &e in &keys[i..end] {
-                let c = (e & 0xffff_ffff) as usize;
-                let bit = 1u64 << (c / 2);
-                if c.is_multiple_of(2) {
-                    lows |= bit;
-                } else {
-                    highs |= bit;
+        let mut members = [0usize; CANDIDATES];
+        while i < list.len() {
+            let key = list[i] >> 32;
+            let p = ev_pos(list[i]);
+            let (mut lows, mut highs, mut m) = (0u64, 0u64, 0);
+            while i < list.len() && list[i] >> 32 == key {
+                let e = list[i];
+                let j = slot[ev_tri(e)] as usize;
+                let kind = ev_kind(e);
+                if kind != END {
+                    lows |= 1 << j;
+                    members[m] = 2 * j;
+                    m += 1;
                 }
+                if kind != START {
+                    highs |= 1 << j;
+                    members[m] = 2 * j + 1;
+                    m += 1;
+                }
+                i += 1;
             }
             ended |= highs;
-            for &e in &keys[i..end] {
-                let c = (e & 0xffff_ffff) as usize;
+            for &c in &members[..m] {
+                self.pos[k][c] = p;
                 self.below[k][c] = started;
                 self.above[k][c] = everyone & !ended;
                 self.flat[k][c] = lows & highs;
                 self.group[k][c] = group;
             }
             started |= lows;
-            i = end;
             group += 1;
         }
     }
