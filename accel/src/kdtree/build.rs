@@ -101,9 +101,10 @@ impl Builder<'_> {
     }
 
     /// How the split work of a node of `n` references runs (chunks only for nodes that
-    /// also get their own task, as `KdParallel` says).
+    /// also get their own task, as `KdParallel` says; small nodes never, since
+    /// [`Self::subtree`] builds them on bit sets, whatever `tasks_above` says).
     fn parallelism(&self, n: usize) -> Parallelism {
-        if n <= self.par.tasks_above {
+        if n <= self.par.tasks_above || n <= self.prm.small_nodes.min(MAX_SMALL) {
             Parallelism::Serial
         } else if n > self.par.chunks_above {
             Parallelism::Chunks(self.par.chunk_len)

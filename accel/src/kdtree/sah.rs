@@ -49,7 +49,7 @@ fn first_cheapest(c: impl IntoIterator<Item = Option<(f32, Split)>>) -> Option<(
 /// the small nodes' bit sets, `super::small`).
 pub(super) struct AxisCost<'a> {
     prm: &'a KdTreeParams,
-    /// The cell's extent on the axis.
+    /// The cell's bounds on the axis.
     lo: f32,
     hi: f32,
     /// Area of the two faces normal to the axis, and the rate at which the side faces'

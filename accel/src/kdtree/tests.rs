@@ -429,8 +429,9 @@ fn parallel_build_is_the_serial_one() {
         chunk_len: 1,
     };
     // tasks only; tasks and chunks of 64 events (chunk bounds inside the sphere's long
-    // runs of equal coordinates); chunks of one event from 100 references down
-    let settings = [(2_000, usize::MAX, 1), (2_000, 4_000, 64), (100, 100, 1)].map(
+    // runs of equal coordinates); tasks from 20 references down (below the small nodes'
+    // 64) and chunks of one event from 100
+    let settings = [(2_000, usize::MAX, 1), (2_000, 4_000, 64), (20, 100, 1)].map(
         |(tasks_above, chunks_above, chunk_len)| KdParallel {
             tasks_above,
             chunks_above,
