@@ -21,7 +21,7 @@
 //! 64-bit masks, made once per small node; below it, a node's SAH counts are popcounts
 //! and its split two ANDs. The same cost, the same budget, so the bounds below hold. The
 //! tree differs a little from the exact one (boxes that are not re-clipped are looser):
-//! on the 2-core dev machine the build is 1.3-1.6x faster and CPU rays 0-3% slower
+//! on the 2-core dev machine the build is 1.3-1.7x faster and CPU rays 0-3% slower
 //! (NOTES.md v30); `small_nodes: 0` builds the exact tree.
 //!
 //! Cost model (relative, per ray): `traversal_cost + intersect_cost * (P_L N_L + P_R N_R)`,
@@ -175,7 +175,7 @@ pub struct KdTreeParams {
     /// Nodes with at most this many references (capped at 64) build their subtree on
     /// bit sets, their clipped boxes kept as they are below them (*Build* in the module
     /// docs; default 64; 0: never, the exact tree). On the 2-core dev machine, 64 builds
-    /// the dragon 1.5x and the 10^6 sphere 1.3x faster, for CPU rays 0-3% slower
+    /// the dragon 1.6x and the 10^6 sphere 1.35x faster, for CPU rays 0-3% slower
     /// (NOTES.md v30).
     pub small_nodes: usize,
 }
