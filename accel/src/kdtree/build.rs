@@ -183,14 +183,14 @@ impl Builder<'_> {
         while let Some(w) = stack.pop() {
             if w.n <= small && w.n > self.prm.leaf_size && w.depth < self.depth_limit {
                 scratch.small.set_up(&w, &mut scratch.slot);
-                let d = small::subtree(
-                    &scratch.small,
-                    &w,
-                    self.prm,
-                    self.depth_limit,
-                    &mut nodes,
-                    &mut prims,
-                );
+                let job = small::Job {
+                    w: &w,
+                    prm: self.prm,
+                    depth_limit: self.depth_limit,
+                    nodes: &mut nodes,
+                    prims: &mut prims,
+                };
+                let d = small::subtree(&scratch.small, job);
                 max_depth = max_depth.max(d);
                 scratch.recycle(w.ev);
                 continue;

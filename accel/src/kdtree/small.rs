@@ -204,14 +204,14 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams) -> Option<Plane> {
 /// in the order the event builder writes them (a split appends its two children, the
 /// left one is built first); returns its deepest leaf's depth.
 #[inline(always)]
-fn build(
-    r: &SmallRoot,
-    w: &Work,
-    prm: &KdTreeParams,
-    depth_limit: u32,
-    nodes: &mut Vec<Node>,
-    prims: &mut Vec<u32>,
-) -> u32 {
+fn build(r: &SmallRoot, job: Job) -> u32 {
+    let Job {
+        w,
+        prm,
+        depth_limit,
+        nodes,
+        prims,
+    } = job;
     let mut max_depth = 0;
     let mut stack = Vec::with_capacity(2 * depth_limit as usize + 2);
     stack.push(Item {
@@ -271,33 +271,29 @@ fn build(
 /// Call only where the CPU has `popcnt`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "popcnt")]
-unsafe fn build_popcnt(
-    r: &SmallRoot,
-    w: &Work,
-    prm: &KdTreeParams,
-    depth_limit: u32,
-    nodes: &mut Vec<Node>,
-    prims: &mut Vec<u32>,
-) -> u32 {
-    build(r, w, prm, depth_limit, nodes, prims)
+unsafe fn build_popcnt(r: &SmallRoot, job: Job) -> u32 {
+    build(r, job)
 }
 
-/// Builds the subtree of the small node `w` (set up in `r`) into `nodes` (where
-/// `w.node` is its slot) and `prims`; returns its deepest leaf's depth.
-pub(super) fn subtree(
-    r: &SmallRoot,
-    w: &Work,
-    prm: &KdTreeParams,
-    depth_limit: u32,
-    nodes: &mut Vec<Node>,
-    prims: &mut Vec<u32>,
-) -> u32 {
+/// A small node's subtree to build: the node `w` (whose `node` is its slot in `nodes`),
+/// the parameters and depth limit, and the arrays it is appended to.
+pub(super) struct Job<'a> {
+    pub(super) w: &'a Work,
+    pub(super) prm: &'a KdTreeParams,
+    pub(super) depth_limit: u32,
+    pub(super) nodes: &'a mut Vec<Node>,
+    pub(super) prims: &'a mut Vec<u32>,
+}
+
+/// Builds the subtree of `job`'s small node (set up in `r`); returns its deepest leaf's
+/// depth.
+pub(super) fn subtree(r: &SmallRoot, job: Job) -> u32 {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("popcnt") {
         // SAFETY: checked just above.
-        return unsafe { build_popcnt(r, w, prm, depth_limit, nodes, prims) };
+        return unsafe { build_popcnt(r, job) };
     }
-    build(r, w, prm, depth_limit, nodes, prims)
+    build(r, job)
 }
 
 #[cfg(test)]
