@@ -605,8 +605,9 @@ fn regressions() {
     }
 }
 
-/// Millions of rays against brute force (about 3 minutes in the test profile):
-/// `cargo test -p accel kdtree::tests::soak -- --ignored --nocapture`
+/// Millions of rays against brute force, on both builds (about 190 s in release, more
+/// in the test profile, so CI skips it):
+/// `cargo test --release -p accel kdtree::tests::soak -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn soak() {
