@@ -55,15 +55,7 @@ fn main() -> Result<()> {
         intersect_cost: args.parsed("--cost", KdTreeParams::default().intersect_cost)?,
         ..Default::default()
     };
-    let smalls = args
-        .value("--small-nodes")
-        .unwrap_or_else(|| base.small_nodes.to_string())
-        .split(',')
-        .map(|s| {
-            s.parse::<usize>()
-                .map_err(|e| anyhow::anyhow!("--small-nodes {s:?}: {e}"))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let smalls: Vec<usize> = args.list("--small-nodes", &base.small_nodes.to_string())?;
     let d = KdParallel::default();
     let count = |s: &str| -> Result<usize> {
         if s == "max" {
@@ -107,9 +99,12 @@ fn main() -> Result<()> {
         let tris = scene.triangles();
         let configs: Vec<_> = smalls
             .iter()
-            .flat_map(|&s| pars.iter().map(move |p| (s, p)))
+            .enumerate()
+            .flat_map(|(i, &s)| pars.iter().map(move |p| (i, s, p)))
             .collect();
-        for &(small, par) in (0..reps).flat_map(|_| &configs) {
+        // each setting's last tree, for `--trace` (the parallel settings build one tree)
+        let mut last: Vec<Option<KdTree>> = smalls.iter().map(|_| None).collect();
+        for &(i, small, par) in (0..reps).flat_map(|_| &configs) {
             let params = KdTreeParams {
                 small_nodes: small,
                 ..base.clone()
@@ -137,16 +132,20 @@ fn main() -> Result<()> {
                 kd.stats().sah_cost,
                 h.finish()
             );
+            last[i] = Some(kd);
         }
         if let Some(size) = &trace {
-            let trees: Vec<KdTree> = smalls
-                .iter()
-                .map(|&small| {
-                    let params = KdTreeParams {
-                        small_nodes: small,
-                        ..base.clone()
-                    };
-                    KdTree::build_with(&tris, &params)
+            let trees: Vec<KdTree> = last
+                .into_iter()
+                .zip(&smalls)
+                .map(|(kd, &small)| {
+                    kd.unwrap_or_else(|| {
+                        let params = KdTreeParams {
+                            small_nodes: small,
+                            ..base.clone()
+                        };
+                        KdTree::build_with(&tris, &params)
+                    })
                 })
                 .collect();
             trace_trees(&scene, &tris, &trees, &smalls, *size, &workloads, passes)?;

@@ -29,24 +29,11 @@ fn main() -> Result<()> {
     let scenes = args
         .value("--scenes")
         .unwrap_or_else(|| "dragon,elephant,sphere:1000000".into());
-    let costs: Vec<f32> = args
-        .value("--costs")
-        .unwrap_or_else(|| "1.5,0.7,0.5,0.3".into())
-        .split(',')
-        .map(|s| {
-            s.parse()
-                .with_context(|| format!("--costs: {s} is not a number"))
-        })
-        .collect::<Result<_>>()?;
-    let smalls: Vec<usize> = args
-        .value("--small-nodes")
-        .unwrap_or_else(|| KdTreeParams::default().small_nodes.to_string())
-        .split(',')
-        .map(|s| {
-            s.parse()
-                .with_context(|| format!("--small-nodes: {s} is not a count"))
-        })
-        .collect::<Result<_>>()?;
+    let costs: Vec<f32> = args.list("--costs", "1.5,0.7,0.5,0.3")?;
+    let smalls: Vec<usize> = args.list(
+        "--small-nodes",
+        &KdTreeParams::default().small_nodes.to_string(),
+    )?;
     let ctx = render::gpu::GpuContext::shared()?;
     eprintln!(
         "adapter: {}; {w}x{h}, median of {reps} timed frames",

@@ -5,7 +5,7 @@
 use super::chunked::Parallelism;
 use super::events::{ev_kind, ev_tri, root_events, Events, END};
 use super::node_record::{leaf_node, split_node_record};
-use super::sah::find_split;
+use super::sah::{find_split, split_bar};
 use super::small::{self, MAX_SMALL};
 use super::split::{split_node, Scratch};
 use super::work::{Side, Split, Work};
@@ -93,18 +93,20 @@ pub(super) struct Builder<'a> {
 
 impl Builder<'_> {
     fn split_of(&self, w: &Work, par: Parallelism) -> Option<Split> {
-        if w.n > self.prm.leaf_size && w.depth < self.depth_limit {
-            find_split(w, self.prm, par)
-        } else {
-            None
-        }
+        let leaf = split_bar(&w.cell, w.n, w.depth, self.depth_limit, self.prm)?;
+        find_split(w, self.prm, par, leaf)
+    }
+
+    /// The largest node built on bit sets ([`small`]; 0 for none).
+    fn small_limit(&self) -> usize {
+        self.prm.small_nodes.min(MAX_SMALL)
     }
 
     /// How the split work of a node of `n` references runs (chunks only for nodes that
     /// also get their own task, as `KdParallel` says; small nodes never, since
     /// [`Self::subtree`] builds them on bit sets, whatever `tasks_above` says).
     fn parallelism(&self, n: usize) -> Parallelism {
-        if n <= self.par.tasks_above || n <= self.prm.small_nodes.min(MAX_SMALL) {
+        if n <= self.par.tasks_above || n <= self.small_limit() {
             Parallelism::Serial
         } else if n > self.par.chunks_above {
             Parallelism::Chunks(self.par.chunk_len)
@@ -179,9 +181,9 @@ impl Builder<'_> {
         let mut prims: Vec<u32> = Vec::new();
         let mut max_depth = 0u32;
         let mut stack = vec![w];
-        let small = self.prm.small_nodes.min(MAX_SMALL);
+        let small = self.small_limit();
         while let Some(w) = stack.pop() {
-            if w.n <= small && w.n > self.prm.leaf_size && w.depth < self.depth_limit {
+            if w.n <= small {
                 scratch.small.set_up(&w, &mut scratch.slot);
                 let job = small::Job {
                     w: &w,

@@ -9,16 +9,32 @@ use super::KdTreeParams;
 use crate::geom::Aabb;
 use rayon::prelude::*;
 
-/// Sweeps the three sorted event lists and returns the cheapest plane, if it beats a
-/// leaf. In parallel, the three axes are swept at once, and with `Chunks` each axis in
-/// chunks (the same result: each axis's first cheapest plane, the earlier axis winning
-/// a tie, as one sweep gives).
-pub(super) fn find_split(w: &Work, prm: &KdTreeParams, par: Parallelism) -> Option<Split> {
-    let sa = w.cell.area();
-    if !(sa > 0.0 && sa.is_finite()) {
-        return None;
-    }
-    let leaf = prm.intersect_cost * w.n as f32;
+/// The cost a plane must beat to split a node of cell `cell`, `n` references and depth
+/// `depth` (a leaf's cost), or `None` where the node is a leaf whatever its planes:
+/// `leaf_size` references or fewer, the depth limit, or a cell of zero or infinite area.
+/// Both builders (the event sweep and the small nodes' bit sets) ask this.
+pub(super) fn split_bar(
+    cell: &Aabb,
+    n: usize,
+    depth: u32,
+    depth_limit: u32,
+    prm: &KdTreeParams,
+) -> Option<f32> {
+    let sa = cell.area();
+    (n > prm.leaf_size && depth < depth_limit && sa > 0.0 && sa.is_finite())
+        .then_some(prm.intersect_cost * n as f32)
+}
+
+/// Sweeps the three sorted event lists and returns the cheapest plane, if it costs less
+/// than `leaf` ([`split_bar`]). In parallel, the three axes are swept at once, and with
+/// `Chunks` each axis in chunks (the same result: each axis's first cheapest plane, the
+/// earlier axis winning a tie, as one sweep gives).
+pub(super) fn find_split(
+    w: &Work,
+    prm: &KdTreeParams,
+    par: Parallelism,
+    leaf: f32,
+) -> Option<Split> {
     let chunk = match par {
         Parallelism::Chunks(len) => Some(len),
         _ => None,

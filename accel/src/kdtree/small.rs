@@ -23,7 +23,7 @@
 
 use super::events::{ev_kind, ev_pos, ev_tri, END, START};
 use super::node_record::{leaf_node, split_node_record};
-use super::sah::AxisCost;
+use super::sah::{split_bar, AxisCost};
 use super::work::{child_budgets, Side, Work};
 use super::KdTreeParams;
 use crate::geom::Aabb;
@@ -161,15 +161,11 @@ struct Plane {
     planar: Side,
 }
 
-/// The first cheapest plane of `it` that beats a leaf (axes in order, then the
-/// references' candidates in mask order), as [`super::sah::find_split`] picks one.
+/// The first cheapest plane of `it` that costs less than `leaf` (axes in order, then
+/// the references' candidates in mask order), as [`super::sah::find_split`] picks one.
 #[inline(always)]
-fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams) -> Option<Plane> {
-    let sa = it.cell.area();
-    if !(sa > 0.0 && sa.is_finite()) {
-        return None;
-    }
-    let mut best_cost = prm.intersect_cost * it.n as f32;
+fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option<Plane> {
+    let mut best_cost = leaf;
     let mut best = None;
     let count = |m: u64| (it.set & m).count_ones() as usize;
     for k in 0..3 {
@@ -223,11 +219,8 @@ fn build(r: &SmallRoot, job: Job) -> u32 {
         budget: w.budget,
     });
     while let Some(it) = stack.pop() {
-        let plane = if it.n > prm.leaf_size && it.depth < depth_limit {
-            find_plane(r, &it, prm)
-        } else {
-            None
-        };
+        let plane = split_bar(&it.cell, it.n, it.depth, depth_limit, prm)
+            .and_then(|leaf| find_plane(r, &it, prm, leaf));
         let Some(s) = plane else {
             max_depth = max_depth.max(it.depth);
             let first = prims.len() as u32;
@@ -395,8 +388,9 @@ mod tests {
                     n,
                     budget: w.budget,
                 };
-                let got = find_plane(&r, &it, &prm);
-                let want = find_split(&w, &prm, Parallelism::Serial);
+                let leaf = split_bar(&w.cell, n, 0, u32::MAX, &prm).unwrap();
+                let got = find_plane(&r, &it, &prm, leaf);
+                let want = find_split(&w, &prm, Parallelism::Serial, leaf);
                 match (got, want) {
                     (None, None) => none += 1,
                     (Some(g), Some(s)) => {

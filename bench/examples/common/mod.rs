@@ -46,6 +46,18 @@ impl Args {
             None => Ok(default),
         }
     }
+    /// The comma-separated values after `name` parsed as `T`, else those of `default`; an
+    /// error names the flag and the value.
+    pub fn list<T: FromStr>(&self, name: &str, default: &str) -> Result<Vec<T>>
+    where
+        T::Err: std::error::Error + Send + Sync + 'static,
+    {
+        self.value(name)
+            .unwrap_or_else(|| default.into())
+            .split(',')
+            .map(|s| s.parse().with_context(|| format!("{name}: {s:?}")))
+            .collect()
+    }
     /// `--size WxH`, else `default` (the same checks as `bench --size`).
     pub fn size(&self, default: &str) -> Result<(u32, u32)> {
         self.size_of("--size", default)
