@@ -122,17 +122,24 @@ def kd_par(out):
         print("  missing: kd_par.txt")
         return
     times, hashes = {}, {}
+    # kd_build_time's rows: scene, chunks above, small nodes, build ms, nodes, refs,
+    # depth, SAH, tree hash
+    row = r"(\S+)\s+(\S+)\s+(\d+)\s+([\d.]+)\s+\d+\s+\d+\s+\d+\s+[\d.]+\s+([0-9a-f]{16})$"
     for l in open(path).read().splitlines():
-        m = re.match(r"(\S+)\s+(\S+)\s+([\d.]+)\s+\d+\s+\d+\s+\d+\s+([0-9a-f]{16})$", l)
+        m = re.match(row, l)
         if m:
-            times.setdefault((m.group(1), m.group(2)), []).append(float(m.group(3)))
-            hashes.setdefault(m.group(1), set()).add(m.group(4))
+            scene, above, small, ms, h = m.groups()
+            times.setdefault((scene, small, above), []).append(float(ms))
+            hashes.setdefault((scene, small), set()).add(h)
     if not times:
         print("  missing: no rows in kd_par.txt")
-    for (scene, above), ts in sorted(times.items()):
-        print(f"- {scene}, chunks above {above}: {min(ts):.1f}-{max(ts):.1f} ms ({len(ts)} builds)")
-    for scene, h in sorted(hashes.items()):
-        print(f"  - {scene}: {'one tree' if len(h) == 1 else 'TREES DIFFER: ' + ', '.join(sorted(h))}")
+    for (scene, small, above), ts in sorted(times.items()):
+        print(
+            f"- {scene}, small nodes {small}, chunks above {above}:"
+            f" {min(ts):.1f}-{max(ts):.1f} ms ({len(ts)} builds)"
+        )
+    for (scene, small), h in sorted(hashes.items()):
+        print(f"  - {scene}, small nodes {small}: {'one tree' if len(h) == 1 else 'TREES DIFFER: ' + ', '.join(sorted(h))}")
 
 
 def main():
