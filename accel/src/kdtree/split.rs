@@ -108,21 +108,28 @@ pub(super) fn split_node(
             (&mut Vec<u64>, &mut Vec<u64>),
             (&mut Vec<u64>, &mut Vec<u64>),
         )| {
-            // At most two events per reference.
-            r.reserve_exact(2 * nr_only + new_r.len());
-            let mut wl = 0;
-            for i in 0..v.len() {
-                let e = v[i];
-                match side[ev_tri(e)] {
-                    Side::Left => {
-                        v[wl] = e;
-                        wl += 1;
-                    }
-                    Side::Right => r.push(e),
-                    Side::Both => {}
+            // At most two events per reference; one spare slot, written but not kept.
+            r.clear();
+            r.reserve_exact(2 * nr_only + 1 + new_r.len());
+            let (mut wl, mut wr) = (0, 0);
+            {
+                // Without branches: every event is written to both lists and kept where
+                // its side says (the sides of the other axes' events are in no order a
+                // branch predictor could learn).
+                let out = &mut r.spare_capacity_mut()[..2 * nr_only + 1];
+                let (vs, side) = (v.as_mut_slice(), side.as_slice());
+                for i in 0..vs.len() {
+                    let e = vs[i];
+                    let sd = side[ev_tri(e)];
+                    vs[wl] = e;
+                    wl += (sd == Side::Left) as usize;
+                    out[wr].write(e);
+                    wr += (sd == Side::Right) as usize;
                 }
             }
             v.truncate(wl);
+            // SAFETY: the first `wr` slots of the spare capacity were written above.
+            unsafe { r.set_len(wr) };
             new_l.sort_unstable();
             new_r.sort_unstable();
             merge_into(v, new_l);
