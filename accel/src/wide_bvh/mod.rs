@@ -11,6 +11,7 @@
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
+pub mod child_order;
 pub mod collapse;
 pub mod lanes;
 pub mod packet;

@@ -32,6 +32,7 @@
 //! 2^-128; a non-finite origin or direction; a NaN range) are traced one by one. Rays are
 //! grouped by the signs of `inv_dir` (the near planes the bounds use), not of `dir`.
 
+use super::child_order::{key_slot, nearest_key, sort_keys};
 use super::collapse::{WideTree, LEAF};
 use super::lanes::{Axis, BoxTest, RayLanes, L8};
 use super::packet::PacketTest;
@@ -405,24 +406,22 @@ impl WideTree<L8> {
                         cur = entry(hit.trailing_zeros() as usize);
                         continue 'walk;
                     }
-                    // children nearest first (by their first ray's entry), the others stacked
-                    let mut order = [(0.0f32, 0usize); 8];
+                    // children nearest first (by their first ray's entry, as keys of
+                    // the single-ray traversal: the order only decides what is culled),
+                    // the others stacked
+                    let mut order = [0u64; 8];
                     let mut k = 0;
                     while hit != 0 {
                         let c = hit.trailing_zeros() as usize;
                         hit &= hit - 1;
-                        let mut j = k;
-                        while j > 0 && order[j - 1].0 > dist[c] {
-                            order[j] = order[j - 1];
-                            j -= 1;
-                        }
-                        order[j] = (dist[c], c);
+                        order[k] = nearest_key(dist[c], c);
                         k += 1;
                     }
-                    for &(_, c) in order[1..k].iter().rev() {
-                        stack.push(entry(c));
+                    sort_keys(&mut order, k);
+                    for &key in order[1..k].iter().rev() {
+                        stack.push(entry(key_slot(key)));
                     }
-                    cur = entry(order[0].1);
+                    cur = entry(key_slot(order[0]));
                     continue 'walk;
                 }
             } else {

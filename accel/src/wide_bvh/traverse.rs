@@ -10,6 +10,7 @@
 //! test), and a stacked child only when its entry distance is past
 //! `pop_limit(best.t)`. So the result is the same bits as brute force.
 
+use super::child_order::{key_dist, key_slot, nearest_key, sort_keys};
 use super::collapse::{WideTree, LEAF};
 use super::lanes::{BoxTest, Lanes, Portable, L8};
 use super::packet::PacketTest;
@@ -46,43 +47,6 @@ impl Stack {
         self.n = self.n.checked_sub(1)?;
         // SAFETY: every slot below the old `n` was written by `push`.
         Some(unsafe { self.a[self.n].assume_init() })
-    }
-}
-
-/// Sorts `e[..k]` (2 to 8 keys) ascending.
-#[inline(always)]
-fn sort_keys(e: &mut [u64; 8], k: usize) {
-    #[inline(always)]
-    fn cs(e: &mut [u64; 8], a: usize, b: usize) {
-        let (x, y) = (e[a], e[b]);
-        e[a] = x.min(y);
-        e[b] = x.max(y);
-    }
-    match k {
-        2 => cs(e, 0, 1),
-        3 => {
-            cs(e, 0, 1);
-            cs(e, 1, 2);
-            cs(e, 0, 1);
-        }
-        4 => {
-            cs(e, 0, 1);
-            cs(e, 2, 3);
-            cs(e, 0, 2);
-            cs(e, 1, 3);
-            cs(e, 1, 2);
-        }
-        _ => {
-            for i in 1..k {
-                let v = e[i];
-                let mut j = i;
-                while j > 0 && e[j - 1] > v {
-                    e[j] = e[j - 1];
-                    j -= 1;
-                }
-                e[j] = v;
-            }
-        }
     }
 }
 
@@ -156,27 +120,20 @@ impl<L: Lanes> WideTree<L> {
                         cur = child[first];
                         continue;
                     }
-                    // Nearest first: each accepted child as one key, its entry distance's
-                    // bits (>= 0, never NaN on an accepted lane: ordered like the floats)
-                    // over its slot, sorted by a network for 2-4 children (no
-                    // data-dependent branches; 98% of the dragon's diffuse nodes with two
-                    // or more accepted children, NOTES.md v34), by insertion above. The
-                    // order decides only which boxes are culled, never the hit: hits are
-                    // totally ordered (`Hit::better_than`).
+                    // nearest first (`child_order`)
                     let mut e = [0u64; 8];
                     let mut k = 0;
                     while mask != 0 {
                         let i = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
-                        e[k] = ((d[i] + 0.0).to_bits() as u64) << 32 | i as u64;
+                        e[k] = nearest_key(d[i], i);
                         k += 1;
                     }
                     sort_keys(&mut e, k);
-                    let slot = |key: u64| (key & 7) as usize;
                     for &key in e[1..k].iter().rev() {
-                        stack.push((child[slot(key)], f32::from_bits((key >> 32) as u32)));
+                        stack.push((child[key_slot(key)], key_dist(key)));
                     }
-                    cur = child[slot(e[0])];
+                    cur = child[key_slot(e[0])];
                     continue;
                 }
             } else {
@@ -202,31 +159,6 @@ impl<L: Lanes> WideTree<L> {
                     break;
                 }
             }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::sort_keys;
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
-
-    /// The networks and the insertion sort give the ascending order, ties and repeated
-    /// keys included, for every count the traversal passes (2 to 8).
-    #[test]
-    fn sort_keys_sorts_every_count() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        for _ in 0..20_000 {
-            let k = rng.gen_range(2..=8);
-            let mut e = [u64::MAX; 8];
-            for x in &mut e[..k] {
-                *x = rng.gen_range(0..6u64) << 32 | rng.gen_range(0..8u64);
-            }
-            let mut want = e;
-            want[..k].sort_unstable();
-            sort_keys(&mut e, k);
-            assert_eq!(e, want, "k {k}");
         }
     }
 }
