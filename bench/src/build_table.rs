@@ -93,7 +93,7 @@ fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray]) -> Result<Row> {
         Err(e) => format!("INVALID: {e}"),
     };
     Ok(Row {
-        structure: "bvh-gpubuild".into(),
+        structure: GPU_ROW.into(),
         build_ms: t.ms(),
         stats: Some(stats),
         validate,
@@ -101,7 +101,40 @@ fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray]) -> Result<Row> {
     })
 }
 
-pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
+/// The row of the GPU-built LBVH.
+const GPU_ROW: &str = "bvh-gpubuild";
+
+/// Every row name `bench build --structures` accepts (Embree's row is always built).
+pub fn structure_names() -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for kind in StructureKind::ALL {
+        if kind == StructureKind::Brute {
+            continue;
+        }
+        v.push(kind.name().to_string());
+        if kind == StructureKind::Bvh {
+            v.extend(
+                BvhPreset::ALL
+                    .into_iter()
+                    .filter(|&p| p != DEFAULT_PRESET)
+                    .map(|p| format!("bvh:{}", p.name())),
+            );
+        }
+    }
+    v.push(GPU_ROW.to_string());
+    v
+}
+
+/// Embree's row, then the rows of `only` (every structure when empty; each name must
+/// be one of [`structure_names`]), as a table or as JSON.
+pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
+    let names = structure_names();
+    if let Some(bad) = only.iter().find(|o| !names.contains(o)) {
+        anyhow::bail!(
+            "unknown structure '{bad}' in --structures; known: {}",
+            names.join(", ")
+        );
+    }
     let tris = scene.triangles();
     let n = tris.len();
     let rays = frame_rays(scene);
@@ -116,40 +149,43 @@ pub fn print(scene: &render::Scene, json: bool) -> Result<()> {
         trace_mrays: trace_rate(&rays, |r| embree.intersect(r).is_hit()),
     });
     drop(embree);
+    let want = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
     for kind in StructureKind::ALL {
         if kind == StructureKind::Brute {
             continue;
         }
-        let t0 = Instant::now();
-        let a = build(kind, &tris);
-        let wall = t0.elapsed().as_secs_f64() * 1e3;
-        rows.push(structure_row(
-            kind.name().to_string(),
-            a.as_ref(),
-            wall,
-            &tris,
-            &rays,
-        ));
+        if want(kind.name()) {
+            let t0 = Instant::now();
+            let a = build(kind, &tris);
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            rows.push(structure_row(
+                kind.name().to_string(),
+                a.as_ref(),
+                wall,
+                &tris,
+                &rays,
+            ));
+        }
         // The BVH presets that `bvh` does not build, as rows of their own.
         if kind == StructureKind::Bvh {
             for p in BvhPreset::ALL.into_iter().filter(|&p| p != DEFAULT_PRESET) {
+                let name = format!("bvh:{}", p.name());
+                if !want(&name) {
+                    continue;
+                }
                 let t0 = Instant::now();
                 let b = Bvh::build_with(&tris, &BvhParams::preset(p));
                 let wall = t0.elapsed().as_secs_f64() * 1e3;
-                rows.push(structure_row(
-                    format!("bvh:{}", p.name()),
-                    &b,
-                    wall,
-                    &tris,
-                    &rays,
-                ));
+                rows.push(structure_row(name, &b, wall, &tris, &rays));
             }
         }
     }
     // The LBVH built on the GPU (`gpu-cast:bvh-gpubuild`'s tree), where an adapter opens.
-    match gpu_lbvh_row(&tris, &rays) {
-        Ok(r) => rows.push(r),
-        Err(e) => eprintln!("bvh-gpubuild: not run: {e:#}"),
+    if want(GPU_ROW) {
+        match gpu_lbvh_row(&tris, &rays) {
+            Ok(r) => rows.push(r),
+            Err(e) => eprintln!("{GPU_ROW}: not run: {e:#}"),
+        }
     }
     let embree_ms = rows[0].build_ms;
     let mtris = |ms: f64| if ms > 0.0 { n as f64 / ms / 1e3 } else { 0.0 };

@@ -118,6 +118,10 @@ enum Cmd {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Only these rows after Embree's, comma-separated (e.g. bvh:fast,kdtree); default:
+        /// every structure. `bench build --structures help` lists the names.
+        #[arg(long, value_delimiter = ',')]
+        structures: Vec<String>,
     },
 }
 
@@ -157,13 +161,22 @@ pub fn run() -> Result<()> {
     render::gpu::context::set_adapter_filter(cli.adapter.clone());
     let assets = cli.assets.as_deref();
     match cli.cmd {
-        Cmd::Build { scene, obj, json } => {
+        Cmd::Build {
+            scene,
+            obj,
+            json,
+            structures,
+        } => {
+            if structures.iter().any(|s| s == "help") {
+                println!("{}", crate::build_table::structure_names().join("\n"));
+                return Ok(());
+            }
             let scene = match &obj {
                 Some(p) => render::scene_load::load_file(p, &file_stem(p))?,
                 None => load_scene(&scene, assets)?,
             };
             eprintln!("{}", scene.summary());
-            crate::build_table::print(&scene, json)?;
+            crate::build_table::print(&scene, json, &structures)?;
         }
         Cmd::Report(args) => {
             let command = std::env::args()
