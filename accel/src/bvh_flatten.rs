@@ -50,8 +50,10 @@ pub(crate) struct Collapse {
 /// input can be thousands of levels deep).
 pub(crate) fn sizes(t: &ObvhsTree, collapse: Option<Collapse>) -> Sizes {
     let nodes = &t.bvh.nodes;
+    // Zeroed arrays (lazily zeroed pages, touched first by the parallel tasks that write
+    // them): a filled `vec![1; n]` was a serial pass over 80 MB at 10^7 triangles.
     let mut s = Sizes {
-        nodes: vec![1; nodes.len()],
+        nodes: vec![0; nodes.len()],
         tris: vec![0; nodes.len()],
         height: vec![0; nodes.len()],
         leaf: vec![false; nodes.len()],
@@ -156,6 +158,7 @@ impl Writer<'_> {
                 .sum();
             *sl.add(i) = true;
             *sp.add(i) = n.prim_count;
+            *sn.add(i) = 1;
             return;
         }
         let (a, b) = (n.first_index as usize, n.first_index as usize + 1);
@@ -170,6 +173,7 @@ impl Writer<'_> {
                     *sl.add(i) = true;
                     *sp.add(i) = total;
                     *st.add(i) = *st.add(a) + *st.add(b);
+                    *sn.add(i) = 1;
                     return;
                 }
             }
@@ -519,7 +523,10 @@ pub(crate) fn flatten_parallel(
         Some(p) => (ctx.nodes_of(0, true), p.depth),
         None => (s.nodes[0], s.height[0]),
     };
-    tree.nodes = vec![Node::new(&Aabb::EMPTY, NodeKind::Leaf, 0, 0, 0); nodes as usize];
+    // Every slot is written by the copy below (each subtree fills its own slice), so the
+    // array starts zeroed: its pages are then first touched by the parallel tasks, not
+    // filled by one thread (212 MB at 10^7 triangles).
+    tree.nodes = bytemuck::zeroed_vec(nodes as usize);
     tree.prims = vec![0; s.tris[0] as usize];
     let (root, rest) = tree.nodes.split_at_mut(1);
     root[0] = ctx.child(0, rest, 1, &mut tree.prims, 0, on_plan);
