@@ -121,13 +121,44 @@ fn quick_report_writes_files_that_parse() {
         }
         points.insert((r["scene"].as_str().unwrap(), m));
     }
-    // error_vs_time.svg draws one point per scene and method: each has a radius-1 dot.
+    // Every ok secondary workload row also has its errors against the f64 oracle (the
+    // BVH form, tracing the same rays), Embree's rows included; each workload with such
+    // rows gets a panel of its own.
+    let mut wl_points = std::collections::HashSet::new();
+    let workloads = v["workloads"].as_array().unwrap();
+    for r in workloads
+        .iter()
+        .filter(|r| r["status"] == "ok" && r["workload"] != "primary")
+    {
+        let (w, m) = (
+            r["workload"].as_str().unwrap(),
+            r["method"].as_str().unwrap(),
+        );
+        let o = &r["oracle"];
+        assert_eq!(o["oracle"], "cpu-cast:bvh-f64", "{w} {m}: {o}");
+        assert!(o["errors"].as_u64().is_some(), "{w} {m}: {o}");
+        wl_points.insert((w, r["scene"].as_str().unwrap(), m));
+    }
+    assert!(
+        wl_points.iter().any(|p| p.2 == "embree"),
+        "Embree's workload rows"
+    );
+    // error_vs_time.svg draws one point per scene and method of each panel: each has a
+    // radius-1 dot.
     let svg = std::fs::read_to_string(out.join("plots").join("error_vs_time.svg")).unwrap();
     assert_eq!(
         svg.matches("r=\"1\"").count(),
-        points.len(),
+        points.len() + wl_points.len(),
         "points in error_vs_time.svg"
     );
+    let panels: std::collections::HashSet<&str> = wl_points.iter().map(|p| p.0).collect();
+    for w in &panels {
+        assert!(
+            svg.contains(&format!("{w} rays: errors against the f64 oracle")),
+            "a panel for {w}"
+        );
+    }
+    assert_eq!(panels.len(), 4, "shadow, ao, diffuse and random panels");
     assert!(
         !svg.contains("1000000.0") && !svg.contains(">0.001<"),
         "tick labels as 10^k"

@@ -229,23 +229,33 @@ impl Reference {
     }
 }
 
+/// A method's answer (traced as a [`Reference`] is) against a reference's: the
+/// comparison of [`validate_with`], for a method compared with several references
+/// (Embree and the f64 oracle) from one trace.
+pub fn compare_answers(
+    w: &WorkloadRays,
+    method: &Reference,
+    reference: &Reference,
+) -> Result<RayComparison> {
+    Ok(match (&method.traced, &reference.traced) {
+        (Traced::Closest(a), Traced::Closest(r)) => compare_closest(w, a, r)?,
+        (Traced::Any(a), Traced::Any(r)) => {
+            compare_any(w, a, r, method.closest.as_ref(), reference.closest.as_ref())?
+        }
+        _ => bail!("the method and the reference answered different queries"),
+    })
+}
+
 /// Traces the workload with `method` and compares it with the reference's answer. For
 /// any-hit workloads the method also traces the rays' closest hits (to classify
-/// disagreements and count self-intersections). Returns the method's own result too.
+/// disagreements and count self-intersections). Returns the method's own answer too.
 pub fn validate_with(
     method: &mut dyn Renderer,
     reference: &Reference,
     w: &WorkloadRays,
-) -> Result<(RayComparison, Traced)> {
-    let got = method.trace(&w.rays, w.query)?;
-    let c = match (&got, &reference.traced) {
-        (Traced::Closest(a), Traced::Closest(r)) => compare_closest(w, a, r)?,
-        (Traced::Any(a), Traced::Any(r)) => {
-            let ac = method.trace(&w.rays, Query::Closest)?.closest()?;
-            compare_any(w, a, r, Some(&ac), reference.closest.as_ref())?
-        }
-        _ => bail!("the method and the reference answered different queries"),
-    };
+) -> Result<(RayComparison, Reference)> {
+    let got = Reference::trace(method, w)?;
+    let c = compare_answers(w, &got, reference)?;
     Ok((c, got))
 }
 
@@ -254,6 +264,6 @@ pub fn validate(
     method: &mut dyn Renderer,
     reference: &mut dyn Renderer,
     w: &WorkloadRays,
-) -> Result<(RayComparison, Traced)> {
+) -> Result<(RayComparison, Reference)> {
     validate_with(method, &Reference::trace(reference, w)?, w)
 }

@@ -583,12 +583,14 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     })
                     .collect();
                 let mut reference = Method::Embree.prepare(&scene)?;
+                let mut oracle_caster = Method::CpuCastBvhF64.prepare(&scene)?;
                 let rows = workload_rows::run_view(
                     &scene.name,
                     view,
                     &ws,
                     &mut casters,
                     reference.as_mut(),
+                    Some((Method::CpuCastBvhF64, oracle_caster.as_mut())),
                     a.rounds,
                     a.warmup,
                     a.reps,

@@ -3,7 +3,7 @@
 //! errors against run time per intersection variant). Returns (file, caption) pairs.
 
 use super::labels::{self, PixBox};
-use super::results::{Results, Row};
+use super::results::{Results, Row, WorkloadRow};
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -270,6 +270,50 @@ pub fn error_points(rows: &[&Row], oracle: bool) -> Vec<ErrPoint> {
         .collect()
 }
 
+/// The points of one secondary workload (`shadow`, `ao`, `diffuse`, `random`): every `ok`
+/// row with figures against the oracle, summed over the views of each scene and method,
+/// in row order (their trace time in `ms`).
+pub fn workload_error_points(rows: &[WorkloadRow], workload: &str) -> Vec<ErrPoint> {
+    let mut out: Vec<(ErrPoint, usize)> = Vec::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.workload == workload && r.ok() && r.median_ms > 0.0)
+    {
+        let Some(o) = &r.oracle else { continue };
+        match out
+            .iter_mut()
+            .find(|(p, _)| p.scene == r.scene && p.method == r.method)
+        {
+            Some((p, n)) => {
+                p.ms += r.median_ms;
+                p.errors += o.errors;
+                p.rays += r.rays;
+                *n += 1;
+            }
+            None => out.push((
+                ErrPoint {
+                    method: r.method.clone(),
+                    scene: r.scene.clone(),
+                    family: String::new(),
+                    ms: r.median_ms,
+                    errors: o.errors,
+                    rays: r.rays,
+                },
+                1,
+            )),
+        }
+    }
+    out.into_iter()
+        .map(|(mut p, n)| {
+            p.ms /= n as f64;
+            p
+        })
+        .collect()
+}
+
+/// The secondary workloads that get a panel of their own, in this order.
+const WORKLOAD_PANELS: [&str; 4] = ["shadow", "ao", "diffuse", "random"];
+
 /// What marks a point: the reference (Embree), the f64 oracle, a `+watertight`
 /// caster, a rasterizer, any other caster (Möller–Trumbore).
 #[derive(Clone, Copy, PartialEq)]
@@ -332,9 +376,10 @@ fn draw_mark(
     Ok(())
 }
 
-/// `error_vs_time.svg`: one panel per workload (today the primary rays only). Results
-/// from before the oracle figures are plotted against Embree, and say so. `None`
-/// without any `ok` row.
+/// `error_vs_time.svg`: one panel per workload: the primary rays on top (every method),
+/// then each secondary workload with figures against the oracle (the workload casters),
+/// two panels a row, one legend. Results from before the oracle figures are plotted
+/// against Embree, and say so. `None` without any `ok` row.
 fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>> {
     let rows: Vec<&Row> = res.rows.iter().collect();
     let use_oracle = rows.iter().any(|r| r.oracle.is_some());
@@ -347,9 +392,16 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
     } else {
         "Embree (these results have no oracle figures)"
     };
-    let root = SVGBackend::new(path, (1500, 960)).into_drawing_area();
+    let secondary: Vec<(&str, Vec<ErrPoint>)> = WORKLOAD_PANELS
+        .iter()
+        .map(|&w| (w, workload_error_points(&res.workloads, w)))
+        .filter(|(_, p)| !p.is_empty())
+        .collect();
+    let bands = secondary.len().div_ceil(2) as u32;
+    let root = SVGBackend::new(path, (1500, 960 + 480 * bands)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let (panel, legend) = root.split_horizontally(1110);
+    let (top, bottom) = root.split_vertically(960);
+    let (panel, legend) = top.split_horizontally(1110);
     let oracles: Vec<&str> = {
         let mut v: Vec<&str> = Vec::new();
         for r in &res.rows {
@@ -361,7 +413,9 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
         }
         v
     };
-    let methods = error_rate_panel(
+    // One numbering for every panel (the legend's), in order of first appearance.
+    let mut methods: Vec<String> = Vec::new();
+    error_rate_panel(
         &root,
         &panel,
         &pts,
@@ -370,13 +424,42 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
             res.width, res.height
         ),
         against,
+        "render ms per frame (median, mean of the views; log)",
+        &mut methods,
     )?;
+    if bands > 0 {
+        let (grid, _) = bottom.split_horizontally(1110);
+        let cells = grid.split_evenly((bands as usize, 2));
+        for ((w, wpts), cell) in secondary.iter().zip(cells.iter()) {
+            error_rate_panel(
+                &root,
+                cell,
+                wpts,
+                &format!("{w} rays: errors against the f64 oracle vs trace time"),
+                "the f64 oracle",
+                "trace ms (median of the rounds, mean of the views; log)",
+                &mut methods,
+            )?;
+        }
+    }
     error_rate_legend(&legend, &methods, &scenes(res))?;
     root.present().map_err(err)?;
+    let panels = if secondary.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " Below, one panel per secondary workload ({}), the workload casters' errors against the f64 oracle (`cpu-cast:bvh-f64`, the same rays) against their trace time.",
+            secondary
+                .iter()
+                .map(|(w, _)| *w)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
     Ok(Some((
         "error_vs_time.svg".into(),
         format!(
-            "Errors per million rays against {against}{}, ties not counted, against render time (mean of the views' medians), one point per method and scene; exact methods sit on the line labelled 0. Each Möller–Trumbore caster is joined to its +watertight twin; Embree (circled cross) is the usual reference. Numbers name the methods (legend on the right).",
+            "Errors per million rays against {against}{}, ties not counted, against render time (mean of the views' medians), one point per method and scene; exact methods sit on the line labelled 0. Each Möller–Trumbore caster is joined to its +watertight twin; Embree (circled cross) is the usual reference. Numbers name the methods (legend on the right).{panels}",
             if oracles.is_empty() {
                 String::new()
             } else {
@@ -387,14 +470,17 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
 }
 
 /// Draws the error-rate panel of one workload's points on `panel` (labels on `root`,
-/// in pixels). Returns the methods in the order of their numbers.
+/// in pixels); `methods` holds the legend's numbering, extended with this panel's new
+/// methods.
 fn error_rate_panel(
     root: &DrawingArea<SVGBackend, Shift>,
     panel: &DrawingArea<SVGBackend, Shift>,
     pts: &[ErrPoint],
     title: &str,
     against: &str,
-) -> Result<Vec<String>> {
+    x_desc: &str,
+    methods: &mut Vec<String>,
+) -> Result<()> {
     let (xlo, xhi) = range_log(pts.iter().map(|p| p.ms));
     // Exact points sit on a floor a decade below the smallest non-zero rate.
     let nonzero = pts.iter().map(|p| p.per_million()).filter(|&y| y > 0.0);
@@ -430,7 +516,7 @@ fn error_rate_panel(
         .configure_mesh()
         .x_label_formatter(&log_tick)
         .y_label_formatter(&y_tick)
-        .x_desc("render ms per frame (median, mean of the views; log)")
+        .x_desc(x_desc)
         .y_desc(format!(
             "errors per million rays against {} (log; 0 on the floor)",
             against.split(" (").next().unwrap_or(against)
@@ -474,8 +560,8 @@ fn error_rate_panel(
     for (p, &c) in pts.iter().zip(&px) {
         draw_mark(root, mark_of(p), c, colour(p), true)?;
     }
-    // Labels: Embree by name, every other method by its number in the legend.
-    let mut methods: Vec<String> = Vec::new();
+    // Labels: Embree by name, every other method by its number in the legend (numbers
+    // shared by the panels: a method new to this one gets the next).
     for p in pts.iter().filter(|p| p.method != "embree") {
         if !methods.contains(&p.method) {
             methods.push(p.method.clone());
@@ -506,7 +592,7 @@ fn error_rate_panel(
         chart.plotting_area().get_pixel_range(),
         12,
     )?;
-    Ok(methods)
+    Ok(())
 }
 
 /// Draws `text[i]` beside pixel `px[i]` on `root` without overlaps ([`labels::place`]),

@@ -373,10 +373,25 @@ pub struct WorkloadRow {
     /// Rays whose closest hit is their own origin triangle, by the method and by Embree.
     pub self_intersections: usize,
     pub reference_self_intersections: usize,
+    /// The same rays against the f64 oracle (`report::workload_rows`); `None` in results
+    /// from before these figures, or where the oracle did not run.
+    #[serde(default)]
+    pub oracle: Option<WorkloadOracle>,
 }
 
 impl WorkloadRow {
     pub fn ok(&self) -> bool {
         self.status.is_ok()
     }
+}
+
+/// A workload row's errors against the f64 oracle, counted as against Embree (errors,
+/// of which cracks at edges, and ties apart; self-intersections left out).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct WorkloadOracle {
+    /// `cpu-cast:bvh-f64` for the secondary workloads, the main rows' oracle for primary.
+    pub oracle: String,
+    pub errors: usize,
+    pub errors_at_edges: usize,
+    pub ties: usize,
 }

@@ -5,7 +5,7 @@
 //! primary rows (`report::rounds`). The `primary` workload is the report's main rows
 //! (the same rays, through the camera path): its figures are taken from there.
 
-use super::results::{Row, WorkloadRow};
+use super::results::{Row, WorkloadOracle, WorkloadRow};
 use super::rounds;
 use super::row_status::RowStatus;
 use anyhow::Result;
@@ -57,6 +57,12 @@ pub fn primary_rows(rows: &[Row], methods: &[Method], scene: &str, view: &str) -
                     errors: r.errors,
                     errors_at_edges: r.errors_at_edges,
                     ties: r.depth_ties + r.edge_ties,
+                    oracle: r.oracle.as_ref().map(|o| WorkloadOracle {
+                        oracle: o.oracle.clone(),
+                        errors: o.errors,
+                        errors_at_edges: o.errors_at_edges,
+                        ties: o.depth_ties + o.edge_ties,
+                    }),
                     ..Default::default()
                 })
         })
@@ -69,14 +75,29 @@ pub struct Caster<'a> {
     pub renderer: &'a mut dyn Renderer,
 }
 
+/// Errors, cracks and ties of one comparison, counted as the rows count them.
+fn counts(c: &render::ray_compare::RayComparison) -> (usize, usize, usize) {
+    let mut edges_ties = (0, 0);
+    if let Some(cl) = &c.closest {
+        edges_ties = (cl.errors_at_edges, cl.ties());
+    }
+    if let Some(a) = &c.any {
+        edges_ties.1 = a.edge_ties + a.range_ties;
+    }
+    (c.errors(), edges_ties.0, edges_ties.1)
+}
+
 /// Validates and times the secondary workloads `ws` (one view's) with every caster, in
-/// `n_rounds` interleaved rounds. `reference` is Embree's trace of each workload.
+/// `n_rounds` interleaved rounds. `reference` is Embree's trace of each workload;
+/// `oracle` (the f64 BVH oracle, `cpu-cast:bvh-f64`) traces them too, and every caster's
+/// answer (Embree's row included) is also compared with its.
 pub fn run_view(
     scene: &str,
     view: &str,
     ws: &[WorkloadRays],
     casters: &mut [Caster<'_>],
     reference: &mut dyn Renderer,
+    oracle: Option<(Method, &mut dyn Renderer)>,
     n_rounds: usize,
     warmup: usize,
     reps: usize,
@@ -86,6 +107,27 @@ pub fn run_view(
         .iter()
         .map(|w| render::ray_compare::Reference::trace(reference, w).map_err(|e| format!("{e:#}")))
         .collect();
+    let (oracle_name, oracle_refs): (String, Vec<Option<render::ray_compare::Reference>>) =
+        match oracle {
+            Some((m, r)) => (
+                m.name(),
+                ws.iter()
+                    .map(|w| {
+                        progress(format!("{scene} / {view} / {} / oracle", w.workload.name()));
+                        render::ray_compare::Reference::trace(r, w)
+                            .map_err(|e| {
+                                // the rows say so too: their oracle column stays empty
+                                eprintln!(
+                                    "{scene} / {view} / {}: the oracle failed: {e:#}",
+                                    w.workload.name()
+                                )
+                            })
+                            .ok()
+                    })
+                    .collect(),
+            ),
+            None => (String::new(), ws.iter().map(|_| None).collect()),
+        };
     // Validation: one trace each, timed by the wall clock to size the rounds.
     let mut rows = Vec::new();
     let mut tasks: Vec<(usize, usize, usize, f64)> = Vec::new(); // (caster, workload, row, frame ms)
@@ -114,18 +156,21 @@ pub fn run_view(
                 .and_then(|rf| render::ray_compare::validate_with(caster.renderer, rf, w));
             let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
             match outcome {
-                Ok((cmp, _)) => {
+                Ok((cmp, got)) => {
                     row.status = RowStatus::Ok;
-                    row.errors = cmp.errors();
+                    (row.errors, row.errors_at_edges, row.ties) = counts(&cmp);
                     row.self_intersections = cmp.self_intersections;
                     row.reference_self_intersections = cmp.reference_self_intersections;
-                    if let Some(cl) = &cmp.closest {
-                        row.errors_at_edges = cl.errors_at_edges;
-                        row.ties = cl.ties();
-                    }
-                    if let Some(a) = &cmp.any {
-                        row.ties = a.edge_ties + a.range_ties;
-                    }
+                    row.oracle = oracle_refs[k].as_ref().and_then(|o| {
+                        let c = render::ray_compare::compare_answers(w, &got, o).ok()?;
+                        let (errors, errors_at_edges, ties) = counts(&c);
+                        Some(WorkloadOracle {
+                            oracle: oracle_name.clone(),
+                            errors,
+                            errors_at_edges,
+                            ties,
+                        })
+                    });
                     tasks.push((c, k, rows.len(), frame_ms));
                 }
                 Err(e) => row.status = RowStatus::of_error(&e),

@@ -38,8 +38,9 @@ offset along the geometric normal by the method of Wächter and Binder (Ray Trac
 tables' row (the same rays through the camera path). Mrays/s counts rays traced, not pixels; times are the median of \
 the interleaved rounds (⚠: round spread over {:.2}). Errors are against Embree per ray (any hit: a different hit/miss; \
 closest hit: a different triangle at a different distance), cracks at edges and ties counted apart; *self* counts rays \
-whose closest hit is their own origin triangle (Embree's in brackets). The rasterizers serve primary rays only: their \
-figures are in the main tables.\n",
+whose closest hit is their own origin triangle (Embree's in brackets). *vs oracle* counts the same way against the \
+f64 oracle (`cpu-cast:bvh-f64`, which traces the same rays; Embree's own row included): the truth, where Embree \
+cracks too. The rasterizers serve primary rays only: their figures are in the main tables.\n",
         render::workload::AO_LENGTH,
         super::rounds::SPREAD_FLAG
     );
@@ -123,12 +124,12 @@ Titan X (Pascal).\n"
         }
     }
     let _ = writeln!(o, "\n### Every workload row\n");
-    let _ = writeln!(o, "| scene | view | workload | method | rays | ms (median of rounds) | Mrays/s | spread | errors (at edges) | ties | self (Embree) | SM MHz (discarded) |\n|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(o, "| scene | view | workload | method | rays | ms (median of rounds) | Mrays/s | spread | errors (at edges) | ties | self (Embree) | vs oracle: errors (at edges) / ties | SM MHz (discarded) |\n|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows.iter().filter(|r| r.workload != "primary") {
         if !r.ok() {
             let _ = writeln!(
                 o,
-                "| {} | {} | {} | `{}` | {} | {} | | | | | | |",
+                "| {} | {} | {} | `{}` | {} | {} | | | | | | | |",
                 r.scene,
                 r.view,
                 r.workload,
@@ -140,7 +141,7 @@ Titan X (Pascal).\n"
         }
         let _ = writeln!(
             o,
-            "| {} | {} | {} | `{}` | {} | {:.3} | {:.1} | {:.3} | {} ({}) | {} | {} ({}) | {} |",
+            "| {} | {} | {} | `{}` | {} | {:.3} | {:.1} | {:.3} | {} ({}) | {} | {} ({}) | {} | {} |",
             r.scene,
             r.view,
             r.workload,
@@ -154,6 +155,10 @@ Titan X (Pascal).\n"
             r.ties,
             r.self_intersections,
             r.reference_self_intersections,
+            match &r.oracle {
+                Some(x) => format!("{} ({}) / {}", x.errors, x.errors_at_edges, x.ties),
+                None => "-".into(),
+            },
             match r.gpu_clock_mhz {
                 Some(m) => format!("{m:.0} ({})", r.discarded_samples),
                 None if r.gpu => "not read".into(),
