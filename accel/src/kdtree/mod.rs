@@ -176,7 +176,7 @@ pub struct KdTreeParams {
     /// bit sets, their clipped boxes kept as they are below them (*Build* in the module
     /// docs; default 64; 0: never, the exact tree). On the 2-core dev machine, 64 builds
     /// the dragon 1.6x and the 10^6 sphere 1.35x faster, for CPU rays 0-3% slower
-    /// (NOTES.md v30).
+    /// (NOTES.md v30) and GPU rays (`gpu-cast:kdtree`, H200) 3-11% slower (v35).
     pub small_nodes: usize,
 }
 
@@ -217,10 +217,11 @@ pub struct KdParallel {
     /// Nodes with more references (and more than `tasks_above`) also cut each axis'
     /// sweep, their classification and each axis' distribution into parallel chunks
     /// (`usize::MAX`: never). These are the top levels, whose serial passes would be the
-    /// critical path at many threads. Default: never, for now. On 2 cores the chunks
-    /// make no difference beyond the noise (two runs: 2-5% slower, then 3-5% faster;
-    /// NOTES.md v29), and the gain at 16 threads is not yet measured
-    /// (`kd_build_time --chunks-above max,131072` on the device machine).
+    /// critical path at many threads. Default: never. On 2 cores the chunks make no
+    /// difference beyond the noise (NOTES.md v29), and on the device machine's 16
+    /// threads they lose (`kd_build_time --chunks-above max,131072`, three alternating
+    /// builds: 10^6 366-486 ms against 429-461, 10^7 4,633-4,995 against 4,180-4,257;
+    /// NOTES.md v35).
     pub chunks_above: usize,
     /// Events per chunk (default 32,768).
     pub chunk_len: usize,
