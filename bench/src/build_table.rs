@@ -125,9 +125,8 @@ pub fn structure_names() -> Vec<String> {
     v
 }
 
-/// Embree's row, then the rows of `only` (every structure when empty; each name must
-/// be one of [`structure_names`]), as a table or as JSON.
-pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
+/// Refuses a name of `only` that is not one of [`structure_names`].
+pub fn check_names(only: &[String]) -> Result<()> {
     let names = structure_names();
     if let Some(bad) = only.iter().find(|o| !names.contains(o)) {
         anyhow::bail!(
@@ -135,6 +134,13 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
             names.join(", ")
         );
     }
+    Ok(())
+}
+
+/// Embree's row, then the rows of `only` (every structure when empty; each name must
+/// be one of [`structure_names`]), as a table or as JSON.
+pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
+    check_names(only)?;
     let tris = scene.triangles();
     let n = tris.len();
     let rays = frame_rays(scene);

@@ -171,6 +171,11 @@ pub fn run() -> Result<()> {
                 println!("{}", crate::build_table::structure_names().join("\n"));
                 return Ok(());
             }
+            // (a trailing comma gives an empty name: ignored; unknown names refused
+            // before a scene of 10^7 triangles is made)
+            let structures: Vec<String> =
+                structures.into_iter().filter(|s| !s.is_empty()).collect();
+            crate::build_table::check_names(&structures)?;
             let scene = match &obj {
                 Some(p) => render::scene_load::load_file(p, &file_stem(p))?,
                 None => load_scene(&scene, assets)?,

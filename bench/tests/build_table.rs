@@ -17,7 +17,7 @@ fn build_rows_are_embree_then_the_ones_asked_for() {
         "--scene",
         "sphere:2000",
         "--structures",
-        "kdtree,bvh:fast",
+        "kdtree,bvh:fast,",
         "--json",
     ]);
     assert!(
@@ -32,7 +32,8 @@ fn build_rows_are_embree_then_the_ones_asked_for() {
         .iter()
         .map(|r| r["structure"].as_str().unwrap())
         .collect();
-    // the table's own order (the structure list), not the order asked in
+    // the table's own order (the structure list), not the order asked in; the empty
+    // name of the trailing comma ignored
     assert_eq!(names, ["embree", "kdtree", "bvh:fast"]);
     for r in &v["rows"].as_array().unwrap()[1..] {
         assert_eq!(r["validate"], "ok", "{}", r["structure"]);

@@ -541,6 +541,8 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
         }
         // Phase 4: the secondary ray workloads of each view, on the prepared casters.
         if !INTERRUPTED.load(Ordering::SeqCst) && !wl_methods.is_empty() {
+            // The f64 oracle of the workloads, built once per scene when a view needs it.
+            let mut oracle_caster: Option<Box<dyn render::Renderer>> = None;
             for (i, (v, cam)) in cams.iter().enumerate() {
                 let view = v.as_str();
                 if wl.contains(&render::workload::Workload::Primary) {
@@ -583,14 +585,21 @@ pub fn run(args: &ReportArgs, assets: Option<&Path>, command: String) -> Result<
                     })
                     .collect();
                 let mut reference = Method::Embree.prepare(&scene)?;
-                let mut oracle_caster = Method::CpuCastBvhF64.prepare(&scene)?;
+                if oracle_caster.is_none() {
+                    oracle_caster = Some(Method::CpuCastBvhF64.prepare(&scene)?);
+                }
                 let rows = workload_rows::run_view(
                     &scene.name,
                     view,
                     &ws,
                     &mut casters,
                     reference.as_mut(),
-                    Some((Method::CpuCastBvhF64, oracle_caster.as_mut())),
+                    oracle_caster.as_mut().map(|r| {
+                        (
+                            Method::CpuCastBvhF64,
+                            r.as_mut() as &mut dyn render::Renderer,
+                        )
+                    }),
                     a.rounds,
                     a.warmup,
                     a.reps,

@@ -413,8 +413,10 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
         }
         v
     };
-    // One numbering for every panel (the legend's), in order of first appearance.
+    // One numbering for every panel (the legend's), in order of first appearance, and
+    // one scene colouring (the legend's).
     let mut methods: Vec<String> = Vec::new();
+    let scene_list = scenes(res);
     error_rate_panel(
         &root,
         &panel,
@@ -425,6 +427,7 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
         ),
         against,
         "render ms per frame (median, mean of the views; log)",
+        &scene_list,
         &mut methods,
     )?;
     if bands > 0 {
@@ -438,11 +441,12 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
                 &format!("{w} rays: errors against the f64 oracle vs trace time"),
                 "the f64 oracle",
                 "trace ms (median of the rounds, mean of the views; log)",
+                &scene_list,
                 &mut methods,
             )?;
         }
     }
-    error_rate_legend(&legend, &methods, &scenes(res))?;
+    error_rate_legend(&legend, &methods, &scene_list)?;
     root.present().map_err(err)?;
     let panels = if secondary.is_empty() {
         String::new()
@@ -479,6 +483,7 @@ fn error_rate_panel(
     title: &str,
     against: &str,
     x_desc: &str,
+    scene_order: &[String],
     methods: &mut Vec<String>,
 ) -> Result<()> {
     let (xlo, xhi) = range_log(pts.iter().map(|p| p.ms));
@@ -531,16 +536,15 @@ fn error_rate_panel(
             RGBColor(120, 120, 120).stroke_width(1),
         ))
         .map_err(err)?;
-    let scene_names: Vec<&str> = {
-        let mut v: Vec<&str> = Vec::new();
-        for p in pts {
-            if !v.contains(&p.scene.as_str()) {
-                v.push(&p.scene);
-            }
-        }
-        v
+    // Colours by the legend's scene order (a panel may lack a scene).
+    let colour = |p: &ErrPoint| {
+        palette(
+            scene_order
+                .iter()
+                .position(|s| *s == p.scene)
+                .unwrap_or(scene_order.len()),
+        )
     };
-    let colour = |p: &ErrPoint| palette(scene_names.iter().position(|s| *s == p.scene).unwrap());
     // Each Möller–Trumbore caster joined to its +watertight twin (same scene).
     for p in pts.iter().filter(|p| !p.method.ends_with("+watertight")) {
         let twin = format!("{}+watertight", p.method);
