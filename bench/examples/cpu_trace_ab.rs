@@ -27,19 +27,13 @@ use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use render::workload::{self, Workload};
 use render::{camera_for, View};
-use std::hint::black_box;
-use std::time::Instant;
 
 fn main() -> Result<()> {
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let scenes = arg("--scenes").unwrap_or_else(|| "dragon,elephant".into());
     let (w, h) = args.size("1920x1080")?;
-    let workloads: Vec<Workload> = arg("--workloads")
-        .unwrap_or_else(|| "primary,diffuse".into())
-        .split(',')
-        .map(Workload::parse)
-        .collect::<Result<_>>()?;
+    let workloads: Vec<Workload> = args.workloads("primary,diffuse")?;
     let kinds: Vec<StructureKind> = arg("--kinds")
         .unwrap_or_else(|| "bvh8,bvh4".into())
         .split(',')
@@ -78,7 +72,7 @@ fn main() -> Result<()> {
         let embree = render::embree::EmbreeScene::new(&scene, true)?;
         let structures: Vec<_> = kinds.iter().map(|&k| build(k, &tris)).collect();
         for &wl in &workloads {
-            let rays = workload::generate(&scene, &cam, wl, 1592590355)?;
+            let rays = workload::generate(&scene, &cam, wl, common::TRACE_SEED)?;
             let q = rays.query;
             let any = q == accel::intersect::Query::Any;
             let mut rays: Vec<accel::Ray> = rays.rays.rays.iter().map(|r| r.ray()).collect();
@@ -90,60 +84,54 @@ fn main() -> Result<()> {
             // Möller–Trumbore
             const SINGLE_REFS: usize = 2;
             let n_methods = SINGLE_REFS + structures.len();
-            let mut secs = vec![0.0f64; n_methods];
             let mut hits = vec![0usize; n_methods];
-            let mut samples = vec![0.0f64; passes];
             // Embree's packet binding is closest-hit only: no packet row for any-hit rays
             let methods: Vec<usize> = (0..n_methods).filter(|&m| !(any && m == 1)).collect();
-            for c in rays.chunks(chunk) {
-                for &m in &methods {
-                    let mut h = 0;
-                    for s in samples.iter_mut() {
-                        let trace = |rays: &[accel::Ray]| -> usize {
-                            if m == 1 {
-                                let mut out = [accel::Hit::NONE; 8];
-                                return rays
-                                    .chunks(8)
-                                    .map(|c| {
-                                        embree.intersect8(c, &mut out);
-                                        out[..c.len()].iter().filter(|h| h.is_hit()).count()
-                                    })
-                                    .sum();
-                            }
-                            if m >= SINGLE_REFS && structures[m - SINGLE_REFS].packet_rays() > 1 {
-                                let s = &structures[m - SINGLE_REFS];
-                                let mut out = vec![accel::Hit::NONE; rays.len()];
-                                s.trace_many(&tris, rays, Isect::MollerTrumbore, q, &mut out);
-                                return out.iter().filter(|h| h.is_hit()).count();
-                            }
-                            rays.iter()
-                                .map(|r| {
-                                    if m == 0 {
-                                        return if any {
-                                            embree.occluded(r) as usize
-                                        } else {
-                                            embree.intersect(r).is_hit() as usize
-                                        };
-                                    }
-                                    let s = &structures[m - SINGLE_REFS];
-                                    s.trace(&tris, r, Isect::MollerTrumbore, q).is_hit() as usize
-                                })
-                                .sum()
-                        };
-                        let t0 = Instant::now();
-                        h = if threads == 1 {
-                            trace(c)
-                        } else {
-                            pool.install(|| c.par_chunks(64).map(trace).sum())
-                        };
-                        *s = t0.elapsed().as_secs_f64();
-                        black_box(h);
-                    }
-                    samples.sort_by(f64::total_cmp);
-                    secs[m] += samples[passes / 2];
-                    hits[m] += h;
+            let trace_with = |m: usize, rays: &[accel::Ray]| -> usize {
+                if m == 1 {
+                    let mut out = [accel::Hit::NONE; 8];
+                    return rays
+                        .chunks(8)
+                        .map(|c| {
+                            embree.intersect8(c, &mut out);
+                            out[..c.len()].iter().filter(|h| h.is_hit()).count()
+                        })
+                        .sum();
                 }
-            }
+                if m >= SINGLE_REFS && structures[m - SINGLE_REFS].packet_rays() > 1 {
+                    let s = &structures[m - SINGLE_REFS];
+                    let mut out = vec![accel::Hit::NONE; rays.len()];
+                    s.trace_many(&tris, rays, Isect::MollerTrumbore, q, &mut out);
+                    return out.iter().filter(|h| h.is_hit()).count();
+                }
+                rays.iter()
+                    .map(|r| {
+                        if m == 0 {
+                            return if any {
+                                embree.occluded(r) as usize
+                            } else {
+                                embree.intersect(r).is_hit() as usize
+                            };
+                        }
+                        let s = &structures[m - SINGLE_REFS];
+                        s.trace(&tris, r, Isect::MollerTrumbore, q).is_hit() as usize
+                    })
+                    .sum()
+            };
+            let secs = common::interleaved_chunks(
+                &rays,
+                chunk,
+                passes,
+                &methods,
+                |m, c| {
+                    if threads == 1 {
+                        trace_with(m, c)
+                    } else {
+                        pool.install(|| c.par_chunks(64).map(|p| trace_with(m, p)).sum())
+                    }
+                },
+                |m, h| hits[m] += h,
+            );
             for &m in &methods {
                 let label = match m {
                     0 => "embree-robust".to_string(),

@@ -41,12 +41,7 @@ fn main() -> Result<()> {
         .value("--trace")
         .map(|_| args.size_of("--trace", "960x540"))
         .transpose()?;
-    let workloads: Vec<Workload> = args
-        .value("--workloads")
-        .unwrap_or_else(|| "primary,diffuse,shadow".into())
-        .split(',')
-        .map(Workload::parse)
-        .collect::<Result<_>>()?;
+    let workloads: Vec<Workload> = args.workloads("primary,diffuse,shadow")?;
     let passes: usize = args.parsed("--passes", 3)?;
     if passes == 0 {
         bail!("--passes must be positive");
@@ -171,28 +166,23 @@ fn trace_trees(
         "scene", "rays", "small", "Mrays/s", "vs first"
     );
     for &wl in workloads {
-        let g = workload::generate(scene, &cam, wl, 1592590355)?;
+        let g = workload::generate(scene, &cam, wl, common::TRACE_SEED)?;
         let q = g.query;
         let rays: Vec<accel::Ray> = g.rays.rays.iter().map(|r| r.ray()).collect();
-        let mut secs = vec![0.0f64; trees.len()];
         let mut hits: Vec<Vec<Hit>> = vec![Vec::with_capacity(rays.len()); trees.len()];
-        let mut samples = vec![0.0f64; passes];
-        for c in rays.chunks(4096) {
-            for (i, kd) in trees.iter().enumerate() {
-                let mut out = Vec::new();
-                for s in samples.iter_mut() {
-                    let t0 = Instant::now();
-                    out = c
-                        .iter()
-                        .map(|r| kd.trace(tris, r, Isect::MollerTrumbore, q))
-                        .collect();
-                    *s = t0.elapsed().as_secs_f64();
-                    std::hint::black_box(&out);
-                }
-                secs[i] += common::median(&samples);
-                hits[i].extend(out);
-            }
-        }
+        let ids: Vec<usize> = (0..trees.len()).collect();
+        let secs = common::interleaved_chunks(
+            &rays,
+            4096,
+            passes,
+            &ids,
+            |i, c| {
+                c.iter()
+                    .map(|r| trees[i].trace(tris, r, Isect::MollerTrumbore, q))
+                    .collect::<Vec<Hit>>()
+            },
+            |i, out| hits[i].extend(out),
+        );
         for (i, &t) in secs.iter().enumerate() {
             // any-hit rays may stop at another triangle: only whether they hit is fixed
             let any = q == accel::intersect::Query::Any;

@@ -104,25 +104,50 @@ fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray]) -> Result<Row> {
 /// The row of the GPU-built LBVH.
 const GPU_ROW: &str = "bvh-gpubuild";
 
-/// Every row name `bench build --structures` accepts (Embree's row is always built).
-pub fn structure_names() -> Vec<String> {
-    let mut v: Vec<String> = Vec::new();
+/// One row after Embree's: a registered structure, a BVH preset that `bvh` does not
+/// build, or the LBVH built on the GPU.
+#[derive(Clone, Copy)]
+enum Entry {
+    Kind(StructureKind),
+    Preset(BvhPreset),
+    Gpu,
+}
+
+impl Entry {
+    fn name(self) -> String {
+        match self {
+            Entry::Kind(k) => k.name().to_string(),
+            Entry::Preset(p) => format!("bvh:{}", p.name()),
+            Entry::Gpu => GPU_ROW.to_string(),
+        }
+    }
+}
+
+/// The table's rows after Embree's, in order: every structure but brute force, the
+/// other BVH presets right after `bvh`, then the GPU LBVH.
+fn entries() -> Vec<Entry> {
+    let mut v = Vec::new();
     for kind in StructureKind::ALL {
         if kind == StructureKind::Brute {
             continue;
         }
-        v.push(kind.name().to_string());
+        v.push(Entry::Kind(kind));
         if kind == StructureKind::Bvh {
             v.extend(
                 BvhPreset::ALL
                     .into_iter()
                     .filter(|&p| p != DEFAULT_PRESET)
-                    .map(|p| format!("bvh:{}", p.name())),
+                    .map(Entry::Preset),
             );
         }
     }
-    v.push(GPU_ROW.to_string());
+    v.push(Entry::Gpu);
     v
+}
+
+/// Every row name `bench build --structures` accepts (Embree's row is always built).
+pub fn structure_names() -> Vec<String> {
+    entries().into_iter().map(Entry::name).collect()
 }
 
 /// Refuses a name of `only` that is not one of [`structure_names`].
@@ -155,42 +180,28 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
         trace_mrays: trace_rate(&rays, |r| embree.intersect(r).is_hit()),
     });
     drop(embree);
-    let want = |name: &str| only.is_empty() || only.iter().any(|o| o == name);
-    for kind in StructureKind::ALL {
-        if kind == StructureKind::Brute {
+    for e in entries() {
+        let name = e.name();
+        if !(only.is_empty() || only.contains(&name)) {
             continue;
         }
-        if want(kind.name()) {
-            let t0 = Instant::now();
-            let a = build(kind, &tris);
-            let wall = t0.elapsed().as_secs_f64() * 1e3;
-            rows.push(structure_row(
-                kind.name().to_string(),
-                a.as_ref(),
-                wall,
-                &tris,
-                &rays,
-            ));
-        }
-        // The BVH presets that `bvh` does not build, as rows of their own.
-        if kind == StructureKind::Bvh {
-            for p in BvhPreset::ALL.into_iter().filter(|&p| p != DEFAULT_PRESET) {
-                let name = format!("bvh:{}", p.name());
-                if !want(&name) {
-                    continue;
-                }
-                let t0 = Instant::now();
+        let t0 = Instant::now();
+        match e {
+            Entry::Kind(kind) => {
+                let a = build(kind, &tris);
+                let wall = t0.elapsed().as_secs_f64() * 1e3;
+                rows.push(structure_row(name, a.as_ref(), wall, &tris, &rays));
+            }
+            Entry::Preset(p) => {
                 let b = Bvh::build_with(&tris, &BvhParams::preset(p));
                 let wall = t0.elapsed().as_secs_f64() * 1e3;
                 rows.push(structure_row(name, &b, wall, &tris, &rays));
             }
-        }
-    }
-    // The LBVH built on the GPU (`gpu-cast:bvh-gpubuild`'s tree), where an adapter opens.
-    if want(GPU_ROW) {
-        match gpu_lbvh_row(&tris, &rays) {
-            Ok(r) => rows.push(r),
-            Err(e) => eprintln!("{GPU_ROW}: not run: {e:#}"),
+            // `gpu-cast:bvh-gpubuild`'s tree, where an adapter opens
+            Entry::Gpu => match gpu_lbvh_row(&tris, &rays) {
+                Ok(r) => rows.push(r),
+                Err(e) => eprintln!("{GPU_ROW}: not run: {e:#}"),
+            },
         }
     }
     let embree_ms = rows[0].build_ms;

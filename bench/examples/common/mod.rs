@@ -10,6 +10,44 @@ mod size_arg;
 use anyhow::{Context, Result};
 use std::str::FromStr;
 
+/// The seed of the timing examples' workload rays: the same rays in every run and in
+/// every example (`cpu_trace_ab`, `kd_build_time --trace`).
+pub const TRACE_SEED: u64 = 1592590355;
+
+/// Times each method of `methods` (ids) over `rays` in interleaved chunks of `chunk`
+/// rays: every method traces a chunk `passes` times before any method traces the next,
+/// so a load change on a shared machine hits them alike. A method's figure is the sum
+/// over chunks of its median pass, in seconds, returned indexed by method id (0 for ids
+/// not listed); `keep(id, output)` receives the last pass's output of every chunk, in
+/// order.
+pub fn interleaved_chunks<R, T>(
+    rays: &[R],
+    chunk: usize,
+    passes: usize,
+    methods: &[usize],
+    mut trace: impl FnMut(usize, &[R]) -> T,
+    mut keep: impl FnMut(usize, T),
+) -> Vec<f64> {
+    let mut secs = vec![0.0f64; methods.iter().max().map_or(0, |&m| m + 1)];
+    let mut samples = vec![0.0f64; passes];
+    for c in rays.chunks(chunk.max(1)) {
+        for &m in methods {
+            let mut out = None;
+            for s in samples.iter_mut() {
+                let t0 = std::time::Instant::now();
+                let o = trace(m, c);
+                *s = t0.elapsed().as_secs_f64();
+                out = Some(std::hint::black_box(o));
+            }
+            secs[m] += median(&samples);
+            if let Some(o) = out {
+                keep(m, o);
+            }
+        }
+    }
+    secs
+}
+
 /// The middle value of `v` (the upper one of an even count; NaN for none).
 pub fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
@@ -56,6 +94,14 @@ impl Args {
             .unwrap_or_else(|| default.into())
             .split(',')
             .map(|s| s.parse().with_context(|| format!("{name}: {s:?}")))
+            .collect()
+    }
+    /// `--workloads a,b,...` (`render::workload::Workload` names), else `default`.
+    pub fn workloads(&self, default: &str) -> Result<Vec<render::workload::Workload>> {
+        self.value("--workloads")
+            .unwrap_or_else(|| default.into())
+            .split(',')
+            .map(render::workload::Workload::parse)
             .collect()
     }
     /// `--size WxH`, else `default` (the same checks as `bench --size`).

@@ -232,75 +232,64 @@ impl ErrPoint {
 /// scene and method, in row order. Errors against the oracle (`Row::oracle`); with
 /// `oracle` false (results from before the oracle figures) against Embree.
 pub fn error_points(rows: &[&Row], oracle: bool) -> Vec<ErrPoint> {
-    let mut out: Vec<(ErrPoint, usize)> = Vec::new();
-    for r in rows.iter().filter(|r| r.ok() && r.render_median_ms > 0.0) {
-        let (errors, rays) = match (&r.oracle, oracle) {
-            (Some(o), true) => (o.errors, o.rays),
-            (None, true) => continue,
-            (_, false) => (r.errors, (r.width * r.height) as usize),
-        };
-        match out
-            .iter_mut()
-            .find(|(p, _)| p.scene == r.scene && p.method == r.method)
-        {
-            Some((p, n)) => {
-                p.ms += r.render_median_ms;
-                p.errors += errors;
-                p.rays += rays;
-                *n += 1;
-            }
-            None => out.push((
-                ErrPoint {
+    per_scene_and_method(
+        rows.iter()
+            .filter(|r| r.ok() && r.render_median_ms > 0.0)
+            .filter_map(|r| {
+                let (errors, rays) = match (&r.oracle, oracle) {
+                    (Some(o), true) => (o.errors, o.rays),
+                    (None, true) => return None,
+                    (_, false) => (r.errors, (r.width * r.height) as usize),
+                };
+                Some(ErrPoint {
                     method: r.method.clone(),
                     scene: r.scene.clone(),
                     family: r.family.clone(),
                     ms: r.render_median_ms,
                     errors,
                     rays,
-                },
-                1,
-            )),
-        }
-    }
-    out.into_iter()
-        .map(|(mut p, n)| {
-            p.ms /= n as f64;
-            p
-        })
-        .collect()
+                })
+            }),
+    )
 }
 
 /// The points of one secondary workload (`shadow`, `ao`, `diffuse`, `random`): every `ok`
 /// row with figures against the oracle, summed over the views of each scene and method,
 /// in row order (their trace time in `ms`).
 pub fn workload_error_points(rows: &[WorkloadRow], workload: &str) -> Vec<ErrPoint> {
-    let mut out: Vec<(ErrPoint, usize)> = Vec::new();
-    for r in rows
-        .iter()
-        .filter(|r| r.workload == workload && r.ok() && r.median_ms > 0.0)
-    {
-        let Some(o) = &r.oracle else { continue };
-        match out
-            .iter_mut()
-            .find(|(p, _)| p.scene == r.scene && p.method == r.method)
-        {
-            Some((p, n)) => {
-                p.ms += r.median_ms;
-                p.errors += o.errors;
-                p.rays += r.rays;
-                *n += 1;
-            }
-            None => out.push((
-                ErrPoint {
+    per_scene_and_method(
+        rows.iter()
+            .filter(|r| r.workload == workload && r.ok() && r.median_ms > 0.0)
+            .filter_map(|r| {
+                let o = r.oracle.as_ref()?;
+                Some(ErrPoint {
                     method: r.method.clone(),
                     scene: r.scene.clone(),
                     family: String::new(),
                     ms: r.median_ms,
                     errors: o.errors,
                     rays: r.rays,
-                },
-                1,
-            )),
+                })
+            }),
+    )
+}
+
+/// One point per scene and method, in order of first appearance: errors and rays
+/// summed over the views, time their mean.
+fn per_scene_and_method(points: impl Iterator<Item = ErrPoint>) -> Vec<ErrPoint> {
+    let mut out: Vec<(ErrPoint, usize)> = Vec::new();
+    for q in points {
+        match out
+            .iter_mut()
+            .find(|(p, _)| p.scene == q.scene && p.method == q.method)
+        {
+            Some((p, n)) => {
+                p.ms += q.ms;
+                p.errors += q.errors;
+                p.rays += q.rays;
+                *n += 1;
+            }
+            None => out.push((q, 1)),
         }
     }
     out.into_iter()
