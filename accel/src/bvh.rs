@@ -481,35 +481,39 @@ impl Bvh {
         if late_collapse {
             obvhs_params.max_prims_per_leaf = 1;
         }
-        let (obvhs, boxes) = match params.hierarchy {
-            Hierarchy::Ploc => build_obvhs_timed(tris, &obvhs_params, &mut stages),
+        let merge = late_collapse.then(|| crate::bvh_flatten::Collapse {
+            max_prims: b.max_prims_per_leaf.min(255),
+            traversal_cost: b.collapse_traversal_cost,
+        });
+        let (obvhs, boxes, sizes) = match params.hierarchy {
+            Hierarchy::Ploc => {
+                let (obvhs, boxes) = build_obvhs_timed(tris, &obvhs_params, &mut stages);
+                let t1 = Instant::now();
+                let sizes = crate::bvh_flatten::sizes(&obvhs, merge);
+                stages.push((
+                    if merge.is_some() {
+                        "sizes+collapse"
+                    } else {
+                        "sizes"
+                    },
+                    t1.elapsed().as_secs_f64() * 1e3,
+                ));
+                (obvhs, boxes, sizes)
+            }
             Hierarchy::Morton => {
                 let t = Instant::now();
                 let boxes = tris.boxes();
                 let t1 = Instant::now();
                 stages.push(("boxes", (t1 - t).as_secs_f64() * 1e3));
-                let bvh = crate::bvh_morton::build(&boxes);
-                stages.push(("morton", t1.elapsed().as_secs_f64() * 1e3));
-                (ObvhsTree { bvh, groups: None }, boxes)
+                // the sizes pass (and the collapse) on the builder's way back up
+                let (bvh, sizes) = crate::bvh_morton::build_sized(&boxes, merge);
+                stages.push(("morton+sizes", t1.elapsed().as_secs_f64() * 1e3));
+                (ObvhsTree { bvh, groups: None }, boxes, sizes)
             }
         };
         let cap = params.max_depth.clamp(1, STACK_SIZE as u32);
         let split_leaf = params.build.max_prims_per_leaf.clamp(1, 255);
-        let t1 = Instant::now();
-        let merge = late_collapse.then(|| crate::bvh_flatten::Collapse {
-            max_prims: b.max_prims_per_leaf.min(255),
-            traversal_cost: b.collapse_traversal_cost,
-        });
-        let sizes = crate::bvh_flatten::sizes(&obvhs, merge);
         let t2 = Instant::now();
-        stages.push((
-            if merge.is_some() {
-                "sizes+collapse"
-            } else {
-                "sizes"
-            },
-            (t2 - t1).as_secs_f64() * 1e3,
-        ));
         let cap = DepthCap {
             depth: cap,
             split_leaf,
@@ -1130,7 +1134,7 @@ mod tests {
             assert_eq!(names.first(), Some(&"boxes"));
             assert_eq!(names.last(), Some(&"flatten"));
             assert_eq!(names.contains(&"reinsertion"), preset == BvhPreset::Quality);
-            assert_eq!(names.contains(&"morton"), preset == BvhPreset::Fast);
+            assert_eq!(names.contains(&"morton+sizes"), preset == BvhPreset::Fast);
             let sum: f64 = s.stages.iter().map(|x| x.1).sum();
             assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
         }

@@ -26,11 +26,27 @@ const SERIAL_BELOW: u32 = 2048;
 
 /// Per obvhs node: flat nodes in its subtree, triangles below it, height, and whether
 /// it becomes one flat leaf (an obvhs leaf, or a subtree the leaf collapse merged).
+/// Written by [`sizes`], or by the Morton builder as it builds (`crate::bvh_morton`).
+#[derive(Debug, PartialEq, Eq)]
 pub(crate) struct Sizes {
     pub nodes: Vec<u32>,
     pub tris: Vec<u32>,
     pub height: Vec<u32>,
     pub leaf: Vec<bool>,
+}
+
+impl Sizes {
+    /// `n` nodes' entries, all zero (lazily zeroed pages: touched first by the parallel
+    /// tasks that write them; a filled `vec![1; n]` was a serial pass over 80 MB at
+    /// 10^7 triangles).
+    pub(crate) fn zeroed(n: usize) -> Sizes {
+        Sizes {
+            nodes: vec![0; n],
+            tris: vec![0; n],
+            height: vec![0; n],
+            leaf: vec![false; n],
+        }
+    }
 }
 
 /// obvhs's SAH leaf collapse (`obvhs::bvh2::leaf_collapser::collapse`), decided here in
@@ -50,14 +66,7 @@ pub(crate) struct Collapse {
 /// input can be thousands of levels deep).
 pub(crate) fn sizes(t: &ObvhsTree, collapse: Option<Collapse>) -> Sizes {
     let nodes = &t.bvh.nodes;
-    // Zeroed arrays (lazily zeroed pages, touched first by the parallel tasks that write
-    // them): a filled `vec![1; n]` was a serial pass over 80 MB at 10^7 triangles.
-    let mut s = Sizes {
-        nodes: vec![0; nodes.len()],
-        tris: vec![0; nodes.len()],
-        height: vec![0; nodes.len()],
-        leaf: vec![false; nodes.len()],
-    };
+    let mut s = Sizes::zeroed(nodes.len());
     if nodes.is_empty() {
         return s;
     }

@@ -9,7 +9,10 @@
 //! ```
 //! Per scene and build: the wall time of `KdTree::build_parallel` (`RAYON_NUM_THREADS`
 //! sets the threads), nodes, references, depth and a 64-bit hash of the node and
-//! reference arrays' bytes (equal hashes: the same tree, bit for bit). The parallel
+//! reference arrays' bytes (equal hashes: the same tree, bit for bit), and the process's
+//! CPU time over the build (user plus system, in ms, and the system part) and its minor
+//! page faults in thousands (from `/proc/self/stat`, 10 ms ticks: CPU time near threads
+//! times wall time means busy threads, far below it idle ones). The parallel
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
@@ -78,11 +81,14 @@ fn main() -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     println!(
-        "{:<16} {:>13} {:>6} {:>10} {:>9} {:>9} {:>6} {:>8}  tree hash ({} thread(s))",
+        "{:<16} {:>13} {:>6} {:>10} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8}  tree hash ({} thread(s))",
         "scene",
         "chunks above",
         "small",
         "build ms",
+        "cpu ms",
+        "sys ms",
+        "kfaults",
         "nodes",
         "refs",
         "depth",
@@ -104,9 +110,19 @@ fn main() -> Result<()> {
                 small_nodes: small,
                 ..base.clone()
             };
+            let p0 = common::ProcTimes::now();
             let t0 = Instant::now();
             let kd = KdTree::build_parallel(&tris, &params, par);
             let ms = t0.elapsed().as_secs_f64() * 1e3;
+            let used = common::ProcTimes::now().zip(p0).map(|(b, a)| b.since(&a));
+            let (cpu, sys, faults) = match used {
+                Some(u) => (
+                    format!("{:.0}", (u.user_s + u.sys_s) * 1e3),
+                    format!("{:.0}", u.sys_s * 1e3),
+                    format!("{:.1}", u.minor_faults as f64 / 1e3),
+                ),
+                None => ("-".into(), "-".into(), "-".into()),
+            };
             let t = kd.tree();
             let mut h = std::collections::hash_map::DefaultHasher::new();
             bytemuck::cast_slice::<_, u8>(&t.nodes).hash(&mut h);
@@ -116,11 +132,14 @@ fn main() -> Result<()> {
                 n => n.to_string(),
             };
             println!(
-                "{:<16} {:>13} {:>6} {:>10.1} {:>9} {:>9} {:>6} {:>8.3}  {:016x}",
+                "{:<16} {:>13} {:>6} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}",
                 scene.name,
                 above,
                 small,
                 ms,
+                cpu,
+                sys,
+                faults,
                 t.nodes.len(),
                 t.prims.len(),
                 kd.max_depth(),

@@ -55,6 +55,44 @@ pub fn median(v: &[f64]) -> f64 {
     s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
+/// The process's CPU time (user and system, seconds) and minor page faults so far,
+/// from `/proc/self/stat` (Linux; `None` elsewhere). The difference over a build says
+/// how busy its threads were (CPU time over wall time) and how much of it the kernel
+/// took (page faults, memory mapping), which a 16-thread slowdown needs told apart.
+#[derive(Clone, Copy, Debug)]
+pub struct ProcTimes {
+    pub user_s: f64,
+    pub sys_s: f64,
+    pub minor_faults: u64,
+}
+
+impl ProcTimes {
+    pub fn now() -> Option<ProcTimes> {
+        let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+        // fields after the command name, which is in parentheses and may hold spaces:
+        // state is field 3, minflt 10, utime 14, stime 15 (clock ticks)
+        let rest = &stat[stat.rfind(')')? + 2..];
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let num = |i: usize| f.get(i - 3)?.parse::<u64>().ok();
+        // the kernel's USER_HZ, 100 on every Linux target Rust supports
+        let tick = 0.01;
+        Some(ProcTimes {
+            user_s: num(14)? as f64 * tick,
+            sys_s: num(15)? as f64 * tick,
+            minor_faults: num(10)?,
+        })
+    }
+
+    /// What `self` adds to `earlier`.
+    pub fn since(&self, earlier: &ProcTimes) -> ProcTimes {
+        ProcTimes {
+            user_s: self.user_s - earlier.user_s,
+            sys_s: self.sys_s - earlier.sys_s,
+            minor_faults: self.minor_faults.saturating_sub(earlier.minor_faults),
+        }
+    }
+}
+
 /// The command line of an example.
 pub struct Args(Vec<String>);
 
