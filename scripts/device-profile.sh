@@ -9,7 +9,8 @@
 # tail count).
 #   here:   bash scripts/device-profile.sh pack      (everything it needs, in .prof/)
 #   there:  bash scripts/device-profile.sh run OUTDIR   (carry .prof and .gl)
-# STEPS (default "kd perf build ab") picks the steps.
+# STEPS (default "kd perf build ab"; "kdpar" alternates the kd-tree's chunked top levels,
+# KDPAR_CHUNKS, at all threads) picks the steps.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 case "${1:-}" in
@@ -31,7 +32,7 @@ pack)
   ldd "$(command -v perf)" | awk '$3 ~ /^\// {print $3}' | grep -v -E '/(libc|libm|libpthread|libdl)\.so' |
     xargs -I{} cp {} .prof/p/lib/
   cp -r .embree .prof/p/embree
-  cp ../shared/assets/dragon.obj ../shared/assets/elephant.obj .prof/p/assets/
+  cp ../shared/assets/dragon_100k.obj ../shared/assets/elephant.obj .prof/p/assets/
   tar -cJf .prof/p.tar.xz -C .prof p && rm -r .prof/p
   ls -la .prof
   exit 0
@@ -60,6 +61,15 @@ if step kd; then
   for t in 8 "$all"; do
     RAYON_NUM_THREADS=$t timeout -k 5 60 $b/kd_build_time --scenes sphere:10000000 --reps 2 > "$out/kd_threads_${t}_1e7.txt" 2>&1
     echo "kd 1e7 threads $t rc $?" >> "$log"
+  done
+fi
+# the kd-tree's top levels in parallel chunks from several node sizes, alternating (the
+# same tree: the hashes must agree)
+if step kdpar; then
+  for n in 1000000:3 10000000:2; do
+    timeout -k 5 120 $b/kd_build_time --scenes "sphere:${n%:*}" --reps "${n#*:}" \
+      --chunks-above "${KDPAR_CHUNKS:-max,131072,524288,2097152}" > "$out/kd_par_${n%:*}.txt" 2>&1
+    echo "kd_par ${n%:*} rc $?" >> "$log"
   done
 fi
 if step perf && [ -x $b/perf ]; then

@@ -4,9 +4,10 @@
 //! path (NOTES.md v27-v29).
 //!
 //! [`group_bounds`] cuts a sorted list at position-group boundaries, so a sweep can start
-//! in the middle of the list with the counts of what came before; [`filter_merge`] is
-//! the stable partition of a list merged with a few new sorted keys.
+//! in the middle of the list with the counts of what came before; [`split_merge`] is
+//! the stable two-way partition of a list, each side merged with a few new sorted keys.
 
+use super::work::Side;
 use rayon::prelude::*;
 
 /// How the split work of a node runs.
@@ -41,52 +42,104 @@ pub(super) fn group_bounds(list: &[u64], len: usize) -> Vec<usize> {
     b
 }
 
-/// The keys of the sorted `list` that `keep` accepts, merged with the sorted `new`
-/// (no key in both), in chunks of about `len` events run in parallel: the same list as
-/// a stable filter followed by a merge.
-pub(super) fn filter_merge(
-    list: &[u64],
-    keep: impl Fn(u64) -> bool + Sync,
-    new: &[u64],
+/// The stable two-way split of the sorted `list` by `side` (events whose side is
+/// [`Side::Left`] stay in `list`, [`Side::Right`] ones go to the returned list, the others
+/// to neither), each side then merged with its sorted new keys (`new_l`, `new_r`; no key
+/// also in `list`): the serial distribution's result, in chunks of about `len` events run
+/// in parallel.
+///
+/// Two passes, so each event's side is looked up once (the lookups are the cost: at
+/// 10^7 triangles the side array is far bigger than a core's cache): each chunk splits
+/// its events, the left ones compacted in place and the right ones into a scratch list;
+/// then each chunk's two runs are merged with the new keys that fall in its key range
+/// and written to their places in the two outputs.
+pub(super) fn split_merge(
+    list: &mut Vec<u64>,
+    side: impl Fn(u64) -> Side + Sync,
+    new_l: &[u64],
+    new_r: &[u64],
     len: usize,
 ) -> Vec<u64> {
     let len = len.max(1);
-    let chunks = list.len().div_ceil(len).max(1);
-    // chunk c holds list[c*len..] and the new keys below the next chunk's first key
-    let new_at = |c: usize| -> usize {
-        if c == 0 {
-            0
-        } else if c >= chunks {
-            new.len()
-        } else {
-            new.partition_point(|&x| x < list[c * len])
-        }
-    };
-    let part = |c: usize| &list[(c * len).min(list.len())..((c + 1) * len).min(list.len())];
-    let counts: Vec<usize> = (0..chunks)
-        .into_par_iter()
-        .map(|c| part(c).iter().filter(|&&e| keep(e)).count() + new_at(c + 1) - new_at(c))
+    let n = list.len();
+    let chunks = n.div_ceil(len).max(1);
+    // chunk c's key range starts at its first key (chunk 0's at the bottom)
+    let firsts: Vec<u64> = (0..chunks)
+        .map(|c| list.get(c * len).copied().unwrap_or(0))
         .collect();
-    let mut out = vec![0u64; counts.iter().sum()];
-    let mut slices = Vec::with_capacity(chunks);
-    let mut rest = out.as_mut_slice();
-    for &n in &counts {
-        let (s, r) = rest.split_at_mut(n);
-        slices.push(s);
-        rest = r;
+    let share = |new: &[u64], c: usize| -> std::ops::Range<usize> {
+        let at = |c: usize| match c {
+            0 => 0,
+            c if c >= chunks => new.len(),
+            c => new.partition_point(|&x| x < firsts[c]),
+        };
+        at(c)..at(c + 1)
+    };
+    let mut rights = bytemuck::zeroed_vec::<u64>(n);
+    let counts: Vec<(usize, usize)> = list
+        .par_chunks_mut(len)
+        .zip(rights.par_chunks_mut(len))
+        .map(|(v, r)| {
+            // without branches, as the serial distribution (`split::split_node`)
+            let (mut wl, mut wr) = (0, 0);
+            for i in 0..v.len() {
+                let e = v[i];
+                let sd = side(e);
+                v[wl] = e;
+                wl += (sd == Side::Left) as usize;
+                r[wr] = e;
+                wr += (sd == Side::Right) as usize;
+            }
+            (wl, wr)
+        })
+        .collect();
+    let sizes = |new: &[u64], pick: fn(&(usize, usize)) -> usize| -> Vec<usize> {
+        (0..chunks)
+            .map(|c| counts.get(c).map_or(0, pick) + share(new, c).len())
+            .collect()
+    };
+    let (size_l, size_r) = (sizes(new_l, |c| c.0), sizes(new_r, |c| c.1));
+    let mut out_l = bytemuck::zeroed_vec::<u64>(size_l.iter().sum());
+    let mut out_r = bytemuck::zeroed_vec::<u64>(size_r.iter().sum());
+    let (dst_l, dst_r) = (cut(&mut out_l, &size_l), cut(&mut out_r, &size_r));
+    let (kept, rights) = (&*list, &rights);
+    dst_l
+        .into_par_iter()
+        .zip(dst_r)
+        .enumerate()
+        .for_each(|(c, (dl, dr))| {
+            let (wl, wr) = counts.get(c).copied().unwrap_or((0, 0));
+            let at = (c * len).min(n);
+            merge_to(&kept[at..at + wl], &new_l[share(new_l, c)], dl);
+            merge_to(&rights[at..at + wr], &new_r[share(new_r, c)], dr);
+        });
+    *list = out_l;
+    out_r
+}
+
+/// `out` cut into consecutive slices of the given sizes.
+fn cut<'a>(mut out: &'a mut [u64], sizes: &[usize]) -> Vec<&'a mut [u64]> {
+    let mut parts = Vec::with_capacity(sizes.len());
+    for &k in sizes {
+        let (part, rest) = out.split_at_mut(k);
+        parts.push(part);
+        out = rest;
     }
-    slices.into_par_iter().enumerate().for_each(|(c, dst)| {
-        let mut a = part(c).iter().copied().filter(|&e| keep(e)).peekable();
-        let mut b = new[new_at(c)..new_at(c + 1)].iter().copied().peekable();
-        for slot in dst.iter_mut() {
-            *slot = match (a.peek(), b.peek()) {
-                (Some(&x), Some(&y)) if y < x => b.next().unwrap(),
-                (Some(_), _) => a.next().unwrap(),
-                _ => b.next().unwrap(),
-            };
+    parts
+}
+
+/// The sorted `a` and `b` (no key in both) merged into `out` (of their total length).
+fn merge_to(a: &[u64], b: &[u64], out: &mut [u64]) {
+    let (mut i, mut j) = (0, 0);
+    for slot in out.iter_mut() {
+        if j == b.len() || (i < a.len() && a[i] < b[j]) {
+            *slot = a[i];
+            i += 1;
+        } else {
+            *slot = b[j];
+            j += 1;
         }
-    });
-    out
+    }
 }
 
 #[cfg(test)]
@@ -111,30 +164,38 @@ mod tests {
     }
 
     #[test]
-    fn filter_merge_is_filter_then_merge() {
+    fn split_merge_is_partition_then_merge() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for n in [0usize, 1, 7, 100, 3000] {
             let mut keys: Vec<u64> = (0..2 * n as u64 + 50).map(|_| rng.gen()).collect();
             keys.sort_unstable();
             keys.dedup();
-            let (mut list, mut new) = (Vec::new(), Vec::new());
+            let (mut list, mut new_l, mut new_r) = (Vec::new(), Vec::new(), Vec::new());
             for k in keys {
-                if rng.gen_bool(0.8) {
-                    list.push(k)
-                } else {
-                    new.push(k)
+                match rng.gen_range(0..10) {
+                    0 => new_l.push(k),
+                    1 => new_r.push(k),
+                    _ => list.push(k),
                 }
             }
-            let keep = |e: u64| e % 3 != 0;
-            let mut want: Vec<u64> = list.iter().copied().filter(|&e| keep(e)).collect();
-            want.extend_from_slice(&new);
-            want.sort_unstable();
+            // both sides, one side only, and neither, by key
+            let side = |e: u64| match e % 5 {
+                0 | 1 => Side::Left,
+                2 | 3 => Side::Right,
+                _ => Side::Both,
+            };
+            let want = |s: Side, new: &[u64]| {
+                let mut w: Vec<u64> = list.iter().copied().filter(|&e| side(e) == s).collect();
+                w.extend_from_slice(new);
+                w.sort_unstable();
+                w
+            };
+            let (want_l, want_r) = (want(Side::Left, &new_l), want(Side::Right, &new_r));
             for len in [1, 3, 64, 10_000] {
-                assert_eq!(
-                    filter_merge(&list, keep, &new, len),
-                    want,
-                    "n {n}, len {len}"
-                );
+                let mut got_l = list.clone();
+                let got_r = split_merge(&mut got_l, side, &new_l, &new_r, len);
+                assert_eq!(got_l, want_l, "n {n}, len {len}");
+                assert_eq!(got_r, want_r, "n {n}, len {len}");
             }
         }
     }

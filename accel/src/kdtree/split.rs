@@ -2,7 +2,7 @@
 //! distribution of the node's events to the children, with the straddling triangles
 //! clipped to each child cell ([`super::clip`]).
 
-use super::chunked::{filter_merge, Parallelism};
+use super::chunked::{split_merge, Parallelism};
 use super::clip::clipped_bounds_pair;
 use super::events::{ev_kind, ev_pos, ev_tri, merge_into, push_events, Events, END, START};
 use super::small::SmallRoot;
@@ -170,9 +170,9 @@ pub(super) fn split_node(
     )
 }
 
-/// The distribution of [`split_node`] in parallel chunks: each axis' two lists written
-/// anew, the node's events of each side merged with that side's sorted new events
-/// ([`filter_merge`]). Returns the right child's lists; `lev` becomes the left one's.
+/// The distribution of [`split_node`] in parallel chunks, the three axes at once: each
+/// axis' events split by side, each side merged with its sorted new events
+/// ([`split_merge`]). Returns the right child's lists; `lev` becomes the left one's.
 fn distribute_chunked(
     lev: &mut Events,
     new_l: &mut Events,
@@ -181,24 +181,15 @@ fn distribute_chunked(
     len: usize,
 ) -> Events {
     use rayon::prelude::*;
-    let lists: Vec<(Vec<u64>, Vec<u64>)> = lev
-        .par_iter()
+    let mut rev: Events = Default::default();
+    lev.par_iter_mut()
+        .zip(rev.par_iter_mut())
         .zip(new_l.par_iter_mut().zip(new_r.par_iter_mut()))
-        .map(|(v, (new_l, new_r))| {
+        .for_each(|((v, r), (new_l, new_r))| {
             new_l.sort_unstable();
             new_r.sort_unstable();
-            let on = |want: Side| move |e: u64| side[ev_tri(e)] == want;
-            rayon::join(
-                || filter_merge(v, on(Side::Left), new_l, len),
-                || filter_merge(v, on(Side::Right), new_r, len),
-            )
-        })
-        .collect();
-    let mut rev: Events = Default::default();
-    for (a, (l, r)) in lists.into_iter().enumerate() {
-        lev[a] = l;
-        rev[a] = r;
-    }
+            *r = split_merge(v, |e| side[ev_tri(e)], new_l, new_r, len);
+        });
     rev
 }
 
