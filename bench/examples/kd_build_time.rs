@@ -12,7 +12,8 @@
 //! reference arrays' bytes (equal hashes: the same tree, bit for bit), and the process's
 //! CPU time over the build (user plus system, in ms, and the system part) and its minor
 //! page faults in thousands (from `/proc/self/stat`, 10 ms ticks: CPU time near threads
-//! times wall time means busy threads, far below it idle ones). The parallel
+//! times wall time means busy threads, far below it idle ones), and the build's stages
+//! (`BuildStats::stages`: root events, splits, assembly). The parallel
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
@@ -81,7 +82,7 @@ fn main() -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     println!(
-        "{:<16} {:>13} {:>6} {:>10} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8}  tree hash ({} thread(s))",
+        "{:<16} {:>13} {:>6} {:>10} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8}  tree hash         stages ms ({} thread(s))",
         "scene",
         "chunks above",
         "small",
@@ -132,7 +133,7 @@ fn main() -> Result<()> {
                 n => n.to_string(),
             };
             println!(
-                "{:<16} {:>13} {:>6} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}",
+                "{:<16} {:>13} {:>6} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}  {}",
                 scene.name,
                 above,
                 small,
@@ -144,7 +145,13 @@ fn main() -> Result<()> {
                 t.prims.len(),
                 kd.max_depth(),
                 kd.stats().sah_cost,
-                h.finish()
+                h.finish(),
+                kd.stats()
+                    .stages
+                    .iter()
+                    .map(|(name, ms)| format!("{name} {ms:.1}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
             last[i] = Some(kd);
         }

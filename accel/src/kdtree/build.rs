@@ -16,11 +16,25 @@ use glam::Vec3;
 
 /// The tree for `tris`, run in parallel where `par` says (the same tree whatever it
 /// says).
+#[cfg(test)]
 pub(super) fn build_tree(
     tris: &Triangles,
     prm: &KdTreeParams,
     par: &KdParallel,
 ) -> (FlatTree, u32) {
+    build_timed(tris, prm, par, &mut Vec::new())
+}
+
+/// [`build_tree`], with the time of each stage pushed to `stages` (ms): the root's
+/// sorted events (with the triangle boxes), the splits, and the assembly of the pieces.
+pub(super) fn build_timed(
+    tris: &Triangles,
+    prm: &KdTreeParams,
+    par: &KdParallel,
+    stages: &mut Vec<(&'static str, f64)>,
+) -> (FlatTree, u32) {
+    let t0 = std::time::Instant::now();
+    let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
     let n = tris.len();
     assert!(
         n <= MAX_TRIANGLES,
@@ -62,6 +76,7 @@ pub(super) fn build_tree(
         .enumerate()
         .for_each(|(k, list)| *list = root_events(&boxes, k));
     drop(boxes);
+    stages.push(("root events", ms(t0)));
 
     let depth_limit = prm.depth_limit(n);
     let root = Work {
@@ -78,9 +93,13 @@ pub(super) fn build_tree(
         depth_limit,
         par: *par,
     };
+    let t1 = std::time::Instant::now();
     let piece = b.subtree_parallel(root);
+    stages.push(("splits", ms(t1)));
     let max_depth = piece.depth() as u32;
+    let t2 = std::time::Instant::now();
     let (nodes, prims) = piece.assemble();
+    stages.push(("assemble", ms(t2)));
     (FlatTree { nodes, prims }, max_depth)
 }
 

@@ -260,9 +260,11 @@ impl KdTree {
     /// tree: for timing them).
     pub fn build_parallel(tris: &Triangles, params: &KdTreeParams, par: &KdParallel) -> KdTree {
         let t0 = Instant::now();
-        let (tree, max_depth) = build::build_tree(tris, params, par);
+        let mut stages = Vec::new();
+        let (tree, max_depth) = build::build_timed(tris, params, par, &mut stages);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let stats = BuildStats::from_tree(&tree, build_ms);
+        let mut stats = BuildStats::from_tree(&tree, build_ms);
+        stats.stages = stages;
         KdTree {
             tree,
             stats,

@@ -641,3 +641,15 @@ fn soak() {
         }
     }
 }
+
+/// The build's stages are reported in order and add up to no more than the build.
+#[test]
+fn stages_are_timed() {
+    let tris = uv_sphere(Vec3::ZERO, 1.0, 60, 80, Quads::Abd);
+    let kd = KdTree::build(&tris);
+    let s = kd.stats();
+    let names: Vec<_> = s.stages.iter().map(|x| x.0).collect();
+    assert_eq!(names, ["root events", "splits", "assemble"]);
+    let sum: f64 = s.stages.iter().map(|x| x.1).sum();
+    assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
+}
