@@ -26,6 +26,8 @@ pack)
   # OLD_BENCH=FILE: an earlier `bench` too, whose fast-preset build the build step
   # alternates with this one's (an A/B of a builder change in one run)
   [ -n "${OLD_BENCH:-}" ] && strip -o .prof/p/bench_old "$OLD_BENCH"
+  # OLD_KD=FILE: an earlier kd_build_time, which the kdpar step alternates with this one
+  [ -n "${OLD_KD:-}" ] && strip -o .prof/p/kd_build_time_old "$OLD_KD"
   strip -o .prof/p/cpu_trace_ab target/release/examples/cpu_trace_ab
   strip --strip-debug -o .prof/p/kd_build_time target/release/examples/kd_build_time
   cp "$(command -v perf)" .prof/p/
@@ -66,10 +68,15 @@ fi
 # the kd-tree's top levels in parallel chunks from several node sizes, alternating (the
 # same tree: the hashes must agree)
 if step kdpar; then
-  for n in 1000000:3 10000000:2; do
-    timeout -k 5 120 $b/kd_build_time --scenes "sphere:${n%:*}" --reps "${n#*:}" \
-      --chunks-above "${KDPAR_CHUNKS:-max,131072,524288,2097152}" > "$out/kd_par_${n%:*}.txt" 2>&1
-    echo "kd_par ${n%:*} rc $?" >> "$log"
+  for r in 1 2; do
+    for n in 1000000:2 10000000:1; do
+      for v in kd_build_time kd_build_time_old; do
+        [ -x $b/$v ] || continue
+        timeout -k 5 100 $b/$v --scenes "sphere:${n%:*}" --reps "${n#*:}" \
+          --chunks-above "${KDPAR_CHUNKS:-max,131072,524288,2097152}" >> "$out/${v}_par_${n%:*}.txt" 2>&1
+        echo "$v par ${n%:*} run $r rc $?" >> "$log"
+      done
+    done
   done
 fi
 if step perf && [ -x $b/perf ]; then

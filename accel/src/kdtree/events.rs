@@ -110,8 +110,10 @@ pub(super) fn merge_into(v: &mut Vec<u64>, b: &[u64]) {
 /// The root's sorted events on axis `k` (triangle `i`'s box is `boxes[i]`): written in
 /// parallel, each chunk of boxes into its own part of the list (counted first: a
 /// collect of unknown length gathers pieces and copies them, twice the time), then
-/// sorted. Keys are distinct (each names its triangle and kind), so the sorted list
-/// does not depend on the order they were written in.
+/// sorted by their upper bits (position and kind) with a stable radix sort: the list is
+/// written in triangle order, and a triangle has at most one event of a kind per axis,
+/// so events equal there are already in triangle order, and the result is the list
+/// sorted by the whole key.
 pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
     const CHUNK: usize = 1 << 15;
     let chunks = boxes.par_chunks(CHUNK);
@@ -139,6 +141,72 @@ pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
                 *slot = e;
             }
         });
-    list.par_sort_unstable();
+    radix_sort_from_bit(&mut list, TRI_BITS);
     list
 }
+
+/// Sorts `list` by its bits from `lo` up, stably (keys equal there keep their order):
+/// parallel LSD radix passes of at most 12 bits (three for an event's 34 bits of
+/// position and kind), each a histogram per chunk, then every chunk scattering its keys
+/// to their places; a digit that every key shares is skipped. Small lists are sorted by
+/// the standard library's stable sort.
+pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
+    let n = list.len();
+    if n < 1 << 16 {
+        list.sort_by_key(|&e| e >> lo);
+        return;
+    }
+    let chunk = (n / (4 * rayon::current_num_threads())).max(1 << 14);
+    let chunks = n.div_ceil(chunk);
+    let mut buf = bytemuck::zeroed_vec::<u64>(n);
+    let passes = (64 - lo).div_ceil(12);
+    let mut shift = lo;
+    for p in 0..passes {
+        let bits = (64 - shift).div_ceil(passes - p);
+        let (buckets, mask) = (1usize << bits, (1u64 << bits) - 1);
+        let digit = |e: u64| ((e >> shift) & mask) as usize;
+        let hist: Vec<Vec<usize>> = list
+            .par_chunks(chunk)
+            .map(|c| {
+                let mut h = vec![0usize; buckets];
+                for &e in c {
+                    h[digit(e)] += 1;
+                }
+                h
+            })
+            .collect();
+        let total = |b: usize| hist.iter().map(|h| h[b]).sum::<usize>();
+        if (0..buckets).any(|b| total(b) == n) {
+            shift += bits;
+            continue;
+        }
+        // chunk c's first slot for digit b: every key of a lower digit, then the keys of
+        // digit b in earlier chunks
+        let mut at = vec![vec![0usize; buckets]; chunks];
+        let mut sum = 0;
+        for b in 0..buckets {
+            for c in 0..chunks {
+                at[c][b] = sum;
+                sum += hist[c][b];
+            }
+        }
+        let out = Slots(buf.as_mut_ptr());
+        list.par_chunks(chunk).zip(at).for_each(|(c, mut at)| {
+            let out = &out;
+            for &e in c {
+                let d = digit(e);
+                // SAFETY: the slots `at` hands out are disjoint across chunks and digits
+                // (prefix sums of the counts) and lie below `n`, the length of `buf`.
+                unsafe { out.0.add(at[d]).write(e) };
+                at[d] += 1;
+            }
+        });
+        std::mem::swap(list, &mut buf);
+        shift += bits;
+    }
+}
+
+/// The output of a radix pass, written by parallel chunks at disjoint indices.
+struct Slots(*mut u64);
+// SAFETY: see `radix_sort_from_bit`: every index is written by one task only.
+unsafe impl Sync for Slots {}

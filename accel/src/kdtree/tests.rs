@@ -653,3 +653,48 @@ fn stages_are_timed() {
     let sum: f64 = s.stages.iter().map(|x| x.1).sum();
     assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
 }
+
+/// The radix sort is stable on the bits it sorts by, with every digit width it takes
+/// (keys that share digits, whole passes skipped), and the root's event lists are the
+/// events sorted by their whole key.
+#[test]
+fn radix_sort_is_stable_and_root_events_sorted() {
+    use super::events::{axis_events, radix_sort_from_bit, root_events, TRI_BITS};
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    for (n, lo, spread) in [
+        (100_000usize, TRI_BITS, u64::MAX),
+        (70_000, 20, 0xffff_0000_0000_0000),
+        (1_000, TRI_BITS, 0xff << 40),
+    ] {
+        let list: Vec<u64> = (0..n)
+            .map(|_| rng.gen::<u64>() & (spread | 0xffff_ffff))
+            .collect();
+        let mut want = list.clone();
+        want.sort_by_key(|&e| e >> lo);
+        let mut got = list;
+        radix_sort_from_bit(&mut got, lo);
+        assert!(got == want, "n {n}, lo {lo}");
+    }
+    let sphere = uv_sphere(Vec3::ZERO, 1.0, 150, 200, Quads::Abd);
+    let mut copies = soup(&mut rng, 40_000, 2.0, 0.05);
+    for _ in 0..2_000 {
+        copies.v.extend_from_slice(&[
+            [0.1, 0.2, 0.3, 0.0],
+            [0.5, 0.25, 0.3, 0.0],
+            [0.2, 0.6, 0.35, 0.0],
+        ]);
+    }
+    for tris in [sphere, copies] {
+        let boxes = tris.boxes();
+        for k in 0..3 {
+            let mut want: Vec<u64> = boxes
+                .iter()
+                .enumerate()
+                .flat_map(|(i, b)| axis_events(b, k, i as u32))
+                .collect();
+            assert!(want.len() > 1 << 16);
+            want.sort_unstable();
+            assert!(root_events(&boxes, k) == want, "axis {k}");
+        }
+    }
+}
