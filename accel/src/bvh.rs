@@ -470,8 +470,9 @@ impl Bvh {
         let t0 = Instant::now();
         let mut stages = Vec::new();
         // With no reinsertion after the leaf collapse (the fast preset), the collapse is
-        // decided in the flattening's sizes pass (`bvh_flatten::Collapse`), which gives
-        // obvhs's collapsed tree without obvhs's serial compaction of its arrays.
+        // decided in the flattening's sizes pass (`bvh_flatten::Collapse`; for the Morton
+        // hierarchy, by the builder as it builds), which gives obvhs's collapsed tree
+        // without obvhs's serial compaction of its arrays.
         let b = &params.build;
         let late_collapse = b.max_prims_per_leaf > 1
             && (params.hierarchy == Hierarchy::Morton
