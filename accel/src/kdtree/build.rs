@@ -8,7 +8,7 @@ use super::node_record::{leaf_node, split_node_record};
 use super::sah::{find_split, split_bar};
 use super::small::{self, MAX_SMALL};
 use super::split::{split_node, Scratch};
-use super::work::{Side, Split, Work};
+use super::work::{Split, Work};
 use super::{KdParallel, KdTreeParams, MAX_TRIANGLES};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
@@ -145,8 +145,11 @@ impl Builder<'_> {
         }
         let mut sc = SCRATCH.take();
         if sc.side.len() < self.tris.len() {
-            sc.side.resize(self.tris.len(), Side::Both);
-            sc.slot.resize(self.tris.len(), 0);
+            // zeroed pages, mapped in where a split first writes them: a filled array
+            // was a serial pass over the triangle count for every fresh scratch (a
+            // nested task's too)
+            sc.side = bytemuck::zeroed_vec(self.tris.len());
+            sc.slot = vec![0; self.tris.len()];
         }
         let r = f(&mut sc);
         sc.pool.clear();

@@ -39,6 +39,10 @@ pub(super) enum Side {
     Right,
 }
 
+// SAFETY: `Side` is `repr(u8)` and its first variant, `Both`, is 0, so all-zero bytes
+// are a valid `Side` (the scratch's side array starts as zeroed pages).
+unsafe impl bytemuck::Zeroable for Side {}
+
 /// The children's duplication budgets after a node of `n` references and budget
 /// `budget` split into `nl` and `nr`: what is left of the budget after this split's
 /// duplicates, shared by reference count (floors: they never add up to more).
