@@ -15,6 +15,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 case "${1:-}" in
 pack)
+  set -e # a failed build must not pack an earlier binary
   # The working tree that travels is limited (64 MiB with the tracked files), so this
   # call's own small pack: the three programs (the kd-tree example with its symbols for
   # perf, without its debug information), perf and the libraries it links that the

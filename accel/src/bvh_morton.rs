@@ -52,9 +52,9 @@ pub(crate) fn build_sized(boxes: &[Aabb], collapse: Option<Collapse>) -> (Bvh2, 
     if n == 0 {
         return (bvh, Sizes::zeroed(0));
     }
-    let mut sizes = Sizes::zeroed(2 * n - 1);
     // node indices up to 2n - 1 must fit in u32
     assert!(n <= 1 << 31, "{n} triangles: node indices must fit in u32");
+    let mut sizes = Sizes::zeroed(2 * n - 1);
     // f32::min/max skip NaN; a zero's sign does not change a code (lbvh.rs)
     let c2 = |b: &Aabb| (b.min + b.max).to_array();
     let lo = [f32::INFINITY; 3];
@@ -110,7 +110,7 @@ struct Emit<'a> {
 /// One node's entries of [`Sizes`], and the obvhs primitives under it where it is (or
 /// became) a leaf, else 0 (what the collapse of its parent asks).
 #[derive(Clone, Copy)]
-struct Sized {
+struct NodeSizes {
     nodes: u32,
     tris: u32,
     height: u32,
@@ -118,8 +118,8 @@ struct Sized {
     prims: u32,
 }
 
-impl Sized {
-    const LEAF: Sized = Sized {
+impl NodeSizes {
+    const LEAF: NodeSizes = NodeSizes {
         nodes: 1,
         tris: 1,
         height: 0,
@@ -165,7 +165,7 @@ impl<'s> SizeRows<'s> {
             },
         )
     }
-    fn put(&mut self, i: usize, s: &Sized) {
+    fn put(&mut self, i: usize, s: &NodeSizes) {
         self.nodes[i] = s.nodes;
         self.tris[i] = s.tris;
         self.height[i] = s.height;
@@ -201,10 +201,14 @@ impl Emit<'_> {
         rest: &mut [Bvh2Node],
         base: u32,
         srest: SizeRows,
-    ) -> (Bvh2Node, Aabb, Sized) {
+    ) -> (Bvh2Node, Aabb, NodeSizes) {
         if a == b {
             let bx = self.boxes[self.ids[a] as usize];
-            return (Bvh2Node::new(obvhs_box(&bx), 1, a as u32), bx, Sized::LEAF);
+            return (
+                Bvh2Node::new(obvhs_box(&bx), 1, a as u32),
+                bx,
+                NodeSizes::LEAF,
+            );
         }
         let s = self.split(a, b);
         let (pair, r) = rest.split_at_mut(2);
@@ -232,9 +236,9 @@ impl Emit<'_> {
     fn sized(
         &self,
         n: &Bvh2Node,
-        (na, za): (&Bvh2Node, &Sized),
-        (nb, zb): (&Bvh2Node, &Sized),
-    ) -> Sized {
+        (na, za): (&Bvh2Node, &NodeSizes),
+        (nb, zb): (&Bvh2Node, &NodeSizes),
+    ) -> NodeSizes {
         let tris = za.tris + zb.tris;
         if let Some(c) = self.collapse {
             let (pa, pb) = (za.prims, zb.prims);
@@ -243,7 +247,7 @@ impl Emit<'_> {
                 let merged = n.aabb().half_area() * (total as f32 - c.traversal_cost);
                 let apart = na.aabb().half_area() * pa as f32 + nb.aabb().half_area() * pb as f32;
                 if merged <= apart {
-                    return Sized {
+                    return NodeSizes {
                         nodes: 1,
                         tris,
                         height: 0,
@@ -253,7 +257,7 @@ impl Emit<'_> {
                 }
             }
         }
-        Sized {
+        NodeSizes {
             nodes: 1 + za.nodes + zb.nodes,
             tris,
             height: 1 + za.height.max(zb.height),

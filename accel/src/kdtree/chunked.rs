@@ -196,7 +196,22 @@ mod tests {
                 let got_r = split_merge(&mut got_l, side, &new_l, &new_r, len);
                 assert_eq!(got_l, want_l, "n {n}, len {len}");
                 assert_eq!(got_r, want_r, "n {n}, len {len}");
+                // every event on one side, or on neither
+                for all in [Side::Left, Side::Right, Side::Both] {
+                    let mut got_l = list.clone();
+                    let got_r = split_merge(&mut got_l, |_| all, &[], &[], len);
+                    let (wl, wr) = match all {
+                        Side::Left => (list.clone(), vec![]),
+                        Side::Right => (vec![], list.clone()),
+                        Side::Both => (vec![], vec![]),
+                    };
+                    assert_eq!((got_l, got_r), (wl, wr), "n {n}, len {len}, {all:?}");
+                }
             }
         }
+        // an empty list: only the new keys
+        let mut empty = Vec::new();
+        let got_r = split_merge(&mut empty, |_| Side::Left, &[1, 5], &[2], 4);
+        assert_eq!((empty, got_r), (vec![1, 5], vec![2]));
     }
 }

@@ -151,6 +151,7 @@ pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
 /// to their places; a digit that every key shares is skipped. Small lists are sorted by
 /// the standard library's stable sort.
 pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
+    debug_assert!(lo < 64);
     let n = list.len();
     if n < 1 << 16 {
         list.sort_by_key(|&e| e >> lo);

@@ -661,13 +661,16 @@ fn stages_are_timed() {
 fn radix_sort_is_stable_and_root_events_sorted() {
     use super::events::{axis_events, radix_sort_from_bit, root_events, TRI_BITS};
     let mut rng = ChaCha8Rng::seed_from_u64(41);
+    // (a middle digit shared by every key; only the lowest sorted digit varying, so the
+    // upper passes are skipped and most keys tie; the small-list path)
     for (n, lo, spread) in [
         (100_000usize, TRI_BITS, u64::MAX),
         (70_000, 20, 0xffff_0000_0000_0000),
+        (70_000, TRI_BITS, 0),
         (1_000, TRI_BITS, 0xff << 40),
     ] {
         let list: Vec<u64> = (0..n)
-            .map(|_| rng.gen::<u64>() & (spread | 0xffff_ffff))
+            .map(|_| rng.gen::<u64>() & (spread | 0x3_ffff_ffff))
             .collect();
         let mut want = list.clone();
         want.sort_by_key(|&e| e >> lo);

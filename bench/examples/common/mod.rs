@@ -57,8 +57,9 @@ pub fn median(v: &[f64]) -> f64 {
 
 /// The process's CPU time (user and system, seconds) and minor page faults so far,
 /// from `/proc/self/stat` (Linux; `None` elsewhere). The difference over a build says
-/// how busy its threads were (CPU time over wall time) and how much of it the kernel
-/// took (page faults, memory mapping), which a 16-thread slowdown needs told apart.
+/// how busy its threads were (CPU time over wall time; an upper bound, since rayon's idle
+/// workers spin a little before they sleep) and how much of it the kernel took (page
+/// faults, memory mapping), which a 16-thread slowdown needs told apart.
 #[derive(Clone, Copy, Debug)]
 pub struct ProcTimes {
     pub user_s: f64,
