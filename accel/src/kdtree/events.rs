@@ -149,7 +149,8 @@ pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
 /// parallel LSD radix passes of at most 12 bits (three for an event's 34 bits of
 /// position and kind), each a histogram per chunk, then every chunk scattering its keys
 /// to their places; a digit that every key shares is skipped. Small lists are sorted by
-/// the standard library's stable sort.
+/// the standard library's stable sort. It needs a second buffer of the list's length
+/// (at the root of a 10^7-triangle build, 160 MB an axis for the sort's duration).
 pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
     debug_assert!(lo < 64);
     let n = list.len();

@@ -33,6 +33,19 @@ fn soup(rng: &mut ChaCha8Rng, n: usize, extent: f32, size: f32) -> Triangles {
 }
 
 /// Unit quads on the integer grid of the plane `axis = c`, two triangles each.
+/// `tris` with 2,000 coincident copies of one triangle added (one position group of
+/// 2,000 events per axis).
+fn with_copies(mut tris: Triangles) -> Triangles {
+    for _ in 0..2_000 {
+        tris.v.extend_from_slice(&[
+            [0.1, 0.2, 0.3, 0.0],
+            [0.5, 0.25, 0.3, 0.0],
+            [0.2, 0.6, 0.35, 0.0],
+        ]);
+    }
+    tris
+}
+
 fn grid(v: &mut Vec<[f32; 4]>, axis: usize, c: f32, n: i32, flip: bool) {
     for i in 0..n {
         for j in 0..n {
@@ -440,14 +453,7 @@ fn parallel_build_is_the_serial_one() {
     );
     // 2,000 coincident copies among the soup (one position group of 2,000 events per
     // axis), and a fan of 5,000 thin triangles sharing one vertex
-    let mut copies = soup(&mut rng, 3_000, 2.0, 0.05);
-    for _ in 0..2_000 {
-        copies.v.extend_from_slice(&[
-            [0.1, 0.2, 0.3, 0.0],
-            [0.5, 0.25, 0.3, 0.0],
-            [0.2, 0.6, 0.35, 0.0],
-        ]);
-    }
+    let copies = with_copies(soup(&mut rng, 3_000, 2.0, 0.05));
     let mut fan = Triangles::default();
     for i in 0..5_000 {
         let a = i as f32 * (std::f32::consts::TAU / 5_000.0);
@@ -506,15 +512,20 @@ fn root_events_are_every_box_event_sorted() {
                 Aabb::new(a.min(b), a.max(b))
             })
             .collect();
-        for k in 0..3 {
-            let mut want: Vec<u64> = boxes
-                .iter()
-                .enumerate()
-                .flat_map(|(i, b)| axis_events(b, k, i as u32))
-                .collect();
-            want.sort_unstable();
-            assert_eq!(root_events(&boxes, k), want, "{n} boxes, axis {k}");
-        }
+        assert_root_events_sorted(&boxes, &format!("{n} boxes"));
+    }
+}
+
+/// Each axis' root list is every event of `boxes` sorted by its whole key.
+fn assert_root_events_sorted(boxes: &[Aabb], what: &str) {
+    for k in 0..3 {
+        let mut want: Vec<u64> = boxes
+            .iter()
+            .enumerate()
+            .flat_map(|(i, b)| axis_events(b, k, i as u32))
+            .collect();
+        want.sort_unstable();
+        assert!(root_events(boxes, k) == want, "{what}, axis {k}");
     }
 }
 
@@ -659,7 +670,7 @@ fn stages_are_timed() {
 /// events sorted by their whole key.
 #[test]
 fn radix_sort_is_stable_and_root_events_sorted() {
-    use super::events::{axis_events, radix_sort_from_bit, root_events, TRI_BITS};
+    use super::events::{radix_sort_from_bit, TRI_BITS};
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     // (a middle digit shared by every key; only the lowest sorted digit varying, so the
     // upper passes are skipped and most keys tie; the small-list path)
@@ -679,25 +690,10 @@ fn radix_sort_is_stable_and_root_events_sorted() {
         assert!(got == want, "n {n}, lo {lo}");
     }
     let sphere = uv_sphere(Vec3::ZERO, 1.0, 150, 200, Quads::Abd);
-    let mut copies = soup(&mut rng, 40_000, 2.0, 0.05);
-    for _ in 0..2_000 {
-        copies.v.extend_from_slice(&[
-            [0.1, 0.2, 0.3, 0.0],
-            [0.5, 0.25, 0.3, 0.0],
-            [0.2, 0.6, 0.35, 0.0],
-        ]);
-    }
-    for tris in [sphere, copies] {
-        let boxes = tris.boxes();
-        for k in 0..3 {
-            let mut want: Vec<u64> = boxes
-                .iter()
-                .enumerate()
-                .flat_map(|(i, b)| axis_events(b, k, i as u32))
-                .collect();
-            assert!(want.len() > 1 << 16);
-            want.sort_unstable();
-            assert!(root_events(&boxes, k) == want, "axis {k}");
-        }
+    let copies = with_copies(soup(&mut rng, 40_000, 2.0, 0.05));
+    for (tris, what) in [(sphere, "sphere"), (copies, "copies")] {
+        // over 2^16 events an axis: the radix path
+        assert!(2 * tris.len() > 1 << 16);
+        assert_root_events_sorted(&tris.boxes(), what);
     }
 }
