@@ -7,6 +7,7 @@
 //! in the middle of the list with the counts of what came before; [`split_merge`] is
 //! the stable two-way partition of a list, each side merged with a few new sorted keys.
 
+use super::events::cut;
 use super::work::Side;
 use rayon::prelude::*;
 
@@ -115,17 +116,6 @@ pub(super) fn split_merge(
         });
     *list = out_l;
     out_r
-}
-
-/// `out` cut into consecutive slices of the given sizes.
-fn cut<'a>(mut out: &'a mut [u64], sizes: &[usize]) -> Vec<&'a mut [u64]> {
-    let mut parts = Vec::with_capacity(sizes.len());
-    for &k in sizes {
-        let (part, rest) = out.split_at_mut(k);
-        parts.push(part);
-        out = rest;
-    }
-    parts
 }
 
 /// The sorted `a` and `b` (no key in both) merged into `out` (of their total length).

@@ -122,14 +122,7 @@ pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
         .map(|c| c.iter().map(|b| 1 + (b.min[k] != b.max[k]) as usize).sum())
         .collect();
     let mut list = vec![0u64; counts.iter().sum()];
-    let mut parts = Vec::with_capacity(counts.len());
-    let mut rest = list.as_mut_slice();
-    for &c in &counts {
-        let (part, r) = rest.split_at_mut(c);
-        parts.push(part);
-        rest = r;
-    }
-    parts
+    cut(&mut list, &counts)
         .into_par_iter()
         .zip(chunks.enumerate())
         .for_each(|(part, (ci, chunk))| {
@@ -143,6 +136,17 @@ pub(super) fn root_events(boxes: &[Aabb], k: usize) -> Vec<u64> {
         });
     radix_sort_from_bit(&mut list, TRI_BITS);
     list
+}
+
+/// `out` cut into consecutive slices of the given sizes (for parallel writers).
+pub(super) fn cut<'a, T>(mut out: &'a mut [T], sizes: &[usize]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(sizes.len());
+    for &k in sizes {
+        let (part, rest) = out.split_at_mut(k);
+        parts.push(part);
+        out = rest;
+    }
+    parts
 }
 
 /// Sorts `list` by its bits from `lo` up, stably (keys equal there keep their order):
