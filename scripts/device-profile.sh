@@ -10,7 +10,7 @@
 #   here:   bash scripts/device-profile.sh pack      (everything it needs, in .prof/)
 #   there:  bash scripts/device-profile.sh run OUTDIR   (carry .prof and .gl)
 # STEPS (default "kd perf build ab"; "kdpar" alternates the kd-tree's chunked top levels,
-# KDPAR_CHUNKS, at all threads) picks the steps.
+# KDPAR_CHUNKS, at all threads; "kdbin" its binned top levels, KDBIN) picks the steps.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 case "${1:-}" in
@@ -79,6 +79,20 @@ if step kdpar; then
       done
     done
   done
+fi
+# the kd-tree's binned top levels from several node sizes (KDBIN; `max`: none, the
+# event sweep from the root), alternating: at all threads at 10^6 and 10^7, and at one
+# thread at 10^6 with the trees' ray speeds (each tree's hits must be the first's)
+if step kdbin; then
+  bins=${KDBIN:-max,131072,32768,8192}
+  for n in 1000000:3 10000000:2; do
+    timeout -k 5 150 $b/kd_build_time --scenes "sphere:${n%:*}" --reps "${n#*:}" \
+      --binned-above "$bins" > "$out/kd_binned_${n%:*}_$all.txt" 2>&1
+    echo "kd binned ${n%:*} threads $all rc $?" >> "$log"
+  done
+  RAYON_NUM_THREADS=1 timeout -k 5 120 $b/kd_build_time --scenes sphere:1000000 --reps 1 \
+    --binned-above "$bins" --trace 480x270 > "$out/kd_binned_1000000_1.txt" 2>&1
+  echo "kd binned 1e6 threads 1 rc $?" >> "$log"
 fi
 if step perf && [ -x $b/perf ]; then
   # perf's libraries for the profiled example too: it needs only the C library

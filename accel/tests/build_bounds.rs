@@ -127,14 +127,23 @@ fn matches_brute(name: &str, what: &str, a: &dyn Accel, tris: &Triangles, seed: 
 
 #[test]
 fn kdtree_bounds_on_adversarial_inputs() {
-    for (i, (name, tris)) in cases().into_iter().enumerate() {
+    // the default, and binned levels down to 256 references (the cases are smaller than
+    // the default's threshold)
+    let binned = KdTreeParams {
+        binned_above: 256,
+        ..Default::default()
+    };
+    let builds = [KdTreeParams::default(), binned];
+    let all = cases().into_iter().enumerate();
+    for ((i, (name, tris)), p) in all.flat_map(|c| builds.clone().map(|p| (c.clone(), p))) {
         let n = tris.len();
         let t0 = Instant::now();
-        let kd = KdTree::build(&tris);
+        let kd = KdTree::build_with(&tris, &p);
         let secs = t0.elapsed().as_secs_f64();
         let s = kd.stats();
         let depth_bound = 8.0 + 1.3 * (n as f64).log2();
-        let p = KdTreeParams::default();
+        let name = format!("{name} (binned above {})", p.binned_above);
+        let name = name.as_str();
         let ref_bound = ((1.0 + p.dup_budget as f64) * n as f64) as usize;
         println!(
             "kdtree {name}: {n} tris, {} nodes, {} refs (bound {ref_bound}), depth {} (bound {depth_bound:.1}), {secs:.3} s",

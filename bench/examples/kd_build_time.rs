@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
 //!     [--reps 3] [--cost 0.5] [--tasks-above 16384] [--chunks-above max,131072]
-//!     [--chunk-len 32768] [--small-nodes 0,64] [--trace 960x540]
+//!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--trace 960x540]
 //!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
 //! Per scene and build: the wall time of `KdTree::build_parallel` (`RAYON_NUM_THREADS`
@@ -17,8 +17,9 @@
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
-//! changes the tree; every pair of the two lists is built in turn. With `--trace`, each
-//! scene's trees (one per `--small-nodes` value) then trace the workloads on one thread,
+//! changes the tree, and so does `--binned-above` (`KdTreeParams::binned_above`, a list,
+//! `max` for never); every triple of the three lists is built in turn. With `--trace`,
+//! each scene's trees (one per tree setting, labelled small/binned) then trace the workloads on one thread,
 //! in interleaved chunks of 4,096 rays (each tree traces a chunk, median of `--passes`,
 //! before any traces the next), with Möller–Trumbore; the rows give Mrays/s and the
 //! ratio to the first tree, and every tree's hits must be the first one's, bit for bit
@@ -55,15 +56,36 @@ fn main() -> Result<()> {
         ..Default::default()
     };
     let smalls: Vec<usize> = args.list("--small-nodes", &base.small_nodes.to_string())?;
-    let d = KdParallel::default();
-    let count = |s: &str| -> Result<usize> {
-        if s == "max" {
-            Ok(usize::MAX)
-        } else {
-            s.parse()
-                .map_err(|e| anyhow::anyhow!("--chunks-above {s:?}: {e}"))
+    let count_of = |flag: &'static str| {
+        move |s: &str| -> Result<usize> {
+            if s == "max" {
+                Ok(usize::MAX)
+            } else {
+                s.parse().map_err(|e| anyhow::anyhow!("{flag} {s:?}: {e}"))
+            }
         }
     };
+    let count = count_of("--chunks-above");
+    let label = |n: usize| match n {
+        usize::MAX => "max".to_string(),
+        n => n.to_string(),
+    };
+    let binneds = args
+        .value("--binned-above")
+        .unwrap_or_else(|| label(base.binned_above))
+        .split(',')
+        .map(count_of("--binned-above"))
+        .collect::<Result<Vec<usize>>>()?;
+    // the settings that change the tree: (small nodes, binned above)
+    let trees: Vec<(usize, usize)> = smalls
+        .iter()
+        .flat_map(|&s| binneds.iter().map(move |&b| (s, b)))
+        .collect();
+    let tree_labels: Vec<String> = trees
+        .iter()
+        .map(|&(s, b)| format!("{s}/{}", label(b)))
+        .collect();
+    let d = KdParallel::default();
     let tasks_above: usize = args.parsed("--tasks-above", d.tasks_above)?;
     let chunk_len: usize = args.parsed("--chunk-len", d.chunk_len)?;
     if chunk_len == 0 {
@@ -82,10 +104,10 @@ fn main() -> Result<()> {
         })
         .collect::<Result<Vec<_>>>()?;
     println!(
-        "{:<16} {:>13} {:>6} {:>10} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8}  tree hash         stages ms ({} thread(s))",
+        "{:<16} {:>13} {:>12} {:>10} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8}  tree hash         stages ms ({} thread(s))",
         "scene",
         "chunks above",
-        "small",
+        "small/binned",
         "build ms",
         "cpu ms",
         "sys ms",
@@ -99,18 +121,20 @@ fn main() -> Result<()> {
     for spec in scenes.split(',') {
         let scene = render::load_scene(spec, None)?;
         let tris = scene.triangles();
-        let configs: Vec<_> = smalls
+        let configs: Vec<_> = trees
             .iter()
             .enumerate()
-            .flat_map(|(i, &s)| pars.iter().map(move |p| (i, s, p)))
+            .flat_map(|(i, &t)| pars.iter().map(move |p| (i, t, p)))
             .collect();
         // each setting's last tree, for `--trace` (the parallel settings build one tree)
-        let mut last: Vec<Option<KdTree>> = smalls.iter().map(|_| None).collect();
-        for &(i, small, par) in (0..reps).flat_map(|_| &configs) {
-            let params = KdTreeParams {
-                small_nodes: small,
-                ..base.clone()
-            };
+        let mut last: Vec<Option<KdTree>> = trees.iter().map(|_| None).collect();
+        let params_of = |(small_nodes, binned_above): (usize, usize)| KdTreeParams {
+            small_nodes,
+            binned_above,
+            ..base.clone()
+        };
+        for &(i, t, par) in (0..reps).flat_map(|_| &configs) {
+            let params = params_of(t);
             let p0 = common::ProcTimes::now();
             let t0 = Instant::now();
             let kd = KdTree::build_parallel(&tris, &params, par);
@@ -128,15 +152,12 @@ fn main() -> Result<()> {
             let mut h = std::collections::hash_map::DefaultHasher::new();
             bytemuck::cast_slice::<_, u8>(&t.nodes).hash(&mut h);
             t.prims.hash(&mut h);
-            let above = match par.chunks_above {
-                usize::MAX => "max".to_string(),
-                n => n.to_string(),
-            };
+            let above = label(par.chunks_above);
             println!(
-                "{:<16} {:>13} {:>6} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}  {}",
+                "{:<16} {:>13} {:>12} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}  {}",
                 scene.name,
                 above,
-                small,
+                tree_labels[i],
                 ms,
                 cpu,
                 sys,
@@ -156,20 +177,20 @@ fn main() -> Result<()> {
             last[i] = Some(kd);
         }
         if let Some(size) = &trace {
-            let trees: Vec<KdTree> = last
+            let built: Vec<KdTree> = last
                 .into_iter()
-                .zip(&smalls)
-                .map(|(kd, &small)| {
-                    kd.unwrap_or_else(|| {
-                        let params = KdTreeParams {
-                            small_nodes: small,
-                            ..base.clone()
-                        };
-                        KdTree::build_with(&tris, &params)
-                    })
-                })
+                .zip(&trees)
+                .map(|(kd, &t)| kd.unwrap_or_else(|| KdTree::build_with(&tris, &params_of(t))))
                 .collect();
-            trace_trees(&scene, &tris, &trees, &smalls, *size, &workloads, passes)?;
+            trace_trees(
+                &scene,
+                &tris,
+                &built,
+                &tree_labels,
+                *size,
+                &workloads,
+                passes,
+            )?;
         }
     }
     Ok(())
@@ -181,15 +202,15 @@ fn trace_trees(
     scene: &render::Scene,
     tris: &accel::Triangles,
     trees: &[KdTree],
-    labels: &[usize],
+    labels: &[String],
     (w, h): (u32, u32),
     workloads: &[Workload],
     passes: usize,
 ) -> Result<()> {
     let cam = camera_for(scene, View::Base, w, h);
     println!(
-        "{:<16} {:<8} {:>6} {:>9} {:>9}",
-        "scene", "rays", "small", "Mrays/s", "vs first"
+        "{:<16} {:<8} {:>12} {:>9} {:>9}",
+        "scene", "rays", "small/binned", "Mrays/s", "vs first"
     );
     for &wl in workloads {
         let g = workload::generate(scene, &cam, wl, common::TRACE_SEED)?;
@@ -218,7 +239,7 @@ fn trace_trees(
             };
             if let Some(r) = (0..rays.len()).find(|&r| !same(&hits[i][r], &hits[0][r])) {
                 bail!(
-                    "{} {}: the tree with small nodes {} hits ray {r} as {:?}, the first as {:?}",
+                    "{} {}: the tree {} (small nodes/binned above) hits ray {r} as {:?}, the first as {:?}",
                     scene.name,
                     wl.name(),
                     labels[i],
@@ -227,7 +248,7 @@ fn trace_trees(
                 );
             }
             println!(
-                "{:<16} {:<8} {:>6} {:>9.3} {:>9.3}",
+                "{:<16} {:<8} {:>12} {:>9.3} {:>9.3}",
                 scene.name,
                 wl.name(),
                 labels[i],

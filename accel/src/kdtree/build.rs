@@ -2,6 +2,7 @@
 //! nodes, each a leaf or split in two ([`super::split`]); big nodes split on their own
 //! rayon task, with the same result bit for bit.
 
+use super::binned::{self, BinNode, Ref};
 use super::chunked::Parallelism;
 use super::events::{ev_kind, ev_tri, root_events, Events, END};
 use super::node_record::{leaf_node, split_node_record};
@@ -70,32 +71,55 @@ pub(super) fn build_timed(
         .filter(|b| !finite(b))
         .for_each(|b| *b = Aabb::new(root.min, root.min));
 
-    // The three axes in parallel, each written and sorted in parallel.
-    let mut ev: Events = Default::default();
-    ev.par_iter_mut()
-        .enumerate()
-        .for_each(|(k, list)| *list = root_events(&boxes, k));
-    drop(boxes);
-    stages.push(("root events", ms(t0)));
-
     let depth_limit = prm.depth_limit(n);
-    let root = Work {
-        node: 0,
-        cell: root,
-        depth: 0,
-        n,
-        budget: (prm.dup_budget.max(0.0) as f64 * n as f64) as usize,
-        ev,
-    };
+    let budget = (prm.dup_budget.max(0.0) as f64 * n as f64) as usize;
     let b = Builder {
         tris,
         prm,
         depth_limit,
         par: *par,
     };
-    let t1 = std::time::Instant::now();
-    let piece = b.subtree_parallel(root);
-    stages.push(("splits", ms(t1)));
+    let piece = if n > prm.binned_above {
+        // the top levels on reference lists ([`binned`]), no events at the root
+        let refs: Vec<Ref> = boxes
+            .par_iter()
+            .enumerate()
+            .map(|(t, b)| Ref::new(b, t as u32))
+            .collect();
+        drop(boxes);
+        stages.push(("root refs", ms(t0)));
+        let t1 = std::time::Instant::now();
+        let node = BinNode {
+            cell: root,
+            bounds: root,
+            refs,
+            depth: 0,
+            budget,
+        };
+        let piece = b.binned_parallel(node);
+        stages.push(("splits", ms(t1)));
+        piece
+    } else {
+        // The three axes in parallel, each written and sorted in parallel.
+        let mut ev: Events = Default::default();
+        ev.par_iter_mut()
+            .enumerate()
+            .for_each(|(k, list)| *list = root_events(&boxes, k));
+        drop(boxes);
+        stages.push(("root events", ms(t0)));
+        let root = Work {
+            node: 0,
+            cell: root,
+            depth: 0,
+            n,
+            budget,
+            ev,
+        };
+        let t1 = std::time::Instant::now();
+        let piece = b.subtree_parallel(root);
+        stages.push(("splits", ms(t1)));
+        piece
+    };
     let max_depth = piece.depth() as u32;
     let t2 = std::time::Instant::now();
     let (nodes, prims) = piece.assemble();
@@ -181,19 +205,39 @@ impl Builder<'_> {
         w.node = 0;
         // The scratch is released before the join: this thread may run the halves.
         let (left, right) = self.with_scratch(|sc| split_node(self.tris, w, &s, 1, sc, par));
-        let (left, right) = rayon::join(
+        let halves = rayon::join(
             || self.subtree_parallel(left),
             || self.subtree_parallel(right),
         );
-        Piece::Split {
-            root: split_node_record(&cell, 0, s.axis),
-            sizes: [
-                left.nodes() + right.nodes() + 1,
-                left.prims() + right.prims(),
-                left.depth().max(right.depth()),
-            ],
-            halves: Box::new([left, right]),
-        }
+        Piece::split(&cell, s.axis, halves)
+    }
+
+    /// The subtree of a node of the binned levels: split by [`binned`] while it has more
+    /// than `binned_above` references and a candidate beats a leaf, its halves built by
+    /// `rayon::join`; then by the event builder ([`Self::subtree_parallel`]).
+    fn binned_parallel(&self, node: BinNode) -> Piece {
+        let split = if node.refs.len() > self.prm.binned_above {
+            split_bar(
+                &node.cell,
+                node.refs.len(),
+                node.depth,
+                self.depth_limit,
+                self.prm,
+            )
+            .and_then(|leaf| binned::find_split(&node, self.prm, leaf))
+        } else {
+            None
+        };
+        let Some(s) = split else {
+            return self.subtree_parallel(binned::into_work(node));
+        };
+        let cell = node.cell;
+        let (left, right) = binned::split(self.tris, node, &s);
+        let halves = rayon::join(
+            || self.binned_parallel(left),
+            || self.binned_parallel(right),
+        );
+        Piece::split(&cell, s.axis, halves)
     }
 
     /// The subtree of `w` (whose `node` is ignored) built serially, root at index 0.
@@ -267,6 +311,19 @@ pub(super) enum Piece {
 }
 
 impl Piece {
+    /// A split node of cell `cell` on `axis` over its two built halves.
+    fn split(cell: &Aabb, axis: usize, (left, right): (Piece, Piece)) -> Piece {
+        Piece::Split {
+            root: split_node_record(cell, 0, axis),
+            sizes: [
+                left.nodes() + right.nodes() + 1,
+                left.prims() + right.prims(),
+                left.depth().max(right.depth()),
+            ],
+            halves: Box::new([left, right]),
+        }
+    }
+
     fn nodes(&self) -> usize {
         match self {
             Piece::Serial { nodes, .. } => nodes.len(),

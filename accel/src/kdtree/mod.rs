@@ -95,6 +95,7 @@
 //! triangles; `small` the small nodes' subtrees on bit sets; `node_record` the nodes
 //! both builders write; `work` the work item, plane and side they pass around.
 
+mod binned;
 mod build;
 mod chunked;
 mod clip;
@@ -178,6 +179,9 @@ pub struct KdTreeParams {
     /// the dragon 1.6x and the 10^6 sphere 1.35x faster, for CPU rays 0-3% slower
     /// (NOTES.md v30) and GPU rays (`gpu-cast:kdtree`, H200) 3-11% slower (v35).
     pub small_nodes: usize,
+    /// Nodes with more references than this are split by binned SAH (*Build* in the
+    /// module docs; `usize::MAX`: never, every node by the event sweep).
+    pub binned_above: usize,
 }
 
 impl Default for KdTreeParams {
@@ -191,6 +195,7 @@ impl Default for KdTreeParams {
             leaf_size: 1,
             dup_budget: 3.0,
             small_nodes: 64,
+            binned_above: 1 << 15,
         }
     }
 }

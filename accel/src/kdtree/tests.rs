@@ -66,9 +66,10 @@ fn grid(v: &mut Vec<[f32; 4]>, axis: usize, c: f32, n: i32, flip: bool) {
     }
 }
 
-/// The two builds every correctness test runs: the default (small nodes on bit sets)
-/// and the event sweep all the way down (`small_nodes: 0`).
-fn params_to_test() -> [KdTreeParams; 2] {
+/// The builds every correctness test runs: the default (small nodes on bit sets), the
+/// event sweep all the way down (`small_nodes: 0`, no binned levels), and binned levels
+/// down to 256 references (the test scenes are smaller than the default's threshold).
+fn params_to_test() -> [KdTreeParams; 3] {
     let d = KdTreeParams::default();
     assert!(
         d.small_nodes > 0,
@@ -78,6 +79,11 @@ fn params_to_test() -> [KdTreeParams; 2] {
         d.clone(),
         KdTreeParams {
             small_nodes: 0,
+            binned_above: usize::MAX,
+            ..d.clone()
+        },
+        KdTreeParams {
+            binned_above: 256,
             ..d
         },
     ]
@@ -470,6 +476,14 @@ fn parallel_build_is_the_serial_one() {
     {
         let (a, da) = build_tree(tris, &p, &serial);
         assert!(a.nodes.len() > 200, "{} nodes", a.nodes.len());
+        // on one thread (the binned levels' chunks and joins then run in another order)
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let (c, dc) = one.install(|| build_tree(tris, &p, &KdParallel::default()));
+        assert_eq!((da, &a.prims), (dc, &c.prims), "one thread");
+        assert!(bytemuck::cast_slice::<_, u8>(&a.nodes) == bytemuck::cast_slice::<_, u8>(&c.nodes));
         for par in &settings {
             let (b, db) = build_tree(tris, &p, par);
             assert_eq!(da, db, "{par:?}");
@@ -663,6 +677,14 @@ fn stages_are_timed() {
     assert_eq!(names, ["root events", "splits", "assemble"]);
     let sum: f64 = s.stages.iter().map(|x| x.1).sum();
     assert!(sum <= s.build_ms * 1.001 + 1e-3, "{sum} > {}", s.build_ms);
+    // with binned levels the root has reference lists, not events
+    let p = KdTreeParams {
+        binned_above: 1000,
+        ..Default::default()
+    };
+    let kd = KdTree::build_with(&tris, &p);
+    let names: Vec<_> = kd.stats().stages.iter().map(|x| x.0).collect();
+    assert_eq!(names, ["root refs", "splits", "assemble"]);
 }
 
 /// The radix sort is stable on the bits it sorts by, with every digit width it takes

@@ -1,0 +1,387 @@
+//! The kd-tree's top levels by binned SAH (after Shevtsov, Soupikov and Kapustin 2007,
+//! and Wald 2007's binned BVH build): a node with more than
+//! [`KdTreeParams::binned_above`] references keeps them as a list of triangles with
+//! their clipped boxes ([`Ref`]), not as sorted events. Its plane is the cheapest of
+//! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
+//! bounds themselves included, so empty space is cut off exactly), and the counts at
+//! each candidate are exact, so the duplication budget and the cost are the sweep's at
+//! those planes. A level is then one parallel pass that bins and one that distributes:
+//! no sort of the root's 6n events and no serial pass on the critical path. Below the
+//! threshold a node's events are made and sorted ([`into_work`]) and the exact builder
+//! takes over; a node where no candidate beats a leaf goes to it too, so its every
+//! event position is still tried.
+
+use super::clip::clipped_bounds_pair;
+use super::events::{axis_events, cut, Events};
+use super::sah::AxisCost;
+use super::work::{child_budgets, Side, Split, Work};
+use super::KdTreeParams;
+use crate::geom::{Aabb, Triangles};
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Candidate planes per axis, less one.
+pub(super) const BINS: usize = 256;
+/// References per parallel chunk of a pass.
+const CHUNK: usize = 1 << 14;
+
+/// A reference: a triangle and the bounds of its part in the node's cell.
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub(super) struct Ref {
+    min: [f32; 3],
+    max: [f32; 3],
+    tri: u32,
+}
+
+impl Ref {
+    pub(super) fn new(b: &Aabb, tri: u32) -> Ref {
+        Ref {
+            min: b.min.into(),
+            max: b.max.into(),
+            tri,
+        }
+    }
+    fn aabb(&self) -> Aabb {
+        Aabb::new(Vec3::from(self.min), Vec3::from(self.max))
+    }
+}
+
+/// A node of the binned levels.
+pub(super) struct BinNode {
+    pub(super) cell: Aabb,
+    /// The union of the references' boxes (inside `cell`).
+    pub(super) bounds: Aabb,
+    pub(super) refs: Vec<Ref>,
+    pub(super) depth: u32,
+    pub(super) budget: usize,
+}
+
+/// One axis' candidate planes: `BINS + 1` of them from `lo` to `hi`, non-decreasing.
+struct Planes {
+    lo: f32,
+    scale: f32,
+    p: [f32; BINS + 1],
+}
+
+impl Planes {
+    /// `None` when `lo == hi` (the references are flat there: no plane cuts them).
+    fn new(lo: f32, hi: f32) -> Option<Planes> {
+        if !(lo < hi) {
+            return None;
+        }
+        let w = hi - lo;
+        // (rounding is monotone, so the planes never decrease)
+        let p = std::array::from_fn(|j| (lo + w * (j as f32 / BINS as f32)).min(hi));
+        let mut planes = Planes {
+            lo,
+            scale: BINS as f32 / w,
+            p,
+        };
+        planes.p[BINS] = hi;
+        Some(planes)
+    }
+
+    /// How many planes lie below `x` (`strict`) or at or below it: a guess from the
+    /// spacing, corrected by comparisons, so exact.
+    #[inline(always)]
+    fn count(&self, x: f32, strict: bool) -> usize {
+        let below = |j: usize| {
+            if strict {
+                self.p[j] < x
+            } else {
+                self.p[j] <= x
+            }
+        };
+        // (clamped first, so the cast cannot saturate; NaN, never a box bound, gives 0)
+        let f = ((x - self.lo) * self.scale).clamp(0.0, BINS as f32);
+        let mut g = f as usize + 1;
+        while g > 0 && !below(g - 1) {
+            g -= 1;
+        }
+        while g <= BINS && below(g) {
+            g += 1;
+        }
+        g
+    }
+}
+
+/// Per axis, the references by their start slot `s` (those right of plane `j` only
+/// are the ones with `s > j`), then by their end slot `e` (left of plane `j` only: `e <=
+/// j`): slots `0..=BINS + 1` each.
+const SLOTS: usize = BINS + 2;
+type Hist = [[u32; 2 * SLOTS]; 3];
+
+/// A reference is left of plane `p` only when its box ends at or below it (a flat box
+/// in the plane too: the binned levels put those left), right only when it starts at or
+/// above it and is not left; otherwise it straddles the plane. These slots count it so.
+#[inline(always)]
+fn slots(planes: &Planes, lo: f32, hi: f32) -> (usize, usize) {
+    let s = planes.count(lo, lo == hi);
+    let e = planes.count(hi, true);
+    (s, e)
+}
+
+/// The histograms of `refs` on the axes that have planes.
+fn histogram(refs: &[Ref], planes: &[(usize, Planes)]) -> Box<Hist> {
+    let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
+    for r in refs {
+        for (k, pl) in planes {
+            let (s, e) = slots(pl, r.min[*k], r.max[*k]);
+            h[*k][s] += 1;
+            h[*k][SLOTS + e] += 1;
+        }
+    }
+    h
+}
+
+/// The cheapest candidate plane of `node` below the cost `leaf`, if any (the first of
+/// the cheapest: by axis, then by position).
+pub(super) fn find_split(node: &BinNode, prm: &KdTreeParams, leaf: f32) -> Option<Split> {
+    let n = node.refs.len();
+    if n > u32::MAX as usize {
+        return None; // (the chunk histograms count in u32)
+    }
+    let planes: Vec<(usize, Planes)> = (0..3)
+        .filter_map(|k| Some((k, Planes::new(node.bounds.min[k], node.bounds.max[k])?)))
+        .collect();
+    let hist = if n <= CHUNK {
+        histogram(&node.refs, &planes)
+    } else {
+        node.refs
+            .par_chunks(CHUNK)
+            .map(|c| histogram(c, &planes))
+            .reduce_with(|mut a, b| {
+                for (a, b) in a.iter_mut().zip(b.iter()) {
+                    for (a, b) in a.iter_mut().zip(b) {
+                        *a += b;
+                    }
+                }
+                a
+            })
+            .expect("a node of the binned levels has references")
+    };
+    let mut best: Option<(f32, Split)> = None;
+    for (k, pl) in &planes {
+        let k = *k;
+        let Some(cost) = AxisCost::new(&node.cell, k, prm, n, node.budget) else {
+            continue;
+        };
+        let (starts, ends) = hist[k].split_at(SLOTS);
+        let (mut started, mut ended) = (0usize, 0usize);
+        for j in 0..=BINS {
+            started += starts[j] as usize;
+            ended += ends[j] as usize;
+            // right of plane j only: start slot > j, so n - started; left only: ended
+            let (nl, nr) = (started, n - ended);
+            let Some((c, _)) = cost.eval(pl.p[j], nl, nr, 0) else {
+                continue;
+            };
+            if c < best.map_or(leaf, |b| b.0) {
+                let planar = Side::Left;
+                best = Some((
+                    c,
+                    Split {
+                        axis: k,
+                        pos: pl.p[j],
+                        planar,
+                    },
+                ));
+            }
+        }
+    }
+    best.map(|(_, s)| s)
+}
+
+/// One chunk's share of a split: its left and right references and their bounds.
+struct Halves {
+    l: Vec<Ref>,
+    r: Vec<Ref>,
+    lb: Aabb,
+    rb: Aabb,
+}
+
+/// Splits `node` at `s` (found by [`find_split`]): each reference goes to the side(s)
+/// its box reaches, by the rule of [`slots`], a straddling triangle clipped to each
+/// child cell as in the event builder. The children keep the chunks' order, so the
+/// result does not depend on the thread count.
+pub(super) fn split(tris: &Triangles, node: BinNode, s: &Split) -> (BinNode, BinNode) {
+    let (k, p) = (s.axis, s.pos);
+    let mut lcell = node.cell;
+    lcell.max[k] = p;
+    let mut rcell = node.cell;
+    rcell.min[k] = p;
+    let parts: Vec<Halves> = node
+        .refs
+        .par_chunks(CHUNK)
+        .map(|c| {
+            let mut h = Halves {
+                l: Vec::with_capacity(c.len()),
+                r: Vec::with_capacity(c.len()),
+                lb: Aabb::EMPTY,
+                rb: Aabb::EMPTY,
+            };
+            for r in c {
+                if r.max[k] <= p {
+                    h.l.push(*r);
+                    h.lb = h.lb.union(&r.aabb());
+                } else if r.min[k] >= p {
+                    h.r.push(*r);
+                    h.rb = h.rb.union(&r.aabb());
+                } else {
+                    let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
+                    if let Some(b) = cl {
+                        h.l.push(Ref::new(&b, r.tri));
+                        h.lb = h.lb.union(&b);
+                    }
+                    if let Some(b) = cr {
+                        h.r.push(Ref::new(&b, r.tri));
+                        h.rb = h.rb.union(&b);
+                    }
+                }
+            }
+            h
+        })
+        .collect();
+    let n = node.refs.len();
+    drop(node.refs);
+    let lb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.lb));
+    let rb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.rb));
+    let (l, r): (Vec<&[Ref]>, Vec<&[Ref]>) = parts.iter().map(|h| (&h.l[..], &h.r[..])).unzip();
+    let (l, r) = rayon::join(|| concat(&l), || concat(&r));
+    let (bl, br) = child_budgets(node.budget, n, l.len(), r.len());
+    let child = |cell, bounds, refs, budget| BinNode {
+        cell,
+        bounds,
+        refs,
+        depth: node.depth + 1,
+        budget,
+    };
+    (child(lcell, lb, l, bl), child(rcell, rb, r, br))
+}
+
+/// The parts one after the other, copied in parallel.
+fn concat(parts: &[&[Ref]]) -> Vec<Ref> {
+    let sizes: Vec<usize> = parts.iter().map(|p| p.len()).collect();
+    let mut out = bytemuck::zeroed_vec::<Ref>(sizes.iter().sum());
+    cut(&mut out, &sizes)
+        .into_par_iter()
+        .zip(parts)
+        .for_each(|(o, p)| o.copy_from_slice(p));
+    out
+}
+
+/// The node as the event builder's work item (`node` 0): its references' events, each
+/// axis sorted.
+pub(super) fn into_work(b: BinNode) -> Work {
+    let mut ev: Events = Default::default();
+    ev.par_iter_mut().enumerate().for_each(|(k, list)| {
+        list.reserve_exact(2 * b.refs.len());
+        list.extend(b.refs.iter().flat_map(|r| axis_events(&r.aabb(), k, r.tri)));
+        if list.len() > 1 << 16 {
+            list.par_sort_unstable();
+        } else {
+            list.sort_unstable();
+        }
+    });
+    Work {
+        node: 0,
+        cell: b.cell,
+        depth: b.depth,
+        n: b.refs.len(),
+        budget: b.budget,
+        ev,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Values around the planes: on them, one ulp either side, outside the range.
+    fn probes(pl: &Planes, rng: &mut ChaCha8Rng) -> Vec<f32> {
+        let mut x: Vec<f32> =
+            pl.p.iter()
+                .flat_map(|&p| [p, p.next_up(), p.next_down()])
+                .collect();
+        x.extend([
+            pl.lo - 1.0,
+            pl.p[BINS] + 1.0,
+            f32::NEG_INFINITY,
+            f32::INFINITY,
+        ]);
+        x.extend((0..500).map(|_| rng.gen_range(pl.lo..pl.p[BINS])));
+        x
+    }
+
+    /// The count is the planes' count by comparison, over ranges from one ulp wide to
+    /// huge ones far from the origin.
+    #[test]
+    fn plane_counts_are_exact() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let ranges = [
+            (0.0f32, 1.0f32),
+            (-3.7, 1.0e-3),
+            (1.0e6, 1.0e6 + 0.5),
+            (5.0, 5.0f32.next_up()),
+            (-1.0e30, 1.0e30),
+            (1.0, 1.0 + 255.0 * f32::EPSILON),
+        ];
+        for (lo, hi) in ranges {
+            let pl = Planes::new(lo, hi).unwrap();
+            assert!(pl.p.windows(2).all(|w| w[0] <= w[1]));
+            assert_eq!((pl.p[0], pl.p[BINS]), (lo, hi));
+            for x in probes(&pl, &mut rng) {
+                let le = pl.p.iter().filter(|&&p| p <= x).count();
+                let lt = pl.p.iter().filter(|&&p| p < x).count();
+                assert_eq!(pl.count(x, false), le, "[{lo}, {hi}] x {x}");
+                assert_eq!(pl.count(x, true), lt, "[{lo}, {hi}] x {x}");
+            }
+        }
+        assert!(Planes::new(2.0, 2.0).is_none());
+    }
+
+    /// At every plane, the histogram's counts (the left-only and right-only
+    /// references that `find_split` reads) are the ones the split's rule gives, for
+    /// boxes that start, end or lie flat on planes.
+    #[test]
+    fn histogram_counts_are_the_split_rule() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let pl = Planes::new(-1.0, 3.0).unwrap();
+        let mut refs = Vec::new();
+        for i in 0..3000u32 {
+            let pick = |rng: &mut ChaCha8Rng| match rng.gen_range(0..3) {
+                0 => pl.p[rng.gen_range(0..=BINS)],
+                1 => rng.gen_range(-1.0..3.0f32),
+                _ => pl.p[rng.gen_range(0..=BINS)].next_up(),
+            };
+            let (a, b) = (pick(&mut rng), pick(&mut rng));
+            let (a, b) = if i % 5 == 0 {
+                (a, a)
+            } else {
+                (a.min(b), a.max(b))
+            };
+            let v = Vec3::new(a, 0.0, 0.0);
+            let w = Vec3::new(b, 1.0, 1.0);
+            refs.push(Ref::new(&Aabb::new(v, w), i));
+        }
+        let planes = [(0, pl)];
+        let h = histogram(&refs, &planes);
+        let pl = &planes[0].1;
+        let (mut started, mut ended) = (0usize, 0usize);
+        for j in 0..=BINS {
+            started += h[0][j] as usize;
+            ended += h[0][SLOTS + j] as usize;
+            let p = pl.p[j];
+            let left = refs.iter().filter(|r| r.max[0] <= p).count();
+            let right = refs
+                .iter()
+                .filter(|r| !(r.max[0] <= p) && r.min[0] >= p)
+                .count();
+            assert_eq!(ended, left, "plane {j}");
+            assert_eq!(refs.len() - started, right, "plane {j}");
+        }
+    }
+}
