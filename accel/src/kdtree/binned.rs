@@ -42,8 +42,11 @@ impl Ref {
             tri,
         }
     }
-    fn aabb(&self) -> Aabb {
+    pub(super) fn aabb(&self) -> Aabb {
         Aabb::new(Vec3::from(self.min), Vec3::from(self.max))
+    }
+    pub(super) fn tri(&self) -> u32 {
+        self.tri
     }
 }
 

@@ -14,6 +14,7 @@ use super::{KdParallel, KdTreeParams, MAX_TRIANGLES};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
 use glam::Vec3;
+use rayon::prelude::*;
 
 /// The tree for `tris`, run in parallel where `par` says (the same tree whatever it
 /// says).
@@ -52,25 +53,6 @@ pub(super) fn build_timed(
         );
     }
 
-    // Triangles with a non-finite coordinate can never pass the triangle test (their
-    // determinant is NaN or infinite); they get a point box at the root's minimum.
-    use rayon::prelude::*;
-    let finite = |b: &Aabb| b.min.is_finite() && b.max.is_finite();
-    let mut boxes = tris.boxes();
-    // (an order-preserving reduction: the serial fold's box, bit for bit)
-    let mut root = boxes
-        .par_iter()
-        .filter(|b| finite(b))
-        .copied()
-        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
-    if root.is_empty() {
-        root = Aabb::new(Vec3::ZERO, Vec3::ZERO);
-    }
-    boxes
-        .par_iter_mut()
-        .filter(|b| !finite(b))
-        .for_each(|b| *b = Aabb::new(root.min, root.min));
-
     let depth_limit = prm.depth_limit(n);
     let budget = (prm.dup_budget.max(0.0) as f64 * n as f64) as usize;
     let b = Builder {
@@ -81,12 +63,14 @@ pub(super) fn build_timed(
     };
     let piece = if n > prm.binned_above {
         // the top levels on reference lists ([`binned`]), no events at the root
-        let refs: Vec<Ref> = boxes
-            .par_iter()
-            .enumerate()
-            .map(|(t, b)| Ref::new(b, t as u32))
+        let mut refs: Vec<Ref> = (0..n)
+            .into_par_iter()
+            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
             .collect();
-        drop(boxes);
+        let root = finite_bounds(refs.par_iter().map(Ref::aabb));
+        refs.par_iter_mut()
+            .filter(|r| !finite(&r.aabb()))
+            .for_each(|r| *r = Ref::new(&Aabb::new(root.min, root.min), r.tri()));
         stages.push(("root refs", ms(t0)));
         let t1 = std::time::Instant::now();
         let node = BinNode {
@@ -100,6 +84,12 @@ pub(super) fn build_timed(
         stages.push(("splits", ms(t1)));
         piece
     } else {
+        let mut boxes = tris.boxes();
+        let root = finite_bounds(boxes.par_iter().copied());
+        boxes
+            .par_iter_mut()
+            .filter(|b| !finite(b))
+            .for_each(|b| *b = Aabb::new(root.min, root.min));
         // The three axes in parallel, each written and sorted in parallel.
         let mut ev: Events = Default::default();
         ev.par_iter_mut()
@@ -125,6 +115,25 @@ pub(super) fn build_timed(
     let (nodes, prims) = piece.assemble();
     stages.push(("assemble", ms(t2)));
     (FlatTree { nodes, prims }, max_depth)
+}
+
+/// Triangles with a non-finite coordinate can never pass the triangle test (their
+/// determinant is NaN or infinite); they get a point box at the root's minimum.
+fn finite(b: &Aabb) -> bool {
+    b.min.is_finite() && b.max.is_finite()
+}
+
+/// The root cell: the union of the finite boxes (an order-preserving reduction: the
+/// serial fold's box, bit for bit), a point at the origin where there are none.
+fn finite_bounds(boxes: impl ParallelIterator<Item = Aabb>) -> Aabb {
+    let root = boxes
+        .filter(finite)
+        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
+    if root.is_empty() {
+        Aabb::new(Vec3::ZERO, Vec3::ZERO)
+    } else {
+        root
+    }
 }
 
 pub(super) struct Builder<'a> {

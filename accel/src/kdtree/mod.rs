@@ -14,6 +14,18 @@
 //! sweep per axis and node evaluates the SAH at every event position, so a node costs
 //! O(N) plus the sort of its straddlers, and the build O(n log n).
 //!
+//! Big nodes (more than [`KdTreeParams::binned_above`] references, 32,768 by default)
+//! are split before any events exist, by binned SAH (`binned`): each keeps its
+//! references as a list of triangles with their clipped boxes, its plane is the cheapest
+//! of 257 evenly spaced candidates per axis over the references' bounds, with the exact
+//! counts there (so the same budget and the same cost as the sweep at those planes), and
+//! a split is one parallel pass over the list, with the same clipping. So the root's 6n
+//! events are never sorted, and every pass of the top levels runs in parallel chunks.
+//! Below the threshold (or where no candidate beats a leaf) a node's events are made
+//! and sorted and the sweep takes over. The tree differs from the exact one only in
+//! those top planes (10^6 sphere SAH 91.355 → 91.370, dragon 80.586 → 80.543, CPU rays
+//! within the noise; NOTES.md v37); `binned_above: usize::MAX` sweeps from the root.
+//!
 //! Small nodes (at most [`KdTreeParams::small_nodes`] references, 64 by default) build
 //! their whole subtree on bit sets instead (after Zhou et al. 2008): their references'
 //! clipped boxes are kept below them, not clipped again, so every candidate plane is one
@@ -90,6 +102,7 @@
 //! `traverse` the stack traversal; `build` the builder (work list,
 //! parallel subtrees, stored boxes); `chunked` the big nodes' passes cut into parallel
 //! chunks; `events` the packed event key and its lists;
+//! `binned` the top levels' binned SAH on reference lists;
 //! `sah` the SAH sweep that picks a plane; `split` a node's split into its children
 //! (which side each reference goes to); `clip` the clipped boxes of straddling
 //! triangles; `small` the small nodes' subtrees on bit sets; `node_record` the nodes
@@ -179,8 +192,9 @@ pub struct KdTreeParams {
     /// the dragon 1.6x and the 10^6 sphere 1.35x faster, for CPU rays 0-3% slower
     /// (NOTES.md v30) and GPU rays (`gpu-cast:kdtree`, H200) 3-11% slower (v35).
     pub small_nodes: usize,
-    /// Nodes with more references than this are split by binned SAH (*Build* in the
-    /// module docs; `usize::MAX`: never, every node by the event sweep).
+    /// Nodes with more references than this are split by binned SAH on reference lists
+    /// (*Build* in the module docs; default 32,768; `usize::MAX`: never, every node by
+    /// the event sweep). It changes the tree's top planes, not its bounds.
     pub binned_above: usize,
 }
 
