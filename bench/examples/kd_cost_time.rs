@@ -9,7 +9,8 @@
 //!     [--small-nodes 64] [--out FILE.json]
 //! ```
 //! With several `--small-nodes` values (`KdTreeParams::small_nodes`; 0 builds the exact
-//! tree), every cost is built and timed with each, in turn.
+//! tree below the binned top levels, `KdTreeParams::binned_above`, left at its default),
+//! every cost is built and timed with each, in turn.
 
 mod common;
 

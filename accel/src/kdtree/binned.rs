@@ -4,12 +4,17 @@
 //! their clipped boxes ([`Ref`]), not as sorted events. Its plane is the cheapest of
 //! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
 //! bounds themselves included, so empty space is cut off exactly), and the counts at
-//! each candidate are exact, so the duplication budget and the cost are the sweep's at
-//! those planes. A level is then one parallel pass that bins and one that distributes:
-//! no sort of the root's 6n events and no serial pass on the critical path. Below the
-//! threshold a node's events are made and sorted ([`into_work`]) and the exact builder
-//! takes over; a node where no candidate beats a leaf goes to it too, so its every
-//! event position is still tried.
+//! each candidate are exact, so the duplication budget holds as in the sweep. The one
+//! difference in the cost: references lying flat in a candidate plane always go below
+//! it here, where the sweep sends them to the cheaper side. A level is then one
+//! parallel pass that bins and one that distributes: no sort of the root's 6n events
+//! and no serial pass on the critical path. Below the threshold a node's events are
+//! made and sorted ([`into_work`]) and the sweep takes over; so does a node where no
+//! candidate beats a leaf, so its every event position is still tried (for a big node,
+//! with the sweep's parallelism: `KdParallel`).
+//!
+//! Serial or parallel (`parallel`), the passes cut the list into the same chunks and
+//! keep their order, so the tree does not depend on it or on the thread count.
 
 use super::clip::clipped_bounds_pair;
 use super::events::{axis_events, cut, Events};
@@ -73,16 +78,13 @@ impl Planes {
         if !(lo < hi) {
             return None;
         }
-        let w = hi - lo;
-        // (rounding is monotone, so the planes never decrease)
-        let p = std::array::from_fn(|j| (lo + w * (j as f32 / BINS as f32)).min(hi));
-        let mut planes = Planes {
-            lo,
-            scale: BINS as f32 / w,
-            p,
-        };
-        planes.p[BINS] = hi;
-        Some(planes)
+        // In f64, where the width of any f32 range is finite and exact; rounding to f32
+        // is monotone, so the planes never decrease, and the ends are `lo` and `hi`.
+        let (lo64, w) = (lo as f64, hi as f64 - lo as f64);
+        let p = std::array::from_fn(|j| (lo64 + w * (j as f64 / BINS as f64)) as f32);
+        // (only the guess in `count` uses the scale: an infinite one is still exact)
+        let scale = (BINS as f64 / w) as f32;
+        Some(Planes { lo, scale, p })
     }
 
     /// How many planes lie below `x` (`strict`) or at or below it: a guess from the
@@ -138,9 +140,33 @@ fn histogram(refs: &[Ref], planes: &[(usize, Planes)]) -> Box<Hist> {
     h
 }
 
+/// The histograms of `refs`, in chunks, in parallel or not: the same sums.
+fn node_histogram(refs: &[Ref], planes: &[(usize, Planes)], parallel: bool) -> Box<Hist> {
+    let add = |mut a: Box<Hist>, b: Box<Hist>| {
+        for (a, b) in a.iter_mut().zip(b.iter()) {
+            for (a, b) in a.iter_mut().zip(b) {
+                *a += b;
+            }
+        }
+        a
+    };
+    let h = if parallel {
+        let parts = refs.par_chunks(CHUNK).map(|c| histogram(c, planes));
+        parts.reduce_with(add)
+    } else {
+        refs.chunks(CHUNK).map(|c| histogram(c, planes)).reduce(add)
+    };
+    h.unwrap_or_else(|| histogram(&[], planes))
+}
+
 /// The cheapest candidate plane of `node` below the cost `leaf`, if any (the first of
 /// the cheapest: by axis, then by position).
-pub(super) fn find_split(node: &BinNode, prm: &KdTreeParams, leaf: f32) -> Option<Split> {
+pub(super) fn find_split(
+    node: &BinNode,
+    prm: &KdTreeParams,
+    leaf: f32,
+    parallel: bool,
+) -> Option<Split> {
     let n = node.refs.len();
     if n > u32::MAX as usize {
         return None; // (the chunk histograms count in u32)
@@ -148,22 +174,7 @@ pub(super) fn find_split(node: &BinNode, prm: &KdTreeParams, leaf: f32) -> Optio
     let planes: Vec<(usize, Planes)> = (0..3)
         .filter_map(|k| Some((k, Planes::new(node.bounds.min[k], node.bounds.max[k])?)))
         .collect();
-    let hist = if n <= CHUNK {
-        histogram(&node.refs, &planes)
-    } else {
-        node.refs
-            .par_chunks(CHUNK)
-            .map(|c| histogram(c, &planes))
-            .reduce_with(|mut a, b| {
-                for (a, b) in a.iter_mut().zip(b.iter()) {
-                    for (a, b) in a.iter_mut().zip(b) {
-                        *a += b;
-                    }
-                }
-                a
-            })
-            .expect("a node of the binned levels has references")
-    };
+    let hist = node_histogram(&node.refs, &planes, parallel);
     let mut best: Option<(f32, Split)> = None;
     for (k, pl) in &planes {
         let k = *k;
@@ -175,7 +186,8 @@ pub(super) fn find_split(node: &BinNode, prm: &KdTreeParams, leaf: f32) -> Optio
         for j in 0..=BINS {
             started += starts[j] as usize;
             ended += ends[j] as usize;
-            // right of plane j only: start slot > j, so n - started; left only: ended
+            // the references going left are those not right-only (start slot > j), so
+            // `started`; those going right are those not left-only (end slot <= j)
             let (nl, nr) = (started, n - ended);
             let Some((c, _)) = cost.eval(pl.p[j], nl, nr, 0) else {
                 continue;
@@ -206,52 +218,58 @@ struct Halves {
 
 /// Splits `node` at `s` (found by [`find_split`]): each reference goes to the side(s)
 /// its box reaches, by the rule of [`slots`], a straddling triangle clipped to each
-/// child cell as in the event builder. The children keep the chunks' order, so the
-/// result does not depend on the thread count.
-pub(super) fn split(tris: &Triangles, node: BinNode, s: &Split) -> (BinNode, BinNode) {
+/// child cell as in the event builder. The children keep the chunks' order.
+pub(super) fn split(
+    tris: &Triangles,
+    node: BinNode,
+    s: &Split,
+    parallel: bool,
+) -> (BinNode, BinNode) {
     let (k, p) = (s.axis, s.pos);
-    let mut lcell = node.cell;
-    lcell.max[k] = p;
-    let mut rcell = node.cell;
-    rcell.min[k] = p;
-    let parts: Vec<Halves> = node
-        .refs
-        .par_chunks(CHUNK)
-        .map(|c| {
-            let mut h = Halves {
-                l: Vec::with_capacity(c.len()),
-                r: Vec::with_capacity(c.len()),
-                lb: Aabb::EMPTY,
-                rb: Aabb::EMPTY,
-            };
-            for r in c {
-                if r.max[k] <= p {
-                    h.l.push(*r);
-                    h.lb = h.lb.union(&r.aabb());
-                } else if r.min[k] >= p {
-                    h.r.push(*r);
-                    h.rb = h.rb.union(&r.aabb());
-                } else {
-                    let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
-                    if let Some(b) = cl {
-                        h.l.push(Ref::new(&b, r.tri));
-                        h.lb = h.lb.union(&b);
-                    }
-                    if let Some(b) = cr {
-                        h.r.push(Ref::new(&b, r.tri));
-                        h.rb = h.rb.union(&b);
-                    }
+    let (lcell, rcell) = s.cells(&node.cell);
+    let part = |c: &[Ref]| {
+        let mut h = Halves {
+            l: Vec::with_capacity(c.len()),
+            r: Vec::with_capacity(c.len()),
+            lb: Aabb::EMPTY,
+            rb: Aabb::EMPTY,
+        };
+        for r in c {
+            if r.max[k] <= p {
+                h.l.push(*r);
+                h.lb = h.lb.union(&r.aabb());
+            } else if r.min[k] >= p {
+                h.r.push(*r);
+                h.rb = h.rb.union(&r.aabb());
+            } else {
+                let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
+                if let Some(b) = cl {
+                    h.l.push(Ref::new(&b, r.tri));
+                    h.lb = h.lb.union(&b);
+                }
+                if let Some(b) = cr {
+                    h.r.push(Ref::new(&b, r.tri));
+                    h.rb = h.rb.union(&b);
                 }
             }
-            h
-        })
-        .collect();
+        }
+        h
+    };
+    let parts: Vec<Halves> = if parallel {
+        node.refs.par_chunks(CHUNK).map(part).collect()
+    } else {
+        node.refs.chunks(CHUNK).map(part).collect()
+    };
     let n = node.refs.len();
     drop(node.refs);
     let lb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.lb));
     let rb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.rb));
     let (l, r): (Vec<&[Ref]>, Vec<&[Ref]>) = parts.iter().map(|h| (&h.l[..], &h.r[..])).unzip();
-    let (l, r) = rayon::join(|| concat(&l), || concat(&r));
+    let (l, r) = if parallel {
+        rayon::join(|| concat(&l, true), || concat(&r, true))
+    } else {
+        (concat(&l, false), concat(&r, false))
+    };
     let (bl, br) = child_budgets(node.budget, n, l.len(), r.len());
     let child = |cell, bounds, refs, budget| BinNode {
         cell,
@@ -263,8 +281,11 @@ pub(super) fn split(tris: &Triangles, node: BinNode, s: &Split) -> (BinNode, Bin
     (child(lcell, lb, l, bl), child(rcell, rb, r, br))
 }
 
-/// The parts one after the other, copied in parallel.
-fn concat(parts: &[&[Ref]]) -> Vec<Ref> {
+/// The parts one after the other (copied in parallel or not).
+fn concat(parts: &[&[Ref]], parallel: bool) -> Vec<Ref> {
+    if !parallel {
+        return parts.concat();
+    }
     let sizes: Vec<usize> = parts.iter().map(|p| p.len()).collect();
     let mut out = bytemuck::zeroed_vec::<Ref>(sizes.iter().sum());
     cut(&mut out, &sizes)
@@ -275,18 +296,24 @@ fn concat(parts: &[&[Ref]]) -> Vec<Ref> {
 }
 
 /// The node as the event builder's work item (`node` 0): its references' events, each
-/// axis sorted.
-pub(super) fn into_work(b: BinNode) -> Work {
+/// axis sorted (the three axes and big sorts in parallel, or not: keys are distinct,
+/// so the lists are the same).
+pub(super) fn into_work(b: BinNode, parallel: bool) -> Work {
     let mut ev: Events = Default::default();
-    ev.par_iter_mut().enumerate().for_each(|(k, list)| {
+    let axis = |(k, list): (usize, &mut Vec<u64>)| {
         list.reserve_exact(2 * b.refs.len());
         list.extend(b.refs.iter().flat_map(|r| axis_events(&r.aabb(), k, r.tri)));
-        if list.len() > 1 << 16 {
+        if parallel && list.len() > 1 << 16 {
             list.par_sort_unstable();
         } else {
             list.sort_unstable();
         }
-    });
+    };
+    if parallel {
+        ev.par_iter_mut().enumerate().for_each(axis);
+    } else {
+        ev.iter_mut().enumerate().for_each(axis);
+    }
     Work {
         node: 0,
         cell: b.cell,
@@ -386,5 +413,66 @@ mod tests {
             assert_eq!(ended, left, "plane {j}");
             assert_eq!(refs.len() - started, right, "plane {j}");
         }
+    }
+
+    /// On a node of several chunks: the parallel histogram is the serial one, and the
+    /// chosen plane's split gives children of at most the counted sizes (fewer only
+    /// where a straddler's clipped part is empty), the same serially and in parallel,
+    /// with their bounds the union of their boxes, inside their cells.
+    #[test]
+    fn split_is_what_the_counts_say() {
+        let tris = crate::test_util::uv_sphere(
+            Vec3::new(0.1, 0.2, 0.3),
+            1.0,
+            120,
+            200,
+            crate::test_util::Quads::AbcNoPoles,
+        );
+        let refs: Vec<Ref> = (0..tris.len())
+            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
+            .collect();
+        assert!(refs.len() > 2 * CHUNK);
+        let b = tris.bounds();
+        let node = || BinNode {
+            cell: b,
+            bounds: b,
+            refs: refs.clone(),
+            depth: 0,
+            budget: refs.len(),
+        };
+        let planes: Vec<(usize, Planes)> = (0..3)
+            .map(|k| (k, Planes::new(b.min[k], b.max[k]).unwrap()))
+            .collect();
+        let (hp, hs) = (
+            node_histogram(&refs, &planes, true),
+            node_histogram(&refs, &planes, false),
+        );
+        assert!(hp[..] == hs[..]);
+        assert!(hs[..] == histogram(&refs, &planes)[..]);
+        let prm = KdTreeParams::default();
+        let leaf = prm.intersect_cost * refs.len() as f32;
+        let s = find_split(&node(), &prm, leaf, true).expect("a sphere splits");
+        let s2 = find_split(&node(), &prm, leaf, false).unwrap();
+        assert_eq!((s.axis, s.pos.to_bits()), (s2.axis, s2.pos.to_bits()));
+        let (k, p) = (s.axis, s.pos);
+        let nl = refs
+            .iter()
+            .filter(|r| !(r.min[k] >= p && r.max[k] > p))
+            .count();
+        let nr = refs.iter().filter(|r| !(r.max[k] <= p)).count();
+        let (l, r) = split(&tris, node(), &s, true);
+        let (l2, r2) = split(&tris, node(), &s, false);
+        assert!(l.refs.len() <= nl && r.refs.len() <= nr);
+        assert!(l.refs.len() + r.refs.len() > refs.len());
+        for (a, b) in [(&l, &l2), (&r, &r2)] {
+            assert!(
+                bytemuck::cast_slice::<_, u8>(&a.refs) == bytemuck::cast_slice::<_, u8>(&b.refs)
+            );
+            let u = a.refs.iter().fold(Aabb::EMPTY, |u, r| u.union(&r.aabb()));
+            assert_eq!(u, a.bounds);
+            assert!(a.cell.contains_box(&a.bounds));
+        }
+        assert_eq!(l.cell.max[k], p);
+        assert_eq!(r.cell.min[k], p);
     }
 }

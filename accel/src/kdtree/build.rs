@@ -1,4 +1,5 @@
-//! The kd-tree builder: the root's sorted events, then a depth-first work list of
+//! The kd-tree builder: the top levels on reference lists ([`super::binned`]) where the
+//! scene is big enough, else the root's sorted events; then a depth-first work list of
 //! nodes, each a leaf or split in two ([`super::split`]); big nodes split on their own
 //! rayon task, with the same result bit for bit.
 
@@ -28,7 +29,8 @@ pub(super) fn build_tree(
 }
 
 /// [`build_tree`], with the time of each stage pushed to `stages` (ms): the root's
-/// sorted events (with the triangle boxes), the splits, and the assembly of the pieces.
+/// references ("root refs", with binned top levels) or its sorted events ("root
+/// events"), each with the triangle boxes; the splits; the assembly of the pieces.
 pub(super) fn build_timed(
     tris: &Triangles,
     prm: &KdTreeParams,
@@ -67,10 +69,7 @@ pub(super) fn build_timed(
             .into_par_iter()
             .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
             .collect();
-        let root = finite_bounds(refs.par_iter().map(Ref::aabb));
-        refs.par_iter_mut()
-            .filter(|r| !finite(&r.aabb()))
-            .for_each(|r| *r = Ref::new(&Aabb::new(root.min, root.min), r.tri()));
+        let root = sanitize(&mut refs, Ref::aabb, |r, b| *r = Ref::new(&b, r.tri()));
         stages.push(("root refs", ms(t0)));
         let t1 = std::time::Instant::now();
         let node = BinNode {
@@ -85,11 +84,7 @@ pub(super) fn build_timed(
         piece
     } else {
         let mut boxes = tris.boxes();
-        let root = finite_bounds(boxes.par_iter().copied());
-        boxes
-            .par_iter_mut()
-            .filter(|b| !finite(b))
-            .for_each(|b| *b = Aabb::new(root.min, root.min));
+        let root = sanitize(&mut boxes, |b| *b, |b, p| *b = p);
         // The three axes in parallel, each written and sorted in parallel.
         let mut ev: Events = Default::default();
         ev.par_iter_mut()
@@ -117,23 +112,32 @@ pub(super) fn build_timed(
     (FlatTree { nodes, prims }, max_depth)
 }
 
-/// Triangles with a non-finite coordinate can never pass the triangle test (their
-/// determinant is NaN or infinite); they get a point box at the root's minimum.
-fn finite(b: &Aabb) -> bool {
-    b.min.is_finite() && b.max.is_finite()
-}
-
-/// The root cell: the union of the finite boxes (an order-preserving reduction: the
-/// serial fold's box, bit for bit), a point at the origin where there are none.
-fn finite_bounds(boxes: impl ParallelIterator<Item = Aabb>) -> Aabb {
-    let root = boxes
+/// The root cell of the triangles' boxes `items` (each read by `aabb`): the union of
+/// the finite boxes (an order-preserving reduction: the serial fold's box, bit for bit),
+/// a point at the origin where there are none. Triangles with a non-finite coordinate
+/// can never pass the triangle test (their determinant is NaN or infinite); `set` gives
+/// them a point box at the root's minimum.
+fn sanitize<T: Send + Sync>(
+    items: &mut [T],
+    aabb: impl Fn(&T) -> Aabb + Sync + Send,
+    set: impl Fn(&mut T, Aabb) + Sync + Send,
+) -> Aabb {
+    let finite = |b: &Aabb| b.min.is_finite() && b.max.is_finite();
+    let root = items
+        .par_iter()
+        .map(&aabb)
         .filter(finite)
         .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
-    if root.is_empty() {
+    let root = if root.is_empty() {
         Aabb::new(Vec3::ZERO, Vec3::ZERO)
     } else {
         root
-    }
+    };
+    items
+        .par_iter_mut()
+        .filter(|t| !finite(&aabb(t)))
+        .for_each(|t| set(t, Aabb::new(root.min, root.min)));
+    root
 }
 
 pub(super) struct Builder<'a> {
@@ -225,27 +229,33 @@ impl Builder<'_> {
     /// than `binned_above` references and a candidate beats a leaf, its halves built by
     /// `rayon::join`; then by the event builder ([`Self::subtree_parallel`]).
     fn binned_parallel(&self, node: BinNode) -> Piece {
-        let split = if node.refs.len() > self.prm.binned_above {
-            split_bar(
-                &node.cell,
-                node.refs.len(),
-                node.depth,
-                self.depth_limit,
-                self.prm,
-            )
-            .and_then(|leaf| binned::find_split(&node, self.prm, leaf))
-        } else {
-            None
+        let n = node.refs.len();
+        // (in parallel as a node of the sweep above `tasks_above` would be)
+        let parallel = n > self.par.tasks_above;
+        if n <= self.prm.binned_above {
+            return self.subtree_parallel(binned::into_work(node, parallel));
+        }
+        let Some(leaf) = split_bar(&node.cell, n, node.depth, self.depth_limit, self.prm) else {
+            // a leaf whatever its planes (the depth limit, a cell of zero area)
+            return Piece::Serial {
+                nodes: vec![leaf_node(&node.cell, 0, n as u32)],
+                prims: node.refs.iter().map(Ref::tri).collect(),
+                depth: node.depth,
+            };
         };
-        let Some(s) = split else {
-            return self.subtree_parallel(binned::into_work(node));
+        let Some(s) = binned::find_split(&node, self.prm, leaf, parallel) else {
+            return self.subtree_parallel(binned::into_work(node, parallel));
         };
         let cell = node.cell;
-        let (left, right) = binned::split(self.tris, node, &s);
-        let halves = rayon::join(
-            || self.binned_parallel(left),
-            || self.binned_parallel(right),
-        );
+        let (left, right) = binned::split(self.tris, node, &s, parallel);
+        let halves = if parallel {
+            rayon::join(
+                || self.binned_parallel(left),
+                || self.binned_parallel(right),
+            )
+        } else {
+            (self.binned_parallel(left), self.binned_parallel(right))
+        };
         Piece::split(&cell, s.axis, halves)
     }
 

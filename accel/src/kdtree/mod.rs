@@ -18,13 +18,14 @@
 //! are split before any events exist, by binned SAH (`binned`): each keeps its
 //! references as a list of triangles with their clipped boxes, its plane is the cheapest
 //! of 257 evenly spaced candidates per axis over the references' bounds, with the exact
-//! counts there (so the same budget and the same cost as the sweep at those planes), and
-//! a split is one parallel pass over the list, with the same clipping. So the root's 6n
-//! events are never sorted, and every pass of the top levels runs in parallel chunks.
-//! Below the threshold (or where no candidate beats a leaf) a node's events are made
-//! and sorted and the sweep takes over. The tree differs from the exact one only in
-//! those top planes (10^6 sphere SAH 91.355 → 91.370, dragon 80.586 → 80.543, CPU rays
-//! within the noise; NOTES.md v37); `binned_above: usize::MAX` sweeps from the root.
+//! counts there (so the same budget, and the sweep's cost at those planes, except that
+//! references flat in a candidate plane always go below it), and a split is one parallel
+//! pass over the list, with the same clipping. So the root's 6n events are never sorted,
+//! and every pass of the top levels runs in parallel chunks. Below the threshold (or
+//! where no candidate beats a leaf) a node's events are made and sorted and the sweep
+//! takes over. The tree differs from the swept one in those top planes, and so in the
+//! subtrees under them (10^6 sphere SAH 91.355 → 91.370, dragon 80.586 → 80.543, CPU
+//! rays within the noise; NOTES.md v37); `binned_above: usize::MAX` sweeps from the root.
 //!
 //! Small nodes (at most [`KdTreeParams::small_nodes`] references, 64 by default) build
 //! their whole subtree on bit sets instead (after Zhou et al. 2008): their references'
@@ -34,12 +35,13 @@
 //! and its split two ANDs. The same cost, the same budget, so the bounds below hold. The
 //! tree differs a little from the exact one (boxes that are not re-clipped are looser):
 //! on the 2-core dev machine the build is 1.3-1.7x faster and CPU rays 0-3% slower
-//! (NOTES.md v30); `small_nodes: 0` builds the exact tree.
+//! (NOTES.md v30); `small_nodes: 0` with `binned_above: usize::MAX` builds the exact
+//! tree.
 //!
 //! Cost model (relative, per ray): `traversal_cost + intersect_cost * (P_L N_L + P_R N_R)`,
 //! multiplied by `empty_bonus` when one side is empty (so empty space is cut off); a
 //! leaf costs `intersect_cost * N`. Planar triangles in the split plane go to the side
-//! with the lower cost. A node becomes a leaf when splitting is not cheaper, when it has
+//! with the lower cost (below the plane in the binned levels). A node becomes a leaf when splitting is not cheaper, when it has
 //! `leaf_size` or fewer references, or at the depth limit.
 //!
 //! # Bounds
@@ -47,7 +49,8 @@
 //! Depth: at most `8 + 1.3 log2 n` (pbrt's limit; [`KdTreeParams::depth_limit`]).
 //! References: at most `(1 + dup_budget) n` (default `4 n`). Every node carries a
 //! budget of duplicates its subtree may still create; the root gets `dup_budget * n`.
-//! A candidate plane whose straddling references (counted exactly in the sweep)
+//! A candidate plane whose straddling references (counted exactly, in the sweep as in
+//! the binned levels)
 //! exceed the node's budget is not considered, so the SAH terminates the node when no
 //! affordable plane beats a leaf. A split that duplicates `d` references passes
 //! `budget - d` on, shared by the children's reference counts (rounded down). So the
@@ -188,7 +191,8 @@ pub struct KdTreeParams {
     pub dup_budget: f32,
     /// Nodes with at most this many references (capped at 64) build their subtree on
     /// bit sets, their clipped boxes kept as they are below them (*Build* in the module
-    /// docs; default 64; 0: never, the exact tree). On the 2-core dev machine, 64 builds
+    /// docs; default 64; 0: never, and with `binned_above: usize::MAX`, the exact tree).
+    /// On the 2-core dev machine, 64 builds
     /// the dragon 1.6x and the 10^6 sphere 1.35x faster, for CPU rays 0-3% slower
     /// (NOTES.md v30) and GPU rays (`gpu-cast:kdtree`, H200) 3-11% slower (v35).
     pub small_nodes: usize,
@@ -230,8 +234,9 @@ impl KdTreeParams {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KdParallel {
     /// Nodes with more references are split on their own rayon task, their three axes
-    /// and their straddlers' clipping as parallel tasks (default 16,384; `usize::MAX`:
-    /// serial). Smaller subtrees are built serially, many at once.
+    /// and their straddlers' clipping as parallel tasks, and a binned node's passes run
+    /// in parallel chunks (default 16,384; `usize::MAX`: serial). Smaller subtrees are
+    /// built serially, many at once.
     pub tasks_above: usize,
     /// Nodes with more references (and more than `tasks_above`) also cut each axis'
     /// sweep, their classification and each axis' distribution into parallel chunks

@@ -56,11 +56,8 @@ pub(super) fn split_node(
 ) -> (Work, Work) {
     let parallel = par != Parallelism::Serial;
     use rayon::prelude::*;
-    let (k, p) = (s.axis, s.pos);
-    let mut lcell = w.cell;
-    lcell.max[k] = p;
-    let mut rcell = w.cell;
-    rcell.min[k] = p;
+    let k = s.axis;
+    let (lcell, rcell) = s.cells(&w.cell);
     let side = &mut sc.side;
 
     let list = &w.ev[k];

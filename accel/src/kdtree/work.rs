@@ -26,6 +26,16 @@ pub(super) struct Split {
     pub(super) planar: Side,
 }
 
+impl Split {
+    /// The two child cells of `cell`: below the plane and above it.
+    pub(super) fn cells(&self, cell: &Aabb) -> (Aabb, Aabb) {
+        let (mut below, mut above) = (*cell, *cell);
+        below.max[self.axis] = self.pos;
+        above.min[self.axis] = self.pos;
+        (below, above)
+    }
+}
+
 /// Which child a reference goes to.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(u8)]
