@@ -630,8 +630,8 @@ fn regressions() {
     }
 }
 
-/// Millions of rays against brute force, on both builds (about 190 s in release, more
-/// in the test profile, so CI skips it):
+/// Millions of rays against brute force, on the three builds (about 420 s in release on
+/// the 2-core machine, more in the test profile, so CI skips it):
 /// `cargo test --release -p accel kdtree::tests::soak -- --ignored --nocapture`
 #[test]
 #[ignore]
