@@ -65,9 +65,9 @@ pub(super) struct BinNode {
     pub(super) budget: usize,
 }
 
-/// One axis' candidate planes: `BINS + 1` of them from `lo` to `hi`, non-decreasing.
+/// One axis' candidate planes: `BINS + 1` of them from `lo` (`p[0]`) to `hi`
+/// (`p[BINS]`), non-decreasing.
 struct Planes {
-    lo: f32,
     scale: f32,
     p: [f32; BINS + 1],
 }
@@ -84,7 +84,7 @@ impl Planes {
         let p = std::array::from_fn(|j| (lo64 + w * (j as f64 / BINS as f64)) as f32);
         // (only the guess in `count` uses the scale: an infinite one is still exact)
         let scale = (BINS as f64 / w) as f32;
-        Some(Planes { lo, scale, p })
+        Some(Planes { scale, p })
     }
 
     /// How many planes lie below `x` (`strict`) or at or below it: a guess from the
@@ -99,7 +99,7 @@ impl Planes {
             }
         };
         // (clamped first, so the cast cannot saturate; NaN, never a box bound, gives 0)
-        let f = ((x - self.lo) * self.scale).clamp(0.0, BINS as f32);
+        let f = ((x - self.p[0]) * self.scale).clamp(0.0, BINS as f32);
         let mut g = f as usize + 1;
         while g > 0 && !below(g - 1) {
             g -= 1;
@@ -337,12 +337,12 @@ mod tests {
                 .flat_map(|&p| [p, p.next_up(), p.next_down()])
                 .collect();
         x.extend([
-            pl.lo - 1.0,
+            pl.p[0] - 1.0,
             pl.p[BINS] + 1.0,
             f32::NEG_INFINITY,
             f32::INFINITY,
         ]);
-        x.extend((0..500).map(|_| rng.gen_range(pl.lo..pl.p[BINS])));
+        x.extend((0..500).map(|_| rng.gen_range(pl.p[0]..pl.p[BINS])));
         x
     }
 
