@@ -69,6 +69,10 @@ pub(super) struct BinNode {
 /// (`p[BINS]`), non-decreasing.
 struct Planes {
     scale: f32,
+    /// Whether the guess from the spacing is never more than one plane off (so one
+    /// comparison either side corrects it): the planes' rounding and the guess's, in
+    /// units of the spacing, stay below a quarter.
+    one_off: bool,
     p: [f32; BINS + 1],
 }
 
@@ -84,7 +88,13 @@ impl Planes {
         let p = std::array::from_fn(|j| (lo64 + w * (j as f64 / BINS as f64)) as f32);
         // (only the guess in `count` uses the scale: an infinite one is still exact)
         let scale = (BINS as f64 / w) as f32;
-        Some(Planes { scale, p })
+        // A plane is off its exact place by at most half an ulp of the larger end (one
+        // ulp here, for margin); the guess `(x - lo) * scale` by three roundings of
+        // about 2^-24 of at most BINS + 1 spacings.
+        let ulp = (lo.abs().max(hi.abs()) as f64) * f64::powi(2.0, -23);
+        let err = ulp * BINS as f64 / w + (BINS + 1) as f64 * 4.0 * f64::powi(2.0, -24);
+        let one_off = scale.is_finite() && err < 0.25;
+        Some(Planes { scale, one_off, p })
     }
 
     /// How many planes lie below `x` (`strict`) or at or below it: a guess from the
@@ -101,6 +111,12 @@ impl Planes {
         // (clamped first, so the cast cannot saturate; NaN, never a box bound, gives 0)
         let f = ((x - self.p[0]) * self.scale).clamp(0.0, BINS as f32);
         let mut g = f as usize + 1;
+        if self.one_off {
+            // The count is g - 1, g or g + 1 (`one_off`); without branches, since which
+            // one is not predictable.
+            g -= !below(g - 1) as usize;
+            return g + ((g <= BINS) & below(g.min(BINS))) as usize;
+        }
         while g > 0 && !below(g - 1) {
             g -= 1;
         }
@@ -358,9 +374,14 @@ mod tests {
             (5.0, 5.0f32.next_up()),
             (-1.0e30, 1.0e30),
             (1.0, 1.0 + 255.0 * f32::EPSILON),
+            // planes a few ulps apart, counted by the one-off correction
+            (1.0, 1.0 + 2.0e-4),
+            (-1.0 - 1.3e-4, -1.0),
         ];
+        let mut one_off = [0; 2];
         for (lo, hi) in ranges {
             let pl = Planes::new(lo, hi).unwrap();
+            one_off[pl.one_off as usize] += 1;
             assert!(pl.p.windows(2).all(|w| w[0] <= w[1]));
             assert_eq!((pl.p[0], pl.p[BINS]), (lo, hi));
             for x in probes(&pl, &mut rng) {
@@ -370,6 +391,10 @@ mod tests {
                 assert_eq!(pl.count(x, true), lt, "[{lo}, {hi}] x {x}");
             }
         }
+        assert!(
+            one_off[0] > 0 && one_off[1] > 0,
+            "both ways of counting: {one_off:?}"
+        );
         assert!(Planes::new(2.0, 2.0).is_none());
     }
 

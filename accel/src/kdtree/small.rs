@@ -31,22 +31,28 @@ use crate::layout::Node;
 
 /// The most references a small root may have (the bits of a `u64`).
 pub const MAX_SMALL: usize = 64;
-const CANDIDATES: usize = 2 * MAX_SMALL;
+/// The most position groups per axis (each reference's two bounds).
+const GROUPS: usize = 2 * MAX_SMALL;
 
-/// A small root's references and, per axis, its candidate planes: candidate `2j` is
-/// reference `j`'s lower bound, `2j + 1` its upper bound.
+/// A small root's references and, per axis, its candidate planes: the distinct
+/// positions of the references' bounds (*groups*, in increasing order), each with
+/// the masks of the references that start below it, end above it, lie flat in it, and
+/// have their lower or upper bound at it.
 pub(super) struct SmallRoot {
     n: usize,
     ids: [u32; MAX_SMALL],
-    pos: [[f32; CANDIDATES]; 3],
-    /// The references whose lower bound is below the candidate.
-    below: [[u64; CANDIDATES]; 3],
-    /// The references whose upper bound is above the candidate.
-    above: [[u64; CANDIDATES]; 3],
-    /// The references flat at the candidate (both bounds on it).
-    flat: [[u64; CANDIDATES]; 3],
-    /// The candidate's position group (candidates at one position are one plane).
-    group: [[u8; CANDIDATES]; 3],
+    groups: [usize; 3],
+    pos: [[f32; GROUPS]; 3],
+    /// The references whose lower bound is below the plane.
+    below: [[u64; GROUPS]; 3],
+    /// The references whose upper bound is above the plane.
+    above: [[u64; GROUPS]; 3],
+    /// The references flat at the plane (both bounds on it).
+    flat: [[u64; GROUPS]; 3],
+    /// The references whose lower bound is the plane.
+    lows: [[u64; GROUPS]; 3],
+    /// The references whose upper bound is the plane.
+    highs: [[u64; GROUPS]; 3],
 }
 
 impl Default for SmallRoot {
@@ -54,11 +60,13 @@ impl Default for SmallRoot {
         SmallRoot {
             n: 0,
             ids: [0; MAX_SMALL],
-            pos: [[0.0; CANDIDATES]; 3],
-            below: [[0; CANDIDATES]; 3],
-            above: [[0; CANDIDATES]; 3],
-            flat: [[0; CANDIDATES]; 3],
-            group: [[0; CANDIDATES]; 3],
+            groups: [0; 3],
+            pos: [[0.0; GROUPS]; 3],
+            below: [[0; GROUPS]; 3],
+            above: [[0; GROUPS]; 3],
+            flat: [[0; GROUPS]; 3],
+            lows: [[0; GROUPS]; 3],
+            highs: [[0; GROUPS]; 3],
         }
     }
 }
@@ -101,49 +109,43 @@ impl SmallRoot {
         }
     }
 
-    /// Axis `k`'s candidates and masks: one walk over its sorted events, a group of
-    /// equal positions at a time (a start is candidate `2j`, an end `2j + 1`, a planar
-    /// event both).
+    /// Axis `k`'s groups and masks: one walk over its sorted events, a group of equal
+    /// positions at a time.
     fn axis(&mut self, k: usize, list: &[u64], slot: &[u8]) {
         let everyone = all(self.n);
         let (mut started, mut ended) = (0u64, 0u64);
-        let (mut i, mut group) = (0, 0u8);
-        let mut members = [0usize; CANDIDATES];
+        let (mut i, mut g) = (0, 0);
         while i < list.len() {
             let key = list[i] >> 32;
-            let p = ev_pos(list[i]);
-            let (mut lows, mut highs, mut m) = (0u64, 0u64, 0);
+            let (mut lows, mut highs) = (0u64, 0u64);
             while i < list.len() && list[i] >> 32 == key {
                 let e = list[i];
-                let j = slot[ev_tri(e)] as usize;
+                let j = slot[ev_tri(e)];
                 let kind = ev_kind(e);
                 if kind != END {
                     lows |= 1 << j;
-                    members[m] = 2 * j;
-                    m += 1;
                 }
                 if kind != START {
                     highs |= 1 << j;
-                    members[m] = 2 * j + 1;
-                    m += 1;
                 }
                 i += 1;
             }
             ended |= highs;
-            for &c in &members[..m] {
-                self.pos[k][c] = p;
-                self.below[k][c] = started;
-                self.above[k][c] = everyone & !ended;
-                self.flat[k][c] = lows & highs;
-                self.group[k][c] = group;
-            }
+            self.pos[k][g] = ev_pos(list[i - 1]);
+            self.below[k][g] = started;
+            self.above[k][g] = everyone & !ended;
+            self.flat[k][g] = lows & highs;
+            self.lows[k][g] = lows;
+            self.highs[k][g] = highs;
             started |= lows;
-            group += 1;
+            g += 1;
         }
+        self.groups[k] = g;
     }
 }
 
-/// A node below the small root: its references as a mask.
+/// A node below the small root: its references as a mask, and per axis the groups
+/// that may lie inside its cell (`lo..hi`).
 struct Item {
     node: u32,
     cell: Aabb,
@@ -151,49 +153,56 @@ struct Item {
     set: u64,
     n: usize,
     budget: usize,
+    groups: [(u8, u8); 3],
 }
 
-/// A small node's chosen plane: axis, candidate and where flat references go.
+/// A small node's chosen plane: axis, group and where flat references go.
 #[derive(Clone, Copy)]
 struct Plane {
     axis: usize,
-    c: usize,
+    g: usize,
     planar: Side,
 }
 
-/// The first cheapest plane of `it` that costs less than `leaf` (axes in order, then
-/// the references' candidates in mask order), as [`super::sah::find_split`] picks one.
+/// The first cheapest plane of `it` that costs less than `leaf`, as
+/// [`super::sah::find_split`] picks one: among the positions of its references' bounds,
+/// by axis, then by the first reference (in mask order, lower bound before upper) with
+/// a bound there.
 #[inline(always)]
 fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option<Plane> {
     let mut best_cost = leaf;
-    let mut best = None;
+    let mut best: Option<(Plane, u32)> = None;
     let count = |m: u64| (it.set & m).count_ones() as usize;
     for k in 0..3 {
         let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
             continue;
         };
-        // each plane once (the references of a mesh share their bounds at vertices)
-        let mut seen = 0u128;
-        for j in bits(it.set) {
-            for c in [2 * j, 2 * j + 1] {
-                let g = 1u128 << r.group[k][c];
-                if seen & g != 0 {
-                    continue;
-                }
-                seen |= g;
-                let flat = r.flat[k][c];
-                let np = if flat == 0 { 0 } else { count(flat) };
-                let (nl, nr) = (count(r.below[k][c]), count(r.above[k][c]));
-                if let Some((cost, planar)) = cost.eval(r.pos[k][c], nl, nr, np) {
-                    if cost < best_cost {
-                        best_cost = cost;
-                        best = Some(Plane { axis: k, c, planar });
-                    }
-                }
+        let (lo, hi) = it.groups[k];
+        for g in lo as usize..hi as usize {
+            let (lm, hm) = (it.set & r.lows[k][g], it.set & r.highs[k][g]);
+            if lm | hm == 0 {
+                continue; // no bound of the node's references
+            }
+            let flat = r.flat[k][g];
+            let np = if flat == 0 { 0 } else { count(flat) };
+            let (nl, nr) = (count(r.below[k][g]), count(r.above[k][g]));
+            let Some((c, planar)) = cost.eval(r.pos[k][g], nl, nr, np) else {
+                continue;
+            };
+            if !(c <= best_cost) {
+                continue;
+            }
+            // the order in which one walk over the references' bounds meets the plane
+            let first = (2 * lm.trailing_zeros()).min(2 * hm.trailing_zeros() + 1);
+            let earlier = c < best_cost
+                || best.is_some_and(|(b, f)| c == best_cost && b.axis == k && first < f);
+            if earlier {
+                best_cost = c;
+                best = Some((Plane { axis: k, g, planar }, first));
             }
         }
     }
-    best
+    best.map(|(p, _)| p)
 }
 
 /// The subtree of the small root `w` (set up in `r`), appended to `nodes` and `prims`
@@ -217,6 +226,7 @@ fn build(r: &SmallRoot, job: Job) -> u32 {
         set: all(r.n),
         n: r.n,
         budget: w.budget,
+        groups: r.groups.map(|g| (0, g as u8)),
     });
     while let Some(it) = stack.pop() {
         let plane = split_bar(&it.cell, it.n, it.depth, depth_limit, prm)
@@ -228,31 +238,36 @@ fn build(r: &SmallRoot, job: Job) -> u32 {
             nodes[it.node as usize] = leaf_node(&it.cell, first, it.n as u32);
             continue;
         };
-        let (k, c) = (s.axis, s.c);
-        let flat = r.flat[k][c];
+        let (k, g) = (s.axis, s.g);
+        let flat = r.flat[k][g];
         let to = |side: Side| if s.planar == side { flat } else { 0 };
-        let left = it.set & (r.below[k][c] | to(Side::Left));
-        let right = it.set & (r.above[k][c] | to(Side::Right));
+        let left = it.set & (r.below[k][g] | to(Side::Left));
+        let right = it.set & (r.above[k][g] | to(Side::Right));
         let (nl, nr) = (left.count_ones() as usize, right.count_ones() as usize);
         let (bl, br) = child_budgets(it.budget, it.n, nl, nr);
         let first = nodes.len() as u32;
         nodes.push(Node::default());
         nodes.push(Node::default());
         nodes[it.node as usize] = split_node_record(&it.cell, first, k);
-        let p = r.pos[k][c];
+        let p = r.pos[k][g];
         let (mut lcell, mut rcell) = (it.cell, it.cell);
         lcell.max[k] = p;
         rcell.min[k] = p;
-        let child = |node, cell, set, n, budget| Item {
+        // the groups inside each child: those below the plane's, those above it
+        let (mut lg, mut rg) = (it.groups, it.groups);
+        lg[k].1 = g as u8;
+        rg[k].0 = g as u8 + 1;
+        let child = |node, cell, set, n, budget, groups| Item {
             node,
             cell,
             depth: it.depth + 1,
             set,
             n,
             budget,
+            groups,
         };
-        stack.push(child(first + 1, rcell, right, nr, br));
-        stack.push(child(first, lcell, left, nl, bl));
+        stack.push(child(first + 1, rcell, right, nr, br, rg));
+        stack.push(child(first, lcell, left, nl, bl, lg));
     }
     max_depth
 }
@@ -331,8 +346,9 @@ mod tests {
         (w, boxes)
     }
 
-    /// Every candidate's masks are the references left of, right of and flat in its
-    /// plane, counted directly from the boxes.
+    /// Every group is a distinct bound of the boxes, in increasing order, every bound
+    /// is in one, and each group's masks are the references left of, right of, flat
+    /// in and with a bound at its plane, counted directly from the boxes.
     #[test]
     fn masks_are_the_boxes_sides() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -343,25 +359,99 @@ mod tests {
                 let (w, boxes) = random_work(&mut rng, n);
                 r.set_up(&w, &mut slot);
                 assert_eq!(r.n, n);
+                let b = |i: usize| &boxes[(r.ids[i] as usize - 1) / 3];
                 for k in 0..3 {
-                    for c in 0..2 * n {
-                        let p = r.pos[k][c];
-                        let j = c / 2;
-                        let id = r.ids[j] as usize;
-                        let b = &boxes[(id - 1) / 3];
-                        assert_eq!(p, if c % 2 == 0 { b.min[k] } else { b.max[k] });
+                    let groups = r.groups[k];
+                    let pos = &r.pos[k][..groups];
+                    assert!(pos.windows(2).all(|w| w[0] < w[1]), "{pos:?}");
+                    for i in 0..n {
+                        assert!(pos.contains(&b(i).min[k]) && pos.contains(&b(i).max[k]));
+                    }
+                    for g in 0..groups {
+                        let p = pos[g];
                         let want = |f: &dyn Fn(&Aabb) -> bool| {
-                            (0..n)
-                                .filter(|&i| f(&boxes[(r.ids[i] as usize - 1) / 3]))
-                                .fold(0u64, |m, i| m | 1 << i)
+                            (0..n).filter(|&i| f(b(i))).fold(0u64, |m, i| m | 1 << i)
                         };
-                        assert_eq!(r.below[k][c], want(&|b| b.min[k] < p));
-                        assert_eq!(r.above[k][c], want(&|b| b.max[k] > p));
-                        assert_eq!(r.flat[k][c], want(&|b| b.min[k] == p && b.max[k] == p));
+                        assert_eq!(r.below[k][g], want(&|b| b.min[k] < p));
+                        assert_eq!(r.above[k][g], want(&|b| b.max[k] > p));
+                        assert_eq!(r.flat[k][g], want(&|b| b.min[k] == p && b.max[k] == p));
+                        assert_eq!(r.lows[k][g], want(&|b| b.min[k] == p));
+                        assert_eq!(r.highs[k][g], want(&|b| b.max[k] == p));
                     }
                 }
             }
         }
+    }
+
+    /// On any node below a small root (a random subset of its references, a random
+    /// cell), the plane is the one a walk over the references' bounds in mask order
+    /// (lower bound, then upper) picks: the first cheapest, each position evaluated
+    /// once.
+    #[test]
+    fn plane_is_the_first_cheapest_in_mask_order() {
+        let prm = KdTreeParams::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut slot = vec![0u8; 3 * MAX_SMALL + 2];
+        let mut r = Box::<SmallRoot>::default();
+        let (mut found, mut ties) = (0, 0);
+        for n in [2, 5, 20, 64] {
+            for _ in 0..200 {
+                let (w, boxes) = random_work(&mut rng, n);
+                r.set_up(&w, &mut slot);
+                let set = rng.gen::<u64>() & all(n) | 1;
+                let mut corner = |r: std::ops::Range<i32>| {
+                    Vec3::from_array(std::array::from_fn(|_| rng.gen_range(r.clone()) as f32))
+                };
+                let cell = Aabb::new(corner(0..4), corner(6..11));
+                let it = Item {
+                    node: 0,
+                    cell,
+                    depth: 0,
+                    set,
+                    n: set.count_ones() as usize,
+                    budget: rng.gen_range(0..2 * n),
+                    groups: r.groups.map(|g| (0, g as u8)),
+                };
+                let Some(leaf) = split_bar(&cell, it.n, 0, u32::MAX, &prm) else {
+                    continue;
+                };
+                // the walk: every reference's bounds in mask order, each position once
+                let mut want: Option<(usize, f32, f32)> = None;
+                let mut costs = Vec::new();
+                for k in 0..3 {
+                    let Some(cost) = AxisCost::new(&cell, k, &prm, it.n, it.budget) else {
+                        continue;
+                    };
+                    let mut seen = Vec::new();
+                    for j in bits(set) {
+                        let b = &boxes[(r.ids[j] as usize - 1) / 3];
+                        for p in [b.min[k], b.max[k]] {
+                            if seen.contains(&p) {
+                                continue;
+                            }
+                            seen.push(p);
+                            let g = (0..r.groups[k]).find(|&g| r.pos[k][g] == p).unwrap();
+                            let m = |x: u64| (x & set).count_ones() as usize;
+                            let (nl, nr, np) =
+                                (m(r.below[k][g]), m(r.above[k][g]), m(r.flat[k][g]));
+                            if let Some((c, _)) = cost.eval(p, nl, nr, np) {
+                                costs.push(c);
+                                if c < want.map_or(leaf, |w| w.2) {
+                                    want = Some((k, p, c));
+                                }
+                            }
+                        }
+                    }
+                }
+                let got = find_plane(&r, &it, &prm, leaf).map(|pl| (pl.axis, r.pos[pl.axis][pl.g]));
+                assert_eq!(got, want.map(|w| (w.0, w.1)), "n {n} set {set:x}");
+                if let Some(w) = want {
+                    found += 1;
+                    ties += (costs.iter().filter(|&&c| c == w.2).count() > 1) as usize;
+                }
+            }
+        }
+        assert!(found > 300 && ties > 8, "found {found}, ties {ties}");
     }
 
     /// At the small root (whose boxes are the events'), the bit sets find a plane of
@@ -387,6 +477,7 @@ mod tests {
                     set: all(n),
                     n,
                     budget: w.budget,
+                    groups: r.groups.map(|g| (0, g as u8)),
                 };
                 let leaf = split_bar(&w.cell, n, 0, u32::MAX, &prm).unwrap();
                 let got = find_plane(&r, &it, &prm, leaf);
@@ -402,7 +493,7 @@ mod tests {
                                 .0
                         };
                         let m = |x: u64| x.count_ones() as usize;
-                        let (k, c) = (g.axis, g.c);
+                        let (k, c) = (g.axis, g.g);
                         let gc = cost(
                             k,
                             r.pos[k][c],
@@ -410,8 +501,8 @@ mod tests {
                             m(r.above[k][c]),
                             m(r.flat[k][c]),
                         );
-                        // the sweep's plane, counted with the masks of a candidate there
-                        let sc = (0..2 * n)
+                        // the sweep's plane, counted with the masks of its group
+                        let sc = (0..r.groups[s.axis])
                             .find(|&c| r.pos[s.axis][c] == s.pos)
                             .map(|c| {
                                 let k = s.axis;
