@@ -189,7 +189,7 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
             let Some((c, planar)) = cost.eval(r.pos[k][g], nl, nr, np) else {
                 continue;
             };
-            if !(c <= best_cost) {
+            if c > best_cost || c.is_nan() {
                 continue;
             }
             // the order in which one walk over the references' bounds meets the plane
