@@ -7,10 +7,13 @@ use crate::geom::{Aabb, Triangles};
 use glam::{DVec3, Vec3};
 
 /// Conservative boxes of the parts of triangle `t` inside `left` and inside `right` (a
-/// straddler's two children; the triangle read and prepared once): for each cell, the
-/// triangle clipped to the cell grown by the pad, its bounds rounded outwards and
-/// padded, then cut to the triangle's own box and the cell. `None` where the triangle's
-/// box does not meet the cell or the triangle stays farther than the pad from it.
+/// straddler's two children, which differ on one axis only; the triangle read and
+/// prepared once): for each cell, the triangle clipped to the cell grown by the pad,
+/// its bounds rounded outwards and padded, then cut to the triangle's own box and the
+/// cell. `None` where the triangle's box does not meet the cell or the triangle stays
+/// farther than the pad from it. The triangle is clipped once to the parent cell (both
+/// cells' union) and that polygon cut at the plane, in both directions: the same sets
+/// as clipping to each cell, with rounding in f64 far below the pad.
 pub(super) fn clipped_bounds_pair(
     tris: &Triangles,
     t: usize,
@@ -22,17 +25,46 @@ pub(super) fn clipped_bounds_pair(
     let mag = tb.min.abs().max(tb.max.abs()).max_element() as f64;
     let pad = PAD_ULPS * f32::EPSILON as f64 * mag;
     let v = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];
+    let Some(k) = (0..3).find(|&k| left.max[k] < right.max[k]) else {
+        return (
+            clipped_to(v, &tb, pad, left),
+            clipped_to(v, &tb, pad, right),
+        );
+    };
+    let parent = left.union(right);
+    let (lo, hi) = padded(&parent, pad);
+    let mut poly = Polygon::new(v);
+    if !poly.clip_box(lo, hi) {
+        return (None, None);
+    }
+    let half = |cell: &Aabb, upper: bool| {
+        let c = if upper {
+            cell.max[k] as f64 + pad
+        } else {
+            cell.min[k] as f64 - pad
+        };
+        padded_box(poly.clipped_bounds(k, c, upper)?, pad, &tb, cell)
+    };
+    (half(left, true), half(right, false))
+}
+
+/// The cell grown by the pad, in f64.
+fn padded(cell: &Aabb, pad: f64) -> (DVec3, DVec3) {
     (
-        clipped_to(v, &tb, pad, left),
-        clipped_to(v, &tb, pad, right),
+        cell.min.as_dvec3() - DVec3::splat(pad),
+        cell.max.as_dvec3() + DVec3::splat(pad),
     )
 }
 
 /// [`clipped_bounds_pair`] for one cell: `v` the triangle in f64, `tb` its box.
 fn clipped_to(v: [DVec3; 3], tb: &Aabb, pad: f64, cell: &Aabb) -> Option<Aabb> {
-    let lo = cell.min.as_dvec3() - DVec3::splat(pad);
-    let hi = cell.max.as_dvec3() + DVec3::splat(pad);
-    let (pmin, pmax) = clip_triangle_bounds(v, lo, hi)?;
+    let (lo, hi) = padded(cell, pad);
+    padded_box(clip_triangle_bounds(v, lo, hi)?, pad, tb, cell)
+}
+
+/// The f64 bounds `(pmin, pmax)` rounded outwards to f32 and padded, cut to the
+/// triangle's box `tb` and the cell; `None` if nothing is left.
+fn padded_box((pmin, pmax): (DVec3, DVec3), pad: f64, tb: &Aabb, cell: &Aabb) -> Option<Aabb> {
     let down = |x: f64| {
         let f = x as f32;
         if f as f64 > x {
@@ -59,50 +91,97 @@ fn clipped_to(v: [DVec3; 3], tb: &Aabb, pad: f64, cell: &Aabb) -> Option<Aabb> {
     }
 }
 
-/// Bounds of triangle `v` clipped to the box `[lo, hi]` (Sutherland–Hodgman; a
-/// triangle clipped by six planes has at most nine vertices).
-pub(super) fn clip_triangle_bounds(v: [DVec3; 3], lo: DVec3, hi: DVec3) -> Option<(DVec3, DVec3)> {
-    let mut a = [DVec3::ZERO; 12];
-    let mut b = [DVec3::ZERO; 12];
-    a[..3].copy_from_slice(&v);
-    let mut na = 3;
-    for axis in 0..3 {
-        for upper in [false, true] {
-            let c = if upper { hi[axis] } else { lo[axis] };
-            // Signed distance to the plane, >= 0 inside.
-            let inside = |q: DVec3| if upper { c - q[axis] } else { q[axis] - c };
-            let n_in = a[..na].iter().filter(|&&q| inside(q) >= 0.0).count();
-            if n_in == na {
-                continue;
+/// A convex polygon of at most nine vertices (a triangle clipped by six planes).
+#[derive(Clone)]
+struct Polygon {
+    v: [DVec3; 12],
+    n: usize,
+}
+
+impl Polygon {
+    fn new(t: [DVec3; 3]) -> Polygon {
+        let mut v = [DVec3::ZERO; 12];
+        v[..3].copy_from_slice(&t);
+        Polygon { v, n: 3 }
+    }
+
+    /// The bounds of the part on the inside of the plane `x[axis] = c` (below it for
+    /// `upper`, above it otherwise), with the points [`Polygon::clip`] would make, but
+    /// not written out; `None` when nothing is left.
+    fn clipped_bounds(&self, axis: usize, c: f64, upper: bool) -> Option<(DVec3, DVec3)> {
+        let inside = |q: DVec3| if upper { c - q[axis] } else { q[axis] - c };
+        let a = &self.v[..self.n];
+        let mut b: Option<(DVec3, DVec3)> = None;
+        let mut add = |x: DVec3| b = Some(b.map_or((x, x), |(mn, mx)| (mn.min(x), mx.max(x))));
+        for i in 0..self.n {
+            let p = a[i];
+            let q = a[(i + 1) % self.n];
+            let (dp, dq) = (inside(p), inside(q));
+            if dp >= 0.0 {
+                add(p);
             }
-            if n_in == 0 {
-                return None;
+            if (dp >= 0.0) != (dq >= 0.0) {
+                let mut x = p + (q - p) * (dp / (dp - dq));
+                x[axis] = c;
+                add(x);
             }
-            let mut nb = 0;
-            for i in 0..na {
-                let p = a[i];
-                let q = a[(i + 1) % na];
-                let (dp, dq) = (inside(p), inside(q));
-                if dp >= 0.0 {
-                    b[nb] = p;
-                    nb += 1;
-                }
-                if (dp >= 0.0) != (dq >= 0.0) {
-                    let mut x = p + (q - p) * (dp / (dp - dq));
-                    x[axis] = c;
-                    b[nb] = x;
-                    nb += 1;
-                }
-            }
-            std::mem::swap(&mut a, &mut b);
-            na = nb;
         }
+        b
     }
-    let mut mn = a[0];
-    let mut mx = a[0];
-    for q in &a[1..na] {
-        mn = mn.min(*q);
-        mx = mx.max(*q);
+
+    /// Keeps the part on the inside of the plane `x[axis] = c` (below it for `upper`,
+    /// above it otherwise; one Sutherland–Hodgman step); false when nothing is left.
+    fn clip(&mut self, axis: usize, c: f64, upper: bool) -> bool {
+        // signed distance to the plane, >= 0 inside
+        let inside = |q: DVec3| if upper { c - q[axis] } else { q[axis] - c };
+        let a = &self.v[..self.n];
+        let n_in = a.iter().filter(|&&q| inside(q) >= 0.0).count();
+        if n_in == self.n {
+            return true;
+        }
+        if n_in == 0 {
+            self.n = 0;
+            return false;
+        }
+        let mut b = [DVec3::ZERO; 12];
+        let mut nb = 0;
+        for i in 0..self.n {
+            let p = a[i];
+            let q = a[(i + 1) % self.n];
+            let (dp, dq) = (inside(p), inside(q));
+            if dp >= 0.0 {
+                b[nb] = p;
+                nb += 1;
+            }
+            if (dp >= 0.0) != (dq >= 0.0) {
+                let mut x = p + (q - p) * (dp / (dp - dq));
+                x[axis] = c;
+                b[nb] = x;
+                nb += 1;
+            }
+        }
+        self.v = b;
+        self.n = nb;
+        true
     }
-    Some((mn, mx))
+
+    /// Clips to the box `[lo, hi]`, axis by axis, lower plane first; false when
+    /// nothing is left.
+    fn clip_box(&mut self, lo: DVec3, hi: DVec3) -> bool {
+        (0..3).all(|k| self.clip(k, lo[k], false) && self.clip(k, hi[k], true))
+    }
+
+    /// The bounds of a polygon with a vertex.
+    fn bounds(&self) -> (DVec3, DVec3) {
+        let a = &self.v[..self.n];
+        a[1..]
+            .iter()
+            .fold((a[0], a[0]), |(mn, mx), q| (mn.min(*q), mx.max(*q)))
+    }
+}
+
+/// Bounds of triangle `v` clipped to the box `[lo, hi]` (Sutherland–Hodgman).
+pub(super) fn clip_triangle_bounds(v: [DVec3; 3], lo: DVec3, hi: DVec3) -> Option<(DVec3, DVec3)> {
+    let mut poly = Polygon::new(v);
+    poly.clip_box(lo, hi).then(|| poly.bounds())
 }
