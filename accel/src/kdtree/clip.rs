@@ -185,3 +185,52 @@ pub(super) fn clip_triangle_bounds(v: [DVec3; 3], lo: DVec3, hi: DVec3) -> Optio
     let mut poly = Polygon::new(v);
     poly.clip_box(lo, hi).then(|| poly.bounds())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Clipping once to the parent and cutting at the plane gives each child the box
+    /// clipping to that child gives, for triangles crossing every kind of face.
+    #[test]
+    fn pair_is_each_cell_clipped() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut v = Vec::new();
+        let n = 4000;
+        for _ in 0..3 * n {
+            let p: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-2.0..2.0));
+            v.push([p[0], p[1], p[2], 0.0]);
+        }
+        let tris = Triangles { v };
+        let (mut both, mut one, mut none) = (0, 0, 0);
+        for t in 0..n {
+            let lo = Vec3::from_array(std::array::from_fn(|_| rng.gen_range(-1.5..0.0)));
+            let hi = Vec3::from_array(std::array::from_fn(|_| rng.gen_range(0.0..1.5)));
+            let parent = Aabb::new(lo, hi);
+            let k = rng.gen_range(0..3);
+            let p = rng.gen_range(lo[k]..hi[k]);
+            let (mut left, mut right) = (parent, parent);
+            left.max[k] = p;
+            right.min[k] = p;
+            let got = clipped_bounds_pair(&tris, t, &left, &right);
+            let tb = tris.bounds_of(t);
+            let mag = tb.min.abs().max(tb.max.abs()).max_element() as f64;
+            let pad = PAD_ULPS * f32::EPSILON as f64 * mag;
+            let [a, b, c] = tris.verts(t);
+            let tv = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];
+            let want = (
+                clipped_to(tv, &tb, pad, &left),
+                clipped_to(tv, &tb, pad, &right),
+            );
+            assert_eq!(got, want, "triangle {t}");
+            match want {
+                (Some(_), Some(_)) => both += 1,
+                (None, None) => none += 1,
+                _ => one += 1,
+            }
+        }
+        assert!(both > 100 && one > 100 && none > 100, "{both} {one} {none}");
+    }
+}
