@@ -151,22 +151,27 @@ fn axis_split(
     // The first cheapest plane of the events `part`, which start a position group, with
     // `nl` references left of its first position and `nr` right.
     let best_in = |part: &[u64], nl: usize, nr: usize| -> Option<(f32, Split)> {
-        let mut best: Option<(f32, Split)> = None;
+        // (the best so far in plain locals: the sweep's step stays small enough to
+        // inline)
+        let (mut best_cost, mut best_pos, mut best_planar) = (limit, None, Side::Left);
         sweep(part, nl, nr, |p, nl, nr, np| {
             if let Some((c, planar)) = cost.eval(p, nl, nr, np) {
-                if c < best.map_or(limit, |b| b.0) {
-                    best = Some((
-                        c,
-                        Split {
-                            axis: k,
-                            pos: p,
-                            planar,
-                        },
-                    ));
+                if c < best_cost {
+                    (best_cost, best_pos, best_planar) = (c, Some(p), planar);
                 }
             }
         });
-        best
+        best_pos.map(|pos| {
+            let planar = best_planar;
+            (
+                best_cost,
+                Split {
+                    axis: k,
+                    pos,
+                    planar,
+                },
+            )
+        })
     };
 
     let list = &w.ev[k];
@@ -206,7 +211,9 @@ fn axis_split(
 
 /// The sweep over the sorted events `list` (which starts a position group): at each
 /// position, `eval(pos, left, right, planar)` with the references left of it, right of
-/// it and lying in it, starting from `nl` left and `nr` right.
+/// it and lying in it, starting from `nl` left and `nr` right. One step per event, its
+/// kind counted without branches (the kinds of a mesh's events follow no pattern a
+/// branch predictor could learn); the one branch is the end of a position group.
 #[inline(always)]
 fn sweep(
     list: &[u64],
@@ -214,21 +221,18 @@ fn sweep(
     mut nr: usize,
     mut eval: impl FnMut(f32, usize, usize, usize),
 ) {
-    let mut i = 0;
-    while i < list.len() {
-        let key = list[i] >> 32;
-        let pos = from_ord(key as u32);
-        let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-        while i < list.len() && list[i] >> 32 == key {
-            match ev_kind(list[i]) {
-                END => pe += 1,
-                PLANAR => pp += 1,
-                _ => ps += 1,
-            }
-            i += 1;
+    // the current group's starts and planars so far
+    let (mut ps, mut pp) = (0usize, 0usize);
+    for (i, &e) in list.iter().enumerate() {
+        let kind = ev_kind(e);
+        let (end, planar) = ((kind == END) as usize, (kind == PLANAR) as usize);
+        nr -= end + planar;
+        pp += planar;
+        ps += (kind == START) as usize;
+        if list.get(i + 1).is_none_or(|&f| f >> 32 != e >> 32) {
+            eval(from_ord((e >> 32) as u32), nl, nr, pp);
+            nl += ps + pp;
+            (ps, pp) = (0, 0);
         }
-        nr -= pe + pp;
-        eval(pos, nl, nr, pp);
-        nl += ps + pp;
     }
 }
