@@ -144,7 +144,7 @@ fn slots(planes: &Planes, lo: f32, hi: f32) -> (usize, usize) {
 }
 
 /// The histograms of `refs` on the axes that have planes.
-fn histogram(refs: &[Ref], planes: &[(usize, Planes)]) -> Box<Hist> {
+fn histogram<'a>(refs: impl Iterator<Item = &'a Ref>, planes: &[(usize, Planes)]) -> Box<Hist> {
     let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
     for r in refs {
         for (k, pl) in planes {
@@ -156,8 +156,14 @@ fn histogram(refs: &[Ref], planes: &[(usize, Planes)]) -> Box<Hist> {
     h
 }
 
-/// The histograms of `refs`, in chunks, in parallel or not: the same sums.
-fn node_histogram(refs: &[Ref], planes: &[(usize, Planes)], parallel: bool) -> Box<Hist> {
+/// The histograms of every `stride`th reference of `refs`, in chunks, in parallel or
+/// not: the same sums.
+fn node_histogram(
+    refs: &[Ref],
+    planes: &[(usize, Planes)],
+    parallel: bool,
+    stride: usize,
+) -> Box<Hist> {
     let add = |mut a: Box<Hist>, b: Box<Hist>| {
         for (a, b) in a.iter_mut().zip(b.iter()) {
             for (a, b) in a.iter_mut().zip(b) {
@@ -166,22 +172,76 @@ fn node_histogram(refs: &[Ref], planes: &[(usize, Planes)], parallel: bool) -> B
         }
         a
     };
+    // (a chunk's length is a multiple of the stride, so the sample is the same)
+    let sample = |c: &[Ref]| histogram(c.iter().step_by(stride), planes);
     let h = if parallel {
-        let parts = refs.par_chunks(CHUNK).map(|c| histogram(c, planes));
-        parts.reduce_with(add)
+        refs.par_chunks(CHUNK).map(sample).reduce_with(add)
     } else {
-        refs.chunks(CHUNK).map(|c| histogram(c, planes)).reduce(add)
+        refs.chunks(CHUNK).map(sample).reduce(add)
     };
-    h.unwrap_or_else(|| histogram(&[], planes))
+    h.unwrap_or_else(|| histogram([].iter(), planes))
 }
 
+/// Nodes with more references bin every [`STRIDE`]th one only (see [`find_split`]).
+const SAMPLED_ABOVE: usize = 1 << 18;
+/// The sampling stride of the biggest nodes.
+const STRIDE: usize = 8;
+
 /// The cheapest candidate plane of `node` below the cost `leaf`, if any (the first of
-/// the cheapest: by axis, then by position).
+/// the cheapest: by axis, then by position). Above [`SAMPLED_ABOVE`] references the
+/// counts are estimated from every [`STRIDE`]th reference (with more than 32,768 of
+/// them in the sample, the plane is the whole list's to within the noise of its cost),
+/// then counted exactly at the chosen plane: if that split would duplicate more than
+/// the node's budget, the node is binned again in full. So the budget holds as for
+/// exact counts.
 pub(super) fn find_split(
     node: &BinNode,
     prm: &KdTreeParams,
     leaf: f32,
     parallel: bool,
+) -> Option<Split> {
+    let n = node.refs.len();
+    if n > SAMPLED_ABOVE {
+        if let Some(s) = find_split_sampled(node, prm, leaf, parallel, STRIDE) {
+            let (l, r) = side_counts(&node.refs, &s, parallel);
+            if l + r - n <= node.budget {
+                return Some(s);
+            }
+        }
+    }
+    find_split_sampled(node, prm, leaf, parallel, 1)
+}
+
+/// The references that go left and right of `s` (both for a straddler), by the rule
+/// of [`slots`]: counted exactly.
+fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
+    let (k, p) = (s.axis, s.pos);
+    let count = |c: &[Ref]| {
+        let (mut l, mut r) = (0, 0);
+        for x in c {
+            let left_only = x.max[k] <= p;
+            let right_only = !left_only && x.min[k] >= p;
+            l += !right_only as usize;
+            r += !left_only as usize;
+        }
+        (l, r)
+    };
+    let sum = |a: (usize, usize), b: (usize, usize)| (a.0 + b.0, a.1 + b.1);
+    if parallel {
+        refs.par_chunks(CHUNK).map(count).reduce(|| (0, 0), sum)
+    } else {
+        refs.chunks(CHUNK).map(count).fold((0, 0), sum)
+    }
+}
+
+/// [`find_split`] with the counts of every `stride`th reference (all of them for 1,
+/// exact), times `stride`.
+fn find_split_sampled(
+    node: &BinNode,
+    prm: &KdTreeParams,
+    leaf: f32,
+    parallel: bool,
+    stride: usize,
 ) -> Option<Split> {
     let n = node.refs.len();
     if n > u32::MAX as usize {
@@ -190,7 +250,7 @@ pub(super) fn find_split(
     let planes: Vec<(usize, Planes)> = (0..3)
         .filter_map(|k| Some((k, Planes::new(node.bounds.min[k], node.bounds.max[k])?)))
         .collect();
-    let hist = node_histogram(&node.refs, &planes, parallel);
+    let hist = node_histogram(&node.refs, &planes, parallel, stride);
     let mut best: Option<(f32, Split)> = None;
     for (k, pl) in &planes {
         let k = *k;
@@ -204,7 +264,7 @@ pub(super) fn find_split(
             ended += ends[j] as usize;
             // the references going left are those not right-only (start slot > j), so
             // `started`; those going right are those not left-only (end slot <= j)
-            let (nl, nr) = (started, n - ended);
+            let (nl, nr) = ((started * stride).min(n), n - (ended * stride).min(n));
             let Some((c, _)) = cost.eval(pl.p[j], nl, nr, 0) else {
                 continue;
             };
@@ -423,7 +483,7 @@ mod tests {
             refs.push(Ref::new(&Aabb::new(v, w), i));
         }
         let planes = [(0, pl)];
-        let h = histogram(&refs, &planes);
+        let h = histogram(refs.iter(), &planes);
         let pl = &planes[0].1;
         let (mut started, mut ended) = (0usize, 0usize);
         for j in 0..=BINS {
@@ -469,11 +529,15 @@ mod tests {
             .map(|k| (k, Planes::new(b.min[k], b.max[k]).unwrap()))
             .collect();
         let (hp, hs) = (
-            node_histogram(&refs, &planes, true),
-            node_histogram(&refs, &planes, false),
+            node_histogram(&refs, &planes, true, 1),
+            node_histogram(&refs, &planes, false, 1),
         );
         assert!(hp[..] == hs[..]);
-        assert!(hs[..] == histogram(&refs, &planes)[..]);
+        assert!(hs[..] == histogram(refs.iter(), &planes)[..]);
+        let sampled = |parallel| node_histogram(&refs, &planes, parallel, STRIDE);
+        assert!(sampled(true)[..] == sampled(false)[..]);
+        let every = histogram(refs.iter().step_by(STRIDE), &planes);
+        assert!(sampled(true)[..] == every[..]);
         let prm = KdTreeParams::default();
         let leaf = prm.intersect_cost * refs.len() as f32;
         let s = find_split(&node(), &prm, leaf, true).expect("a sphere splits");
@@ -499,5 +563,60 @@ mod tests {
         }
         assert_eq!(l.cell.max[k], p);
         assert_eq!(r.cell.min[k], p);
+    }
+
+    /// A node above `SAMPLED_ABOVE` references takes the plane of its sample where that
+    /// split fits its budget, and otherwise the exact counts' plane, which fits it.
+    #[test]
+    fn sampled_planes_keep_the_budget() {
+        let tris = crate::test_util::uv_sphere(
+            Vec3::ZERO,
+            1.0,
+            380,
+            380,
+            crate::test_util::Quads::AbcNoPoles,
+        );
+        let refs: Vec<Ref> = (0..tris.len())
+            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
+            .collect();
+        let n = refs.len();
+        assert!(n > SAMPLED_ABOVE);
+        let b = tris.bounds();
+        let prm = KdTreeParams::default();
+        let leaf = prm.intersect_cost * n as f32;
+        let node = |budget| BinNode {
+            cell: b,
+            bounds: b,
+            refs: refs.clone(),
+            depth: 0,
+            budget,
+        };
+        let same = |a: &Split, b: &Split| (a.axis, a.pos.to_bits()) == (b.axis, b.pos.to_bits());
+        // a roomy budget: the sample's plane, the same in parallel
+        let big = node(n);
+        let s = find_split(&big, &prm, leaf, true).unwrap();
+        assert!(same(
+            &s,
+            &find_split_sampled(&big, &prm, leaf, false, STRIDE).unwrap()
+        ));
+        assert!(same(&s, &find_split(&big, &prm, leaf, false).unwrap()));
+        let (l, r) = side_counts(&refs, &s, true);
+        assert_eq!((l, r), side_counts(&refs, &s, false));
+        // a budget just under that plane's duplicates: another plane, within it
+        let tight = node(l + r - n - 1);
+        let t = find_split(&tight, &prm, leaf, true).unwrap();
+        let (tl, tr) = side_counts(&refs, &t, false);
+        assert!(tl + tr - n < l + r - n, "{tl} {tr} against {l} {r}");
+        assert!(same(
+            &t,
+            &find_split_sampled(&tight, &prm, leaf, true, 1).unwrap()
+        ));
+        // no budget: a plane that cuts no reference, or none
+        if let Some(z) = find_split(&node(0), &prm, leaf, true) {
+            assert_eq!(
+                side_counts(&refs, &z, true).0 + side_counts(&refs, &z, true).1,
+                n
+            );
+        }
     }
 }
