@@ -4,8 +4,11 @@
 //! their clipped boxes ([`Ref`]), not as sorted events. Its plane is the cheapest of
 //! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
 //! bounds themselves included, so empty space is cut off exactly), and the counts at
-//! each candidate are exact, so the duplication budget holds as in the sweep. The one
-//! difference in the cost: references lying flat in a candidate plane always go below
+//! each candidate are exact, so the duplication budget holds as in the sweep. The
+//! biggest nodes (above `SAMPLED_ABOVE`, 2^18 references) bin every 8th reference only
+//! and then count the chosen plane exactly, binning in full where that split would
+//! break the budget: so the budget still holds, for an eighth of the binning (on a
+//! 10^7 sphere, SAH 107.690 → 107.670; NOTES.md v38). The one difference in the cost: references lying flat in a candidate plane always go below
 //! it here, where the sweep sends them to the cheaper side. A level is then one
 //! parallel pass that bins and one that distributes: no sort of the root's 6n events
 //! and no serial pass on the critical path. Below the threshold a node's events are

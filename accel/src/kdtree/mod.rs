@@ -19,8 +19,10 @@
 //! references as a list of triangles with their clipped boxes, its plane is the cheapest
 //! of 257 evenly spaced candidates per axis over the references' bounds, with the exact
 //! counts there (so the same budget, and the sweep's cost at those planes, except that
-//! references flat in a candidate plane always go below it), and a split is one parallel
-//! pass over the list, with the same clipping. So the root's 6n events are never sorted,
+//! references flat in a candidate plane always go below it; nodes above 2^18 references
+//! estimate the counts from every 8th and count the chosen plane exactly, falling back
+//! to all of them where it would break the budget), and a split is one parallel pass
+//! over the list, with the same clipping. So the root's 6n events are never sorted,
 //! and every pass of the top levels runs in parallel chunks. Below the threshold (or
 //! where no candidate beats a leaf) a node's events are made and sorted and the sweep
 //! takes over. The tree differs from the swept one in those top planes, and so in the
