@@ -3,12 +3,13 @@
 //! [`KdTreeParams::binned_above`] references keeps them as a list of triangles with
 //! their clipped boxes ([`Ref`]), not as sorted events. Its plane is the cheapest of
 //! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
-//! bounds themselves included, so empty space is cut off exactly), and the counts at
-//! each candidate are exact, so the duplication budget holds as in the sweep. The
-//! biggest nodes (above `SAMPLED_ABOVE`, 2^18 references) bin every 8th reference only
-//! and then count the chosen plane exactly, binning in full where that split would
-//! break the budget: so the budget still holds, for an eighth of the binning (on a
-//! 10^7 sphere, SAH 107.690 → 107.670; NOTES.md v38). The one difference in the cost: references lying flat in a candidate plane always go below
+//! bounds themselves included, so empty space is cut off exactly), counted exactly at
+//! each candidate, so the duplication budget holds as in the sweep. Only the biggest
+//! nodes (above `SAMPLED_ABOVE`, 2^18 references) estimate the counts, from every 8th
+//! reference, and then count the chosen plane exactly, binning in full where that split
+//! would break the budget or not beat a leaf: so the budget still holds, for an eighth
+//! of the binning (on a 10^7 sphere, SAH 107.690 → 107.670; NOTES.md v38). The one
+//! difference in the cost: references lying flat in a candidate plane always go below
 //! it here, where the sweep sends them to the cheaper side. A level is then one
 //! parallel pass that bins and one that distributes: no sort of the root's 6n events
 //! and no serial pass on the critical path. Below the threshold a node's events are
@@ -93,10 +94,11 @@ impl Planes {
         let scale = (BINS as f64 / w) as f32;
         // A plane is off its exact place by at most half an ulp of the larger end (one
         // ulp here, for margin); the guess `(x - lo) * scale` by three roundings of
-        // about 2^-24 of at most BINS + 1 spacings.
+        // relative size 2^-24 (counted as four) of at most BINS + 1 spacings, as long as
+        // `x - lo` cannot overflow in f32 (a range wider than f32::MAX: the loops).
         let ulp = (lo.abs().max(hi.abs()) as f64) * f64::powi(2.0, -23);
         let err = ulp * BINS as f64 / w + (BINS + 1) as f64 * 4.0 * f64::powi(2.0, -24);
-        let one_off = scale.is_finite() && err < 0.25;
+        let one_off = scale.is_finite() && w <= f32::MAX as f64 && err < 0.25;
         Some(Planes { scale, one_off, p })
     }
 
@@ -195,8 +197,8 @@ const STRIDE: usize = 8;
 /// counts are estimated from every [`STRIDE`]th reference (with more than 32,768 of
 /// them in the sample, the plane is the whole list's to within the noise of its cost),
 /// then counted exactly at the chosen plane: if that split would duplicate more than
-/// the node's budget, the node is binned again in full. So the budget holds as for
-/// exact counts.
+/// the node's budget, or with its exact counts costs no less than a leaf, the node is
+/// binned again in full. So the budget holds as for exact counts.
 pub(super) fn find_split(
     node: &BinNode,
     prm: &KdTreeParams,
@@ -206,8 +208,11 @@ pub(super) fn find_split(
     let n = node.refs.len();
     if n > SAMPLED_ABOVE {
         if let Some(s) = find_split_sampled(node, prm, leaf, parallel, STRIDE) {
+            // the exact counts: within the budget, and still cheaper than a leaf
             let (l, r) = side_counts(&node.refs, &s, parallel);
-            if l + r - n <= node.budget {
+            let exact = AxisCost::new(&node.cell, s.axis, prm, n, node.budget)
+                .and_then(|c| c.eval(s.pos, l, r, 0));
+            if exact.is_some_and(|(c, _)| c < leaf) {
                 return Some(s);
             }
         }
@@ -421,7 +426,9 @@ mod tests {
             f32::NEG_INFINITY,
             f32::INFINITY,
         ]);
-        x.extend((0..500).map(|_| rng.gen_range(pl.p[0]..pl.p[BINS])));
+        // (drawn in f64: the width of the widest range overflows f32)
+        let (lo, hi) = (pl.p[0] as f64, pl.p[BINS] as f64);
+        x.extend((0..500).map(|_| rng.gen_range(lo..hi) as f32));
         x
     }
 
@@ -436,6 +443,8 @@ mod tests {
             (1.0e6, 1.0e6 + 0.5),
             (5.0, 5.0f32.next_up()),
             (-1.0e30, 1.0e30),
+            // wider than f32::MAX: `x - lo` overflows, so the guess is far off
+            (-3.0e38, 3.0e38),
             (1.0, 1.0 + 255.0 * f32::EPSILON),
             // planes a few ulps apart, counted by the one-off correction
             (1.0, 1.0 + 2.0e-4),
@@ -445,6 +454,9 @@ mod tests {
         for (lo, hi) in ranges {
             let pl = Planes::new(lo, hi).unwrap();
             one_off[pl.one_off as usize] += 1;
+            if hi as f64 - lo as f64 > f32::MAX as f64 {
+                assert!(!pl.one_off);
+            }
             assert!(pl.p.windows(2).all(|w| w[0] <= w[1]));
             assert_eq!((pl.p[0], pl.p[BINS]), (lo, hi));
             for x in probes(&pl, &mut rng) {

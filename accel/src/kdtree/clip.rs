@@ -12,8 +12,10 @@ use glam::{DVec3, Vec3};
 /// its bounds rounded outwards and padded, then cut to the triangle's own box and the
 /// cell. `None` where the triangle's box does not meet the cell or the triangle stays
 /// farther than the pad from it. The triangle is clipped once to the parent cell (both
-/// cells' union) and that polygon cut at the plane, in both directions: the same sets
-/// as clipping to each cell, with rounding in f64 far below the pad.
+/// cells' union) and that polygon cut at the plane, in both directions: in exact
+/// arithmetic the same sets as clipping to each cell; in f64 the order of the steps
+/// changes the points by roundings far below the pad (the f32 boxes came out bit for bit
+/// the same in the test below and on the built-in scenes, but need not always).
 pub(super) fn clipped_bounds_pair(
     tris: &Triangles,
     t: usize,
