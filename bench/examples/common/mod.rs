@@ -4,6 +4,10 @@
 // each example uses its own subset
 #![allow(dead_code)]
 
+/// The `bench` program's allocator (see its `main.rs`), so the examples time what it does.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[path = "../../src/args.rs"]
 mod size_arg;
 
