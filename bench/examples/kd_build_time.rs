@@ -20,10 +20,10 @@
 //! changes the tree, and so does `--binned-above` (`KdTreeParams::binned_above`, a list,
 //! `max` for never); every triple of the three lists is built in turn. With `--trace`,
 //! each scene's trees (one per tree setting, labelled small/binned) then trace the
-//! workloads on one thread, in interleaved chunks of 4,096 rays (each tree traces a chunk, median of `--passes`,
-//! before any traces the next), with Möller–Trumbore; the rows give Mrays/s and the
-//! ratio to the first tree, and every tree's hits must be the first one's, bit for bit
-//! (each is exact: the brute-force hits; for any-hit rays, whether they hit).
+//! workloads on one thread, in interleaved chunks of 4,096 rays (each tree traces a
+//! chunk, median of `--passes`, before any traces the next), with Möller–Trumbore; the
+//! rows give Mrays/s and the ratio to the first tree, and every tree's hits must be the
+//! first one's, bit for bit (each is exact: the brute-force hits; for any-hit rays, whether they hit).
 
 mod common;
 

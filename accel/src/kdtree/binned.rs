@@ -57,6 +57,19 @@ impl Ref {
     pub(super) fn tri(&self) -> u32 {
         self.tri
     }
+    /// Where the reference goes for the plane at `p` on axis `k`, by the rule of
+    /// [`slots`]: below only when its box ends at or below the plane (a box flat in it
+    /// too), else above only when it starts at or above it, else both.
+    #[inline(always)]
+    fn side(&self, k: usize, p: f32) -> Side {
+        if self.max[k] <= p {
+            Side::Left
+        } else if self.min[k] >= p {
+            Side::Right
+        } else {
+            Side::Both
+        }
+    }
 }
 
 /// A node of the binned levels.
@@ -220,17 +233,16 @@ pub(super) fn find_split(
     find_split_sampled(node, prm, leaf, parallel, 1)
 }
 
-/// The references that go left and right of `s` (both for a straddler), by the rule
-/// of [`slots`]: counted exactly.
+/// The references that go left and right of `s` (both for a straddler, [`Ref::side`]):
+/// counted exactly.
 fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
     let (k, p) = (s.axis, s.pos);
     let count = |c: &[Ref]| {
         let (mut l, mut r) = (0, 0);
         for x in c {
-            let left_only = x.max[k] <= p;
-            let right_only = !left_only && x.min[k] >= p;
-            l += !right_only as usize;
-            r += !left_only as usize;
+            let side = x.side(k, p);
+            l += (side != Side::Right) as usize;
+            r += (side != Side::Left) as usize;
         }
         (l, r)
     };
@@ -319,21 +331,25 @@ pub(super) fn split(
             rb: Aabb::EMPTY,
         };
         for r in c {
-            if r.max[k] <= p {
-                h.l.push(*r);
-                h.lb = h.lb.union(&r.aabb());
-            } else if r.min[k] >= p {
-                h.r.push(*r);
-                h.rb = h.rb.union(&r.aabb());
-            } else {
-                let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
-                if let Some(b) = cl {
-                    h.l.push(Ref::new(&b, r.tri));
-                    h.lb = h.lb.union(&b);
+            match r.side(k, p) {
+                Side::Left => {
+                    h.l.push(*r);
+                    h.lb = h.lb.union(&r.aabb());
                 }
-                if let Some(b) = cr {
-                    h.r.push(Ref::new(&b, r.tri));
-                    h.rb = h.rb.union(&b);
+                Side::Right => {
+                    h.r.push(*r);
+                    h.rb = h.rb.union(&r.aabb());
+                }
+                Side::Both => {
+                    let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
+                    if let Some(b) = cl {
+                        h.l.push(Ref::new(&b, r.tri));
+                        h.lb = h.lb.union(&b);
+                    }
+                    if let Some(b) = cr {
+                        h.r.push(Ref::new(&b, r.tri));
+                        h.rb = h.rb.union(&b);
+                    }
                 }
             }
         }
@@ -413,6 +429,28 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// A unit UV sphere at `center` and its triangles' references.
+    fn sphere(center: Vec3, rings: u32, segments: u32) -> (Triangles, Vec<Ref>) {
+        use crate::test_util::{uv_sphere, Quads};
+        let tris = uv_sphere(center, 1.0, rings, segments, Quads::AbcNoPoles);
+        let refs = (0..tris.len())
+            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
+            .collect();
+        (tris, refs)
+    }
+
+    /// The root node of `refs` over the triangles' bounds, with a duplication budget.
+    fn root(tris: &Triangles, refs: &[Ref], budget: usize) -> BinNode {
+        let b = tris.bounds();
+        BinNode {
+            cell: b,
+            bounds: b,
+            refs: refs.to_vec(),
+            depth: 0,
+            budget,
+        }
+    }
 
     /// Values around the planes: on them, one ulp either side, outside the range.
     fn probes(pl: &Planes, rng: &mut ChaCha8Rng) -> Vec<f32> {
@@ -521,25 +559,10 @@ mod tests {
     /// with their bounds the union of their boxes, inside their cells.
     #[test]
     fn split_is_what_the_counts_say() {
-        let tris = crate::test_util::uv_sphere(
-            Vec3::new(0.1, 0.2, 0.3),
-            1.0,
-            120,
-            200,
-            crate::test_util::Quads::AbcNoPoles,
-        );
-        let refs: Vec<Ref> = (0..tris.len())
-            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
-            .collect();
+        let (tris, refs) = sphere(Vec3::new(0.1, 0.2, 0.3), 120, 200);
         assert!(refs.len() > 2 * CHUNK);
         let b = tris.bounds();
-        let node = || BinNode {
-            cell: b,
-            bounds: b,
-            refs: refs.clone(),
-            depth: 0,
-            budget: refs.len(),
-        };
+        let node = || root(&tris, &refs, refs.len());
         let planes: Vec<(usize, Planes)> = (0..3)
             .map(|k| (k, Planes::new(b.min[k], b.max[k]).unwrap()))
             .collect();
@@ -584,28 +607,12 @@ mod tests {
     /// split fits its budget, and otherwise the exact counts' plane, which fits it.
     #[test]
     fn sampled_planes_keep_the_budget() {
-        let tris = crate::test_util::uv_sphere(
-            Vec3::ZERO,
-            1.0,
-            380,
-            380,
-            crate::test_util::Quads::AbcNoPoles,
-        );
-        let refs: Vec<Ref> = (0..tris.len())
-            .map(|t| Ref::new(&tris.bounds_of(t), t as u32))
-            .collect();
+        let (tris, refs) = sphere(Vec3::ZERO, 380, 380);
         let n = refs.len();
         assert!(n > SAMPLED_ABOVE);
-        let b = tris.bounds();
         let prm = KdTreeParams::default();
         let leaf = prm.intersect_cost * n as f32;
-        let node = |budget| BinNode {
-            cell: b,
-            bounds: b,
-            refs: refs.clone(),
-            depth: 0,
-            budget,
-        };
+        let node = |budget| root(&tris, &refs, budget);
         let same = |a: &Split, b: &Split| (a.axis, a.pos.to_bits()) == (b.axis, b.pos.to_bits());
         // a roomy budget: the sample's plane, the same in parallel
         let big = node(n);
@@ -628,10 +635,8 @@ mod tests {
         ));
         // no budget: a plane that cuts no reference, or none
         if let Some(z) = find_split(&node(0), &prm, leaf, true) {
-            assert_eq!(
-                side_counts(&refs, &z, true).0 + side_counts(&refs, &z, true).1,
-                n
-            );
+            let (zl, zr) = side_counts(&refs, &z, true);
+            assert_eq!(zl + zr, n);
         }
     }
 }

@@ -93,8 +93,18 @@ fn padded_box((pmin, pmax): (DVec3, DVec3), pad: f64, tb: &Aabb, cell: &Aabb) ->
     }
 }
 
+/// The signed distance of `q` to the plane `x[axis] = c`, >= 0 on the kept side (below
+/// the plane for `upper`).
+#[inline(always)]
+fn distance(q: DVec3, axis: usize, c: f64, upper: bool) -> f64 {
+    if upper {
+        c - q[axis]
+    } else {
+        q[axis] - c
+    }
+}
+
 /// A convex polygon of at most nine vertices (a triangle clipped by six planes).
-#[derive(Clone)]
 struct Polygon {
     v: [DVec3; 12],
     n: usize,
@@ -107,37 +117,43 @@ impl Polygon {
         Polygon { v, n: 3 }
     }
 
-    /// The bounds of the part on the inside of the plane `x[axis] = c` (below it for
-    /// `upper`, above it otherwise), with the points [`Polygon::clip`] would make, but
-    /// not written out; `None` when nothing is left.
-    fn clipped_bounds(&self, axis: usize, c: f64, upper: bool) -> Option<(DVec3, DVec3)> {
-        let inside = |q: DVec3| if upper { c - q[axis] } else { q[axis] - c };
+    /// One Sutherland–Hodgman step against the plane `x[axis] = c`, keeping the side
+    /// below it for `upper` and above it otherwise: hands `out` the kept polygon's
+    /// vertices in order (the kept ones and the edges' crossings).
+    #[inline(always)]
+    fn walk(&self, axis: usize, c: f64, upper: bool, mut out: impl FnMut(DVec3)) {
+        let inside = |q: DVec3| distance(q, axis, c, upper);
         let a = &self.v[..self.n];
-        let mut b: Option<(DVec3, DVec3)> = None;
-        let mut add = |x: DVec3| b = Some(b.map_or((x, x), |(mn, mx)| (mn.min(x), mx.max(x))));
         for i in 0..self.n {
             let p = a[i];
             let q = a[(i + 1) % self.n];
             let (dp, dq) = (inside(p), inside(q));
             if dp >= 0.0 {
-                add(p);
+                out(p);
             }
             if (dp >= 0.0) != (dq >= 0.0) {
                 let mut x = p + (q - p) * (dp / (dp - dq));
                 x[axis] = c;
-                add(x);
+                out(x);
             }
         }
+    }
+
+    /// The bounds of the part [`Polygon::clip`] would keep, without writing it out;
+    /// `None` when nothing is left.
+    fn clipped_bounds(&self, axis: usize, c: f64, upper: bool) -> Option<(DVec3, DVec3)> {
+        let mut b: Option<(DVec3, DVec3)> = None;
+        self.walk(axis, c, upper, |x| {
+            b = Some(b.map_or((x, x), |(mn, mx)| (mn.min(x), mx.max(x))))
+        });
         b
     }
 
     /// Keeps the part on the inside of the plane `x[axis] = c` (below it for `upper`,
-    /// above it otherwise; one Sutherland–Hodgman step); false when nothing is left.
+    /// above it otherwise); false when nothing is left.
     fn clip(&mut self, axis: usize, c: f64, upper: bool) -> bool {
-        // signed distance to the plane, >= 0 inside
-        let inside = |q: DVec3| if upper { c - q[axis] } else { q[axis] - c };
-        let a = &self.v[..self.n];
-        let n_in = a.iter().filter(|&&q| inside(q) >= 0.0).count();
+        let inside = |q: &DVec3| distance(*q, axis, c, upper) >= 0.0;
+        let n_in = self.v[..self.n].iter().filter(|q| inside(q)).count();
         if n_in == self.n {
             return true;
         }
@@ -145,25 +161,12 @@ impl Polygon {
             self.n = 0;
             return false;
         }
-        let mut b = [DVec3::ZERO; 12];
-        let mut nb = 0;
-        for i in 0..self.n {
-            let p = a[i];
-            let q = a[(i + 1) % self.n];
-            let (dp, dq) = (inside(p), inside(q));
-            if dp >= 0.0 {
-                b[nb] = p;
-                nb += 1;
-            }
-            if (dp >= 0.0) != (dq >= 0.0) {
-                let mut x = p + (q - p) * (dp / (dp - dq));
-                x[axis] = c;
-                b[nb] = x;
-                nb += 1;
-            }
-        }
-        self.v = b;
-        self.n = nb;
+        let (mut b, mut nb) = ([DVec3::ZERO; 12], 0);
+        self.walk(axis, c, upper, |x| {
+            b[nb] = x;
+            nb += 1;
+        });
+        (self.v, self.n) = (b, nb);
         true
     }
 

@@ -161,17 +161,12 @@ fn axis_split(
                 }
             }
         });
-        best_pos.map(|pos| {
-            let planar = best_planar;
-            (
-                best_cost,
-                Split {
-                    axis: k,
-                    pos,
-                    planar,
-                },
-            )
-        })
+        let split = |pos| Split {
+            axis: k,
+            pos,
+            planar: best_planar,
+        };
+        best_pos.map(|pos| (best_cost, split(pos)))
     };
 
     let list = &w.ev[k];

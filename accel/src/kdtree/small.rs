@@ -47,8 +47,6 @@ pub(super) struct SmallRoot {
     below: [[u64; GROUPS]; 3],
     /// The references whose upper bound is above the plane.
     above: [[u64; GROUPS]; 3],
-    /// The references flat at the plane (both bounds on it).
-    flat: [[u64; GROUPS]; 3],
     /// The references whose lower bound is the plane.
     lows: [[u64; GROUPS]; 3],
     /// The references whose upper bound is the plane.
@@ -64,7 +62,6 @@ impl Default for SmallRoot {
             pos: [[0.0; GROUPS]; 3],
             below: [[0; GROUPS]; 3],
             above: [[0; GROUPS]; 3],
-            flat: [[0; GROUPS]; 3],
             lows: [[0; GROUPS]; 3],
             highs: [[0; GROUPS]; 3],
         }
@@ -134,13 +131,23 @@ impl SmallRoot {
             self.pos[k][g] = ev_pos(list[i - 1]);
             self.below[k][g] = started;
             self.above[k][g] = everyone & !ended;
-            self.flat[k][g] = lows & highs;
             self.lows[k][g] = lows;
             self.highs[k][g] = highs;
             started |= lows;
             g += 1;
         }
         self.groups[k] = g;
+    }
+
+    /// The references flat at group `g` of axis `k` (both bounds on it).
+    #[inline(always)]
+    fn flat(&self, k: usize, g: usize) -> u64 {
+        self.lows[k][g] & self.highs[k][g]
+    }
+
+    /// Every axis' whole range of groups: the small root's.
+    fn all_groups(&self) -> [(u8, u8); 3] {
+        self.groups.map(|g| (0, g as u8))
     }
 }
 
@@ -183,8 +190,8 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
             if lm | hm == 0 {
                 continue; // no bound of the node's references
             }
-            let flat = r.flat[k][g];
-            let np = if flat == 0 { 0 } else { count(flat) };
+            // the node's references flat here (`SmallRoot::flat`)
+            let np = (lm & hm).count_ones() as usize;
             let (nl, nr) = (count(r.below[k][g]), count(r.above[k][g]));
             let Some((c, planar)) = cost.eval(r.pos[k][g], nl, nr, np) else {
                 continue;
@@ -226,7 +233,7 @@ fn build(r: &SmallRoot, job: Job) -> u32 {
         set: all(r.n),
         n: r.n,
         budget: w.budget,
-        groups: r.groups.map(|g| (0, g as u8)),
+        groups: r.all_groups(),
     });
     while let Some(it) = stack.pop() {
         let plane = split_bar(&it.cell, it.n, it.depth, depth_limit, prm)
@@ -239,7 +246,7 @@ fn build(r: &SmallRoot, job: Job) -> u32 {
             continue;
         };
         let (k, g) = (s.axis, s.g);
-        let flat = r.flat[k][g];
+        let flat = r.flat(k, g);
         let to = |side: Side| if s.planar == side { flat } else { 0 };
         let left = it.set & (r.below[k][g] | to(Side::Left));
         let right = it.set & (r.above[k][g] | to(Side::Right));
@@ -374,7 +381,7 @@ mod tests {
                         };
                         assert_eq!(r.below[k][g], want(&|b| b.min[k] < p));
                         assert_eq!(r.above[k][g], want(&|b| b.max[k] > p));
-                        assert_eq!(r.flat[k][g], want(&|b| b.min[k] == p && b.max[k] == p));
+                        assert_eq!(r.flat(k, g), want(&|b| b.min[k] == p && b.max[k] == p));
                         assert_eq!(r.lows[k][g], want(&|b| b.min[k] == p));
                         assert_eq!(r.highs[k][g], want(&|b| b.max[k] == p));
                     }
@@ -410,7 +417,7 @@ mod tests {
                     set,
                     n: set.count_ones() as usize,
                     budget: rng.gen_range(0..2 * n),
-                    groups: r.groups.map(|g| (0, g as u8)),
+                    groups: r.all_groups(),
                 };
                 let Some(leaf) = split_bar(&cell, it.n, 0, u32::MAX, &prm) else {
                     continue;
@@ -433,7 +440,7 @@ mod tests {
                             let g = (0..r.groups[k]).find(|&g| r.pos[k][g] == p).unwrap();
                             let m = |x: u64| (x & set).count_ones() as usize;
                             let (nl, nr, np) =
-                                (m(r.below[k][g]), m(r.above[k][g]), m(r.flat[k][g]));
+                                (m(r.below[k][g]), m(r.above[k][g]), m(r.flat(k, g)));
                             if let Some((c, _)) = cost.eval(p, nl, nr, np) {
                                 costs.push(c);
                                 if c < want.map_or(leaf, |w| w.2) {
@@ -477,7 +484,7 @@ mod tests {
                     set: all(n),
                     n,
                     budget: w.budget,
-                    groups: r.groups.map(|g| (0, g as u8)),
+                    groups: r.all_groups(),
                 };
                 let leaf = split_bar(&w.cell, n, 0, u32::MAX, &prm).unwrap();
                 let got = find_plane(&r, &it, &prm, leaf);
@@ -499,7 +506,7 @@ mod tests {
                             r.pos[k][c],
                             m(r.below[k][c]),
                             m(r.above[k][c]),
-                            m(r.flat[k][c]),
+                            m(r.flat(k, c)),
                         );
                         // the sweep's plane, counted with the masks of its group
                         let sc = (0..r.groups[s.axis])
@@ -511,7 +518,7 @@ mod tests {
                                     s.pos,
                                     m(r.below[k][c]),
                                     m(r.above[k][c]),
-                                    m(r.flat[k][c]),
+                                    m(r.flat(k, c)),
                                 )
                             })
                             .unwrap();
