@@ -114,6 +114,7 @@ struct Tree {
 }
 
 fn main() -> Result<()> {
+    common::allocator::keep_freed_memory();
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let mut scenes: Vec<String> = match arg("--scenes") {

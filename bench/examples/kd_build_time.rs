@@ -37,6 +37,7 @@ use std::hash::{Hash, Hasher};
 use std::time::Instant;
 
 fn main() -> Result<()> {
+    common::allocator::keep_freed_memory();
     let args = common::Args::from_env();
     let scenes = args
         .value("--scenes")

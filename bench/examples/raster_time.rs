@@ -69,6 +69,7 @@ fn explain(
 }
 
 fn main() -> Result<()> {
+    common::allocator::keep_freed_memory();
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let (w, h) = args.size("1920x1080")?;

@@ -4,9 +4,10 @@
 // each example uses its own subset
 #![allow(dead_code)]
 
-/// The `bench` program's allocator (see its `main.rs`), so the examples time what it does.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+/// The `bench` program's allocator; each example's `main` calls
+/// `common::allocator::keep_freed_memory()` first, as `bench` does.
+#[path = "../../src/allocator.rs"]
+pub mod allocator;
 
 #[path = "../../src/args.rs"]
 mod size_arg;
