@@ -96,6 +96,8 @@ struct Planes {
 impl Planes {
     /// `None` when `lo == hi` (the references are flat there: no plane cuts them).
     fn new(lo: f32, hi: f32) -> Option<Planes> {
+        // not `lo >= hi`: a NaN bound must give no planes too
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(lo < hi) {
             return None;
         }

@@ -88,6 +88,8 @@ impl<'a> AxisCost<'a> {
         budget: usize,
     ) -> Option<Self> {
         let (lo, hi) = (cell.min[k], cell.max[k]);
+        // not `lo >= hi`: a NaN bound must give no planes too
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(lo < hi) {
             return None;
         }
