@@ -1,5 +1,5 @@
-//! Wide BVHs for the CPU (`bvh4`, `bvh8`): the obvhs BVH2 of [`crate::bvh::Bvh`]
-//! collapsed into 4- or 8-wide nodes ([`collapse`]), every child box of a node tested in
+//! Wide BVHs for the CPU (`bvh4`, `bvh8`): an obvhs BVH2 ([`crate::bvh::Bvh`] built with
+//! [`bvh2_params`]) collapsed into 4- or 8-wide nodes ([`collapse`]), every child box of a node tested in
 //! one SIMD operation per slab ([`lanes`], the `wide` crate), children visited nearest
 //! first ([`traverse`]), and leaf triangles tested four at a time from SoA packets
 //! ([`packet`]), Möller–Trumbore or watertight.
@@ -18,7 +18,7 @@ pub mod packet;
 pub mod ray_packets;
 pub mod traverse;
 
-use crate::bvh::Bvh;
+use crate::bvh::{Bvh, BvhParams, BvhPreset};
 use crate::geom::Triangles;
 use crate::intersect::{Hit, Isect, Query, Ray};
 use crate::layout::FlatTree;
@@ -28,6 +28,25 @@ use collapse::{WideTree, LEAF};
 use lanes::{Lanes, L4, L8};
 use packet::{MollerTrumbore4, Watertight4};
 use std::time::Instant;
+
+/// The BVH2 that the wide BVHs collapse: obvhs's `very_slow_build` (PLOC with a
+/// medium search distance from the first level, then reinsertion over every node),
+/// 4 triangles a leaf as in the `quality` preset, `pre_split` off (the BVH never
+/// splits references, [`BvhParams`]). Against the `quality` preset's `medium_build`
+/// (2-core dev machine, 2 threads; NOTES.md v39): SAH of the 8-wide tree 24.88 → 22.32
+/// on the dragon, 23.45 → 22.37 on the 10^6 sphere; diffuse rays 7-10% faster,
+/// primary rays 3-6%; but the build takes 2.7x as long on the dragon (142 → 385 ms)
+/// and 4.9x on the 10^6 sphere (1.09 → 5.34 s), mostly in the full reinsertion
+/// (reinserting half the nodes kept the build to 2x and lost the gain).
+pub fn bvh2_params() -> BvhParams {
+    let mut p = BvhParams::preset(BvhPreset::Quality);
+    p.build = obvhs::BvhBuildParams {
+        pre_split: false,
+        max_prims_per_leaf: p.build.max_prims_per_leaf,
+        ..obvhs::BvhBuildParams::very_slow_build()
+    };
+    p
+}
 
 /// A BVH2 collapsed to `L::N`-wide nodes.
 pub struct WideBvh<L: Lanes> {
@@ -54,11 +73,11 @@ impl Bvh8 {
 }
 
 impl<L: Lanes> WideBvh<L> {
-    /// Builds the BVH2 with its default parameters and collapses it; the build time
-    /// covers both.
+    /// Builds the BVH2 with [`bvh2_params`] and collapses it; the build time covers
+    /// both.
     fn build_as(tris: &Triangles, kind: StructureKind) -> WideBvh<L> {
         let t0 = Instant::now();
-        let bvh2 = Bvh::build(tris);
+        let bvh2 = Bvh::build_with(tris, &bvh2_params());
         let tree = collapse::collapse::<L>(bvh2.tree(), tris);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let stats = stats(&tree, build_ms);
