@@ -6,6 +6,7 @@
 //! that finds the same set of candidate hits returns the same bits as brute force.
 
 use crate::geom::{Aabb, Triangles};
+use crate::watertight_error::t_error;
 use glam::Vec3;
 
 /// A ray `origin + t * dir`; hits count for `t` in `(max(0, t_min), t_max]` (Embree's
@@ -338,7 +339,9 @@ impl Watertight {
         self.valid
     }
 
-    /// `(t, u, v)` for a hit with `t > 0` (`u`, `v` the weights of vertices 1 and 2).
+    /// `(t, u, v)` for a hit with `t` above its rounding-error bound (so provably in
+    /// front of the origin, [`crate::watertight_error`]; `u`, `v` the weights of vertices
+    /// 1 and 2).
     #[inline(always)]
     pub fn intersect(&self, ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
         if !self.valid {
@@ -378,7 +381,9 @@ impl Watertight {
         let t_scaled = u * az + v * bz + w * cz;
         let rcp = 1.0 / det;
         let t = t_scaled * rcp;
-        if !(t > 0.0 && t > ray.t_min && t.is_finite()) {
+        // not provably in front of the origin: no hit (`watertight_error`)
+        let dt = t_error([ax, bx, cx], [ay, by, cy], [az, bz, cz], [u, v, w], rcp);
+        if !(t > dt && t > ray.t_min && t.is_finite()) {
             return None;
         }
         let (bu, bv) = (v * rcp, w * rcp);

@@ -28,6 +28,7 @@ pub mod structure;
 #[cfg(test)]
 mod test_util;
 pub mod traverse;
+pub mod watertight_error;
 pub mod wide_bvh;
 mod wide_children;
 

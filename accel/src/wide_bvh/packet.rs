@@ -13,6 +13,7 @@
 
 use crate::geom::Triangles;
 use crate::intersect::{Hit, Ray, Watertight};
+use crate::watertight_error::{t_error, ErrorLanes};
 use ::wide::f32x4;
 use glam::Vec3;
 
@@ -214,6 +215,21 @@ impl PacketTest for MollerTrumbore4 {
     }
 }
 
+impl ErrorLanes for f32x4 {
+    #[inline(always)]
+    fn splat(x: f32) -> f32x4 {
+        f32x4::splat(x)
+    }
+    #[inline(always)]
+    fn abs(self) -> f32x4 {
+        f32x4::abs(self)
+    }
+    #[inline(always)]
+    fn max_ps(self, b: f32x4) -> f32x4 {
+        self.fast_max(b)
+    }
+}
+
 /// [`Watertight`] on four lanes.
 pub struct Watertight4 {
     scalar: Watertight,
@@ -265,12 +281,14 @@ impl PacketTest for Watertight4 {
         let ok = !(neg & pos) & det.simd_ne(z) & finite(det);
         let lanes = ok.to_bitmask() as u32 & valid & !zero;
         if lanes != 0 {
-            let t_scaled = u * (sz * a[kz]) + v * (sz * b[kz]) + w * (sz * c[kz]);
+            let (az, bz, cz) = (sz * a[kz], sz * b[kz], sz * c[kz]);
+            let t_scaled = u * az + v * bz + w * cz;
             let rcp = f32x4::ONE / det;
             let t = t_scaled * rcp;
             let (bu, bv) = (v * rcp, w * rcp);
-            // the scalar `t > 0.0 && t > ray.t_min && t.is_finite()`, then finite weights
-            let ok = t.simd_gt(z) & t.simd_gt(self.t_min) & finite(t) & finite(bu) & finite(bv);
+            let dt = t_error([ax, bx, cx], [ay, by, cy], [az, bz, cz], [u, v, w], rcp);
+            // the scalar `t > dt && t > ray.t_min && t.is_finite()`, then finite weights
+            let ok = t.simd_gt(dt) & t.simd_gt(self.t_min) & finite(t) & finite(bu) & finite(bv);
             keep(ok.to_bitmask() as u32 & lanes, p, t, bu, bv, best);
         }
         let mut zero = zero;

@@ -211,8 +211,35 @@ fn edge2(p: vec2f, q: vec2f) -> f32 {
     return -diff_of_products(q.x, p.y, q.y, p.x);
 }
 
+// gamma(n) of Higham / pbrt: the relative error bound of n f32 roundings.
+const WT_EPS: f32 = 5.9604645e-8;
+const WT_GAMMA2: f32 = 2.0 * WT_EPS / (1.0 - 2.0 * WT_EPS);
+const WT_GAMMA3: f32 = 3.0 * WT_EPS / (1.0 - 3.0 * WT_EPS);
+const WT_GAMMA5: f32 = 5.0 * WT_EPS / (1.0 - 5.0 * WT_EPS);
+
+fn max3_abs(p: vec3f) -> f32 {
+    return max(max(abs(p.x), abs(p.y)), abs(p.z));
+}
+
+// pbrt's bound on the rounding error of the watertight test's t, from the sheared
+// vertices (x, y, scaled z), the edge values e and rcp = 1 / det: the CPU's
+// `watertight_error::t_error` (a hit whose t is not above it is not provably in front
+// of the origin). This test's FMA shear and Kahan edge products round no more than
+// the CPU's plain ones, which the bound assumes.
+fn wt_t_error(x: vec3f, y: vec3f, z: vec3f, e: vec3f, rcp: f32) -> f32 {
+    let mx = max3_abs(x);
+    let my = max3_abs(y);
+    let mz = max3_abs(z);
+    let me = max3_abs(e);
+    let dz = WT_GAMMA3 * mz;
+    let dx = WT_GAMMA5 * (mx + mz);
+    let dy = WT_GAMMA5 * (my + mz);
+    let de = 2.0 * (WT_GAMMA2 * mx * my + dy * mx + dx * my);
+    return 3.0 * (WT_GAMMA3 * me * mz + de * mz + dz * me) * abs(rcp);
+}
+
 // The watertight test, two-sided, a zero edge value inside. Returns (t, u, v) with
-// t > 0 for a hit, t = -1 for a miss (as ray_triangle).
+// t above its error bound for a hit, t = -1 for a miss (as ray_triangle).
 fn ray_triangle_wt(wr: WtRay, ray: Ray, v0: vec3f, v1: vec3f, v2: vec3f) -> vec3f {
     let miss = vec3f(-1.0, 0.0, 0.0);
     if wr.valid == 0u {
@@ -237,12 +264,15 @@ fn ray_triangle_wt(wr: WtRay, ray: Ray, v0: vec3f, v1: vec3f, v2: vec3f) -> vec3
     if det == 0.0 || !is_finite(det) {
         return miss;
     }
-    let t_scaled = u * (wr.shear.z * a[kz]) + v * (wr.shear.z * b[kz]) + w * (wr.shear.z * c[kz]);
+    let z = vec3f(wr.shear.z * a[kz], wr.shear.z * b[kz], wr.shear.z * c[kz]);
+    let t_scaled = u * z.x + v * z.y + w * z.z;
     let rcp = 1.0 / det;
     let t = t_scaled * rcp;
     let bu = v * rcp;
     let bv = w * rcp;
-    if !(t > 0.0 && is_finite(t) && is_finite(bu) && is_finite(bv)) {
+    // not provably in front of the origin: no hit
+    let dt = wt_t_error(vec3f(pa.x, pb.x, pc.x), vec3f(pa.y, pb.y, pc.y), z, vec3f(u, v, w), rcp);
+    if !(t > dt && is_finite(t) && is_finite(bu) && is_finite(bv)) {
         return miss;
     }
     return vec3f(t, bu, bv);

@@ -1,0 +1,97 @@
+//! The rounding-error bound on the watertight test's `t` (Pharr, Jakob and Humphreys,
+//! *Physically Based Rendering*, 3rd ed., §3.9.6), written once for the scalar test
+//! (`intersect::Watertight`) and for its four-lane twin (`wide_bvh::packet`), so both
+//! round the same operations in the same order and reject the same hits.
+//!
+//! Why: the test computes `t` from the triangle's vertices moved to the ray origin and
+//! sheared, so a surface that lies a rounding error *behind* the origin of a ray leaving
+//! it can come out at a tiny positive `t` (a shadow ray from 1.5e-5 off a Cornell box
+//! wall "hit" the wall at t = 3e-8, moving away from it). Brute force kept that hit, and a
+//! box test of the wall's flat leaf, conservative for the exact ray, rejected it: the
+//! wide BVH disagreed with brute force. Embree and Möller–Trumbore both miss there. A
+//! hit whose `t` is not above this bound is not provably in front of the origin, and is
+//! no hit.
+
+use std::ops::{Add, Mul};
+
+/// `gamma(n)` of Higham / pbrt: the bound on the relative error of `n` f32 roundings.
+pub const fn gamma(n: u32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    n as f32 * e / (1.0 - n as f32 * e)
+}
+
+/// What the bound is computed on: `f32`, or SIMD lanes of it.
+pub trait ErrorLanes: Copy + Add<Output = Self> + Mul<Output = Self> {
+    fn splat(x: f32) -> Self;
+    fn abs(self) -> Self;
+    /// `self > b ? self : b` (`maxps`: `b` where either is NaN).
+    fn max_ps(self, b: Self) -> Self;
+}
+
+impl ErrorLanes for f32 {
+    #[inline(always)]
+    fn splat(x: f32) -> f32 {
+        x
+    }
+    #[inline(always)]
+    fn abs(self) -> f32 {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn max_ps(self, b: f32) -> f32 {
+        if self > b {
+            self
+        } else {
+            b
+        }
+    }
+}
+
+/// The bound on the error of `t = (e[0] z[0] + e[1] z[1] + e[2] z[2]) * rcp`, from the
+/// three sheared vertices (`x`, `y`: their 2D coordinates; `z`: their scaled heights),
+/// the edge values `e` and `rcp = 1 / (e[0] + e[1] + e[2])`; pbrt's `deltaT`. Never
+/// negative; NaN only where an input is, and then no `t` is above it.
+#[inline(always)]
+pub fn t_error<F: ErrorLanes>(x: [F; 3], y: [F; 3], z: [F; 3], e: [F; 3], rcp: F) -> F {
+    let max3 = |p: [F; 3]| p[0].abs().max_ps(p[1].abs()).max_ps(p[2].abs());
+    let (mx, my, mz, me) = (max3(x), max3(y), max3(z), max3(e));
+    let g = |n| F::splat(gamma(n));
+    let dz = g(3) * mz;
+    let dx = g(5) * (mx + mz);
+    let dy = g(5) * (my + mz);
+    let de = F::splat(2.0) * (g(2) * mx * my + dy * mx + dx * my);
+    F::splat(3.0) * (g(3) * me * mz + de * mz + dz * me) * rcp.abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::intersect::{Ray, Watertight};
+    use glam::Vec3;
+
+    /// The Cornell box's left wall (x = 0) and the shadow ray that "hit" it from 1.5e-5
+    /// in front, moving away (found by the workload test through `bvh4+watertight`):
+    /// without the bound the test returned t = 2.97e-8. The same wall from the other
+    /// side, and a ray leaving it from a rounding error off it but towards it, still hit.
+    #[test]
+    fn a_surface_behind_the_origin_is_no_hit() {
+        let wall = [
+            Vec3::new(0.0, 0.0, 559.2),
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.0, 548.8, 0.0),
+        ];
+        let test = |o: Vec3, d: Vec3| {
+            let ray = Ray::segment(o, d, 0.0, 1.0);
+            Watertight::new(&ray).intersect(&ray, wall[0], wall[1], wall[2])
+        };
+        let o = Vec3::new(1.5258788e-5, 226.46898, 55.93878);
+        let away = Vec3::new(271.26532, 316.84302, 218.57336);
+        assert_eq!(test(o, away), None);
+        let towards = Vec3::new(-271.26532, 316.84302, 218.57336);
+        let far = Vec3::new(100.0, 226.46898, 55.93878);
+        let (t, _, _) = test(far, towards).expect("the wall from in front");
+        assert!((t - 100.0 / 271.26532).abs() < 1e-6, "t {t}");
+        // from 1e-2 off the wall towards it: t about 3.7e-5, far above the bound
+        let near = Vec3::new(1e-2, 226.46898, 55.93878);
+        assert!(test(near, towards).is_some());
+    }
+}
