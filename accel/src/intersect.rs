@@ -339,9 +339,9 @@ impl Watertight {
         self.valid
     }
 
-    /// `(t, u, v)` for a hit with `t` above its rounding-error bound (so provably in
-    /// front of the origin, [`crate::watertight_error`]; `u`, `v` the weights of vertices
-    /// 1 and 2).
+    /// `(t, u, v)` for a hit with `t` above its rounding-error bound (below it the
+    /// surface may lie behind the origin, [`crate::watertight_error`]; `u`, `v` the
+    /// weights of vertices 1 and 2).
     #[inline(always)]
     pub fn intersect(&self, ray: &Ray, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
         if !self.valid {
@@ -381,8 +381,9 @@ impl Watertight {
         let t_scaled = u * az + v * bz + w * cz;
         let rcp = 1.0 / det;
         let t = t_scaled * rcp;
-        // not provably in front of the origin: no hit (`watertight_error`)
-        let dt = t_error([ax, bx, cx], [ay, by, cy], [az, bz, cz], [u, v, w], rcp);
+        // within rounding of the origin: no hit (`watertight_error`)
+        let h = [a[kz], b[kz], c[kz]];
+        let dt = t_error([ax, bx, cx], [ay, by, cy], h, [az, bz, cz], [u, v, w], rcp);
         if !(t > dt && t > ray.t_min && t.is_finite()) {
             return None;
         }

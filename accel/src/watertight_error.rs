@@ -9,8 +9,15 @@
 //! wall "hit" the wall at t = 3e-8, moving away from it). Brute force kept that hit, and a
 //! box test of the wall's flat leaf, conservative for the exact ray, rejected it: the
 //! wide BVH disagreed with brute force. Embree and Möller–Trumbore both miss there. A
-//! hit whose `t` is not above this bound is not provably in front of the origin, and is
-//! no hit.
+//! hit whose `t` is not above this bound may lie behind the origin, and is no hit.
+//!
+//! The bound is pbrt's, first order (it drops the products of error terms), with one
+//! change: the shear's error (`a[kx] - sx * a[kz]`, `|sx| <= 1`) grows with the
+//! *unscaled* height `|a[kz]|`, which pbrt takes from the height scaled by `1 / d[kz]`; for
+//! the long directions of shadow segments (`|d|` in the hundreds on the Cornell box) that
+//! bound was too small, and a random search of grazing slivers found behind-the-origin
+//! hits it accepted. With the unscaled heights the same search found none. A search, not
+//! a proof.
 
 use std::ops::{Add, Mul};
 
@@ -48,17 +55,19 @@ impl ErrorLanes for f32 {
 }
 
 /// The bound on the error of `t = (e[0] z[0] + e[1] z[1] + e[2] z[2]) * rcp`, from the
-/// three sheared vertices (`x`, `y`: their 2D coordinates; `z`: their scaled heights),
-/// the edge values `e` and `rcp = 1 / (e[0] + e[1] + e[2])`; pbrt's `deltaT`. Never
-/// negative; NaN only where an input is, and then no `t` is above it.
+/// three vertices moved to the origin and sheared (`x`, `y`: their 2D coordinates; `h`:
+/// their heights `a[kz]` before the shear; `z`: those heights scaled by `1 / d[kz]`), the
+/// edge values `e` and `rcp = 1 / (e[0] + e[1] + e[2])`; pbrt's `deltaT`, with `h` in
+/// the shear's error (module docs). Never negative; NaN where an input is or where an
+/// infinite term meets a zero one, and then no `t` is above it.
 #[inline(always)]
-pub fn t_error<F: ErrorLanes>(x: [F; 3], y: [F; 3], z: [F; 3], e: [F; 3], rcp: F) -> F {
+pub fn t_error<F: ErrorLanes>(x: [F; 3], y: [F; 3], h: [F; 3], z: [F; 3], e: [F; 3], rcp: F) -> F {
     let max3 = |p: [F; 3]| p[0].abs().max_ps(p[1].abs()).max_ps(p[2].abs());
-    let (mx, my, mz, me) = (max3(x), max3(y), max3(z), max3(e));
+    let (mx, my, mh, mz, me) = (max3(x), max3(y), max3(h), max3(z), max3(e));
     let g = |n| F::splat(gamma(n));
     let dz = g(3) * mz;
-    let dx = g(5) * (mx + mz);
-    let dy = g(5) * (my + mz);
+    let dx = g(5) * (mx + mh);
+    let dy = g(5) * (my + mh);
     let de = F::splat(2.0) * (g(2) * mx * my + dy * mx + dx * my);
     F::splat(3.0) * (g(3) * me * mz + de * mz + dz * me) * rcp.abs()
 }
@@ -70,8 +79,8 @@ mod tests {
 
     /// The Cornell box's left wall (x = 0) and the shadow ray that "hit" it from 1.5e-5
     /// in front, moving away (found by the workload test through `bvh4+watertight`):
-    /// without the bound the test returned t = 2.97e-8. The same wall from the other
-    /// side, and a ray leaving it from a rounding error off it but towards it, still hit.
+    /// without the bound the test returned t = 2.97e-8. Rays towards the wall still
+    /// hit it: from 100 off, and from 1e-2 off (t about 3.7e-5, far above the bound).
     #[test]
     fn a_surface_behind_the_origin_is_no_hit() {
         let wall = [
@@ -90,8 +99,30 @@ mod tests {
         let far = Vec3::new(100.0, 226.46898, 55.93878);
         let (t, _, _) = test(far, towards).expect("the wall from in front");
         assert!((t - 100.0 / 271.26532).abs() < 1e-6, "t {t}");
-        // from 1e-2 off the wall towards it: t about 3.7e-5, far above the bound
         let near = Vec3::new(1e-2, 226.46898, 55.93878);
         assert!(test(near, towards).is_some());
+    }
+
+    /// A grazing sliver 100 units along a direction of length 100, whose plane lies
+    /// behind the origin (exact t -0.0099): the computed t is 0.565, above pbrt's bound
+    /// with the scaled heights (0.336) and below this one with the unscaled (24.0); with
+    /// the direction normalised both bounds reject it.
+    #[test]
+    fn a_long_direction_does_not_shrink_the_bound() {
+        let v = [
+            Vec3::new(40.79276657104492, 84.62996673583984, -18.13408851623535),
+            Vec3::new(-194.33848571777344, 315.807373046875, -30.317138671875),
+            Vec3::new(445.31195068359375, -313.0870056152344, 2.8260319232940674),
+        ];
+        let o = Vec3::new(81.36469268798828, 44.74028396606445, -16.031784057617188);
+        let d = Vec3::new(-71.25906372070312, 70.06078338623047, -3.6922597885131836);
+        for d in [d, d.normalize()] {
+            let ray = Ray::new(o, d);
+            assert_eq!(
+                Watertight::new(&ray).intersect(&ray, v[0], v[1], v[2]),
+                None,
+                "{d}"
+            );
+        }
     }
 }

@@ -29,7 +29,8 @@ use render::workload::{self, Workload};
 use render::{camera_for, View};
 
 fn main() -> Result<()> {
-    common::allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { common::allocator::keep_freed_memory() };
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let scenes = arg("--scenes").unwrap_or_else(|| "dragon,elephant".into());

@@ -31,7 +31,8 @@ fn scene_of(spec: &str) -> Result<Scene> {
 }
 
 fn main() -> Result<()> {
-    common::allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { common::allocator::keep_freed_memory() };
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let (w, h) = args.size("1920x1080")?;

@@ -114,7 +114,8 @@ struct Tree {
 }
 
 fn main() -> Result<()> {
-    common::allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { common::allocator::keep_freed_memory() };
     let args = common::Args::from_env();
     let arg = |name: &str| args.value(name);
     let mut scenes: Vec<String> = match arg("--scenes") {

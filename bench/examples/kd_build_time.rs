@@ -37,7 +37,8 @@ use std::hash::{Hash, Hasher};
 use std::time::Instant;
 
 fn main() -> Result<()> {
-    common::allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { common::allocator::keep_freed_memory() };
     let args = common::Args::from_env();
     let scenes = args
         .value("--scenes")

@@ -24,7 +24,8 @@ use render::{camera_for, compare, load_scene, Method, Renderer, View};
 use common::median;
 
 fn main() -> Result<()> {
-    common::allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { common::allocator::keep_freed_memory() };
     let args = common::Args::from_env();
     let (w, h) = args.size("1920x1080")?;
     let reps: usize = args.parsed("--reps", 20)?;

@@ -19,10 +19,13 @@ const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// (huge pages, 2 MiB a fault): 10^6-triangle kd-tree on one thread, 35-45k faults and
 /// 240-450 ms of system time, against none and 110-150 ms (NOTES.md v39). The cost is
 /// that the process keeps its peak memory until it exits, which a benchmark run does
-/// anyway. Call it first in `main`, before any thread starts: mimalloc's options are
-/// not thread safe to set.
-pub fn keep_freed_memory() {
-    // SAFETY: sets one integer option; no other thread exists yet.
+/// anyway.
+///
+/// # Safety
+/// Call it first in `main`, before any other thread starts: mimalloc reads its options
+/// unsynchronised (when it frees, here), so setting one beside other threads races.
+pub unsafe fn keep_freed_memory() {
+    // SAFETY: sets one integer option, with no other thread (the caller's promise)
     unsafe { libmimalloc_sys::mi_option_set(PURGE_DELAY, -1) }
 }
 
@@ -30,17 +33,19 @@ pub fn keep_freed_memory() {
 mod tests {
     use super::*;
 
-    /// The index is the purge delay's: its default in mimalloc 3.3 (1,000 ms) before, -1 after.
+    /// The index is the purge delay's: its default in mimalloc 3.3 (1,000 ms). Only
+    /// read: setting it beside the other tests' threads would race (`keep_freed_memory`).
     #[test]
-    fn purge_delay_is_the_option_set() {
-        // SAFETY: reads and sets an integer option (tests may run on several threads,
-        // and only this test touches the options)
-        let before = unsafe { libmimalloc_sys::mi_option_get(PURGE_DELAY) };
+    fn purge_delay_is_the_option() {
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+            eprintln!("MIMALLOC_PURGE_DELAY is set: its default cannot be checked");
+            return;
+        }
+        // SAFETY: reads an integer option
+        let delay = unsafe { libmimalloc_sys::mi_option_get(PURGE_DELAY) };
         assert_eq!(
-            before, 1000,
+            delay, 1000,
             "option {PURGE_DELAY} is not mimalloc's purge delay"
         );
-        keep_freed_memory();
-        assert_eq!(unsafe { libmimalloc_sys::mi_option_get(PURGE_DELAY) }, -1);
     }
 }

@@ -14,7 +14,8 @@ mod stress;
 mod workloads;
 
 fn main() {
-    allocator::keep_freed_memory();
+    // SAFETY: first in `main`, before any other thread
+    unsafe { allocator::keep_freed_memory() };
     runtime_dir::ensure_xdg_runtime_dir();
     if let Err(e) = cli::run() {
         eprintln!("error: {e:#}");

@@ -1,8 +1,9 @@
-//! Wide BVHs for the CPU (`bvh4`, `bvh8`): an obvhs BVH2 ([`crate::bvh::Bvh`] built with
-//! [`bvh2_params`]) collapsed into 4- or 8-wide nodes ([`collapse`]), every child box of a node tested in
-//! one SIMD operation per slab ([`lanes`], the `wide` crate), children visited nearest
-//! first ([`traverse`]), and leaf triangles tested four at a time from SoA packets
-//! ([`packet`]), Möller–Trumbore or watertight.
+//! Wide BVHs for the CPU (`bvh4`, `bvh8`, `bvh8-packet`): an obvhs BVH2
+//! ([`crate::bvh::Bvh`] built with [`bvh2_params`]) collapsed into 4- or 8-wide nodes
+//! ([`collapse`]), every child box of a node tested in one SIMD operation per slab
+//! ([`lanes`], the `wide` crate), children visited nearest first ([`traverse`]), and
+//! leaf triangles tested four at a time from SoA packets ([`packet`]), Möller–Trumbore
+//! or watertight.
 //!
 //! Every SIMD test computes, lane by lane, the same f32 operations as the scalar test
 //! it replaces (`ray_box`, `ray_triangle`, `Watertight`), so the wide BVHs return the
@@ -29,15 +30,16 @@ use lanes::{Lanes, L4, L8};
 use packet::{MollerTrumbore4, Watertight4};
 use std::time::Instant;
 
-/// The BVH2 that the wide BVHs collapse: obvhs's `very_slow_build` (PLOC with a
-/// medium search distance from the first level, then reinsertion over every node),
-/// 4 triangles a leaf as in the `quality` preset, `pre_split` off (the BVH never
+/// The BVH2 that the wide BVHs collapse: obvhs's `very_slow_build` (against
+/// `medium_build`: PLOC's search distance cut to 1 in fewer levels,
+/// `search_depth_threshold` 1 against 3; reinsertion over every node before and after
+/// the leaf collapse, against 5% and 10%; 128-bit Morton codes), 4 triangles a leaf as in the `quality` preset, `pre_split` off (the BVH never
 /// splits references, [`BvhParams`]). Against the `quality` preset's `medium_build`
 /// (2-core dev machine, 2 threads; NOTES.md v39): SAH of the 8-wide tree 24.88 → 22.32
-/// on the dragon, 23.45 → 22.37 on the 10^6 sphere; diffuse rays 7-10% faster,
-/// primary rays 3-6%; but the build takes 2.7x as long on the dragon (142 → 385 ms)
-/// and 4.9x on the 10^6 sphere (1.09 → 5.34 s), mostly in the full reinsertion
-/// (reinserting half the nodes kept the build to 2x and lost the gain).
+/// on the dragon, 23.45 → 22.37 on the 10^6 sphere; diffuse rays 4-12% faster
+/// (median 8%), primary rays 5-7%; but the build takes 2.7x as long on the dragon (142
+/// → 385 ms) and 4.9x on the 10^6 sphere (1.09 → 5.34 s), mostly in the full
+/// reinsertion (reinserting half the nodes, 2.0x and 2.7x, lost the speed-up).
 pub fn bvh2_params() -> BvhParams {
     let mut p = BvhParams::preset(BvhPreset::Quality);
     p.build = obvhs::BvhBuildParams {

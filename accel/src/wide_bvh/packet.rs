@@ -286,7 +286,8 @@ impl PacketTest for Watertight4 {
             let rcp = f32x4::ONE / det;
             let t = t_scaled * rcp;
             let (bu, bv) = (v * rcp, w * rcp);
-            let dt = t_error([ax, bx, cx], [ay, by, cy], [az, bz, cz], [u, v, w], rcp);
+            let h = [a[kz], b[kz], c[kz]];
+            let dt = t_error([ax, bx, cx], [ay, by, cy], h, [az, bz, cz], [u, v, w], rcp);
             // the scalar `t > dt && t > ray.t_min && t.is_finite()`, then finite weights
             let ok = t.simd_gt(dt) & t.simd_gt(self.t_min) & finite(t) & finite(bu) & finite(bv);
             keep(ok.to_bitmask() as u32 & lanes, p, t, bu, bv, best);

@@ -222,18 +222,20 @@ fn max3_abs(p: vec3f) -> f32 {
 }
 
 // pbrt's bound on the rounding error of the watertight test's t, from the sheared
-// vertices (x, y, scaled z), the edge values e and rcp = 1 / det: the CPU's
-// `watertight_error::t_error` (a hit whose t is not above it is not provably in front
-// of the origin). This test's FMA shear and Kahan edge products round no more than
-// the CPU's plain ones, which the bound assumes.
-fn wt_t_error(x: vec3f, y: vec3f, z: vec3f, e: vec3f, rcp: f32) -> f32 {
+// vertices (x, y; h their heights before the shear, z after it), the edge values e and
+// rcp = 1 / det: the CPU's `watertight_error::t_error` (a hit whose t is not above it
+// may lie behind the origin). First order, as on the CPU; and WGSL promises less than
+// IEEE rounding for fma (it may be unfused) and for division (2.5 ulp), so here it is
+// the CPU's bound, not a proof for this arithmetic.
+fn wt_t_error(x: vec3f, y: vec3f, h: vec3f, z: vec3f, e: vec3f, rcp: f32) -> f32 {
     let mx = max3_abs(x);
     let my = max3_abs(y);
+    let mh = max3_abs(h);
     let mz = max3_abs(z);
     let me = max3_abs(e);
     let dz = WT_GAMMA3 * mz;
-    let dx = WT_GAMMA5 * (mx + mz);
-    let dy = WT_GAMMA5 * (my + mz);
+    let dx = WT_GAMMA5 * (mx + mh);
+    let dy = WT_GAMMA5 * (my + mh);
     let de = 2.0 * (WT_GAMMA2 * mx * my + dy * mx + dx * my);
     return 3.0 * (WT_GAMMA3 * me * mz + de * mz + dz * me) * abs(rcp);
 }
@@ -270,8 +272,9 @@ fn ray_triangle_wt(wr: WtRay, ray: Ray, v0: vec3f, v1: vec3f, v2: vec3f) -> vec3
     let t = t_scaled * rcp;
     let bu = v * rcp;
     let bv = w * rcp;
-    // not provably in front of the origin: no hit
-    let dt = wt_t_error(vec3f(pa.x, pb.x, pc.x), vec3f(pa.y, pb.y, pc.y), z, vec3f(u, v, w), rcp);
+    // within rounding of the origin: no hit
+    let h = vec3f(a[kz], b[kz], c[kz]);
+    let dt = wt_t_error(vec3f(pa.x, pb.x, pc.x), vec3f(pa.y, pb.y, pc.y), h, z, vec3f(u, v, w), rcp);
     if !(t > dt && is_finite(t) && is_finite(bu) && is_finite(bv)) {
         return miss;
     }
