@@ -310,3 +310,56 @@ impl PacketTest for Watertight4 {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn bits(h: &Hit) -> (u32, u32, u32, u32) {
+        (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim)
+    }
+
+    /// The four-lane watertight test against the scalar one on packets of grazing
+    /// slivers along rays of length 1 to 1e5 (where the `t` bound decides most often,
+    /// `watertight_error`): the same hit, bit for bit.
+    #[test]
+    fn watertight_lanes_equal_scalar_on_grazing_slivers() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let unit =
+            |rng: &mut ChaCha8Rng| Vec3::from_array([(); 3].map(|_| rng.gen_range(-1.0..1.0)));
+        let (mut hits, mut cases) = (0, 0);
+        for _ in 0..20_000 {
+            let du = unit(&mut rng).normalize_or(Vec3::X);
+            let o = unit(&mut rng) * 100.0;
+            let len = [1.0f32, 1e2, 1e3, 1e5][rng.gen_range(0..4)];
+            let width = [1e-4f32, 1e-2, 1.0][rng.gen_range(0..3)];
+            let v = (0..12)
+                .map(|_| {
+                    let p = o + du * rng.gen_range(-1000.0..1000.0) + unit(&mut rng) * width;
+                    [p.x, p.y, p.z, 0.0]
+                })
+                .collect();
+            let tris = Triangles { v };
+            let mut packets = Packets::default();
+            packets.push(&tris, &[0, 1, 2, 3], false);
+            let ray = Ray::new(o, du * len);
+            let mut lanes = Hit::start(&ray);
+            Watertight4::for_ray(&ray).test(&packets, 0, &ray, &mut lanes);
+            let (scalar_test, mut scalar) = (Watertight::new(&ray), Hit::start(&ray));
+            for id in 0..4u32 {
+                let [a, b, c] = tris.verts(id as usize);
+                if let Some((t, u, v)) = scalar_test.intersect(&ray, a, b, c) {
+                    if scalar.better_than(t, id) {
+                        scalar = Hit { t, u, v, prim: id };
+                    }
+                }
+            }
+            assert_eq!(bits(&lanes), bits(&scalar), "{ray:?} {tris:?}");
+            hits += scalar.is_hit() as usize;
+            cases += 1;
+        }
+        assert!(hits > cases / 20, "only {hits} of {cases} packets hit");
+    }
+}
