@@ -6,7 +6,7 @@
 //! that finds the same set of candidate hits returns the same bits as brute force.
 
 use crate::geom::{Aabb, Triangles};
-use crate::watertight_error::t_error;
+use crate::watertight_error::{gamma, t_error};
 use glam::Vec3;
 
 /// A ray `origin + t * dir`; hits count for `t` in `(max(0, t_min), t_max]` (Embree's
@@ -103,7 +103,7 @@ impl Hit {
 }
 
 /// `gamma(3)` of Higham / pbrt: bound on the relative rounding error of the slab test.
-pub const SLAB_GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPSILON * 0.5));
+pub const SLAB_GAMMA3: f32 = gamma(3);
 
 /// Slab test. Returns the entry distance (clamped to 0) when the ray meets the box
 /// within `(0, t_max]`, else `None`. The exit distance is enlarged by `1 + 2*gamma(3)`

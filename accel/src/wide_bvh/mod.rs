@@ -33,8 +33,9 @@ use std::time::Instant;
 /// The BVH2 that the wide BVHs collapse: obvhs's `very_slow_build` (against
 /// `medium_build`: PLOC's search distance cut to 1 in fewer levels,
 /// `search_depth_threshold` 1 against 3; reinsertion over every node before and after
-/// the leaf collapse, against 5% and 10%; 128-bit Morton codes), 4 triangles a leaf as in the `quality` preset, `pre_split` off (the BVH never
-/// splits references, [`BvhParams`]). Against the `quality` preset's `medium_build`
+/// the leaf collapse, against 5% and 10%; 128-bit Morton codes), 4 triangles a leaf as
+/// in the `quality` preset, `pre_split` off (the BVH never splits references,
+/// [`BvhParams`]). Against the `quality` preset's `medium_build`
 /// (2-core dev machine, 2 threads; NOTES.md v39): SAH of the 8-wide tree 24.88 → 22.32
 /// on the dragon, 23.45 → 22.37 on the 10^6 sphere; diffuse rays 4-12% faster
 /// (median 8%), primary rays 5-7%; but the build takes 2.7x as long on the dragon (142

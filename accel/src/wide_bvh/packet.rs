@@ -317,10 +317,6 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn bits(h: &Hit) -> (u32, u32, u32, u32) {
-        (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim)
-    }
-
     /// The four-lane watertight test against the scalar one on packets of grazing
     /// slivers along rays of length 1 to 1e5 (where the `t` bound decides most often,
     /// `watertight_error`): the same hit, bit for bit.
@@ -356,7 +352,10 @@ mod tests {
                     }
                 }
             }
-            assert_eq!(bits(&lanes), bits(&scalar), "{ray:?} {tris:?}");
+            assert!(
+                lanes.same_bits(&scalar),
+                "{lanes:?} {scalar:?} {ray:?} {tris:?}"
+            );
             hits += scalar.is_hit() as usize;
             cases += 1;
         }
