@@ -37,7 +37,7 @@ const GROUPS: usize = 2 * MAX_SMALL;
 /// A small root's references and, per axis, its candidate planes: the distinct
 /// positions of the references' bounds (*groups*, in increasing order), each with
 /// the masks of the references that start below it, end above it, lie flat in it, and
-/// have their lower or upper bound at it.
+/// have their lower or upper bound at it, and which groups hold each reference's bounds.
 pub(super) struct SmallRoot {
     n: usize,
     ids: [u32; MAX_SMALL],
@@ -51,6 +51,9 @@ pub(super) struct SmallRoot {
     lows: [[u64; GROUPS]; 3],
     /// The references whose upper bound is the plane.
     highs: [[u64; GROUPS]; 3],
+    /// Per axis and reference, the groups of its two bounds (one bit each, or one bit
+    /// for a flat box): a node's candidates are the union over its references.
+    bound_groups: [[u128; MAX_SMALL]; 3],
 }
 
 impl Default for SmallRoot {
@@ -64,6 +67,7 @@ impl Default for SmallRoot {
             above: [[0; GROUPS]; 3],
             lows: [[0; GROUPS]; 3],
             highs: [[0; GROUPS]; 3],
+            bound_groups: [[0; MAX_SMALL]; 3],
         }
     }
 }
@@ -88,6 +92,29 @@ fn bits(mut m: u64) -> impl Iterator<Item = usize> {
     })
 }
 
+/// The bits of `m`, lowest first.
+fn bits128(mut m: u128) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (m != 0).then(|| {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            i
+        })
+    })
+}
+
+/// The bits `lo..hi` of a `u128` (`lo <= hi <= 128`).
+fn range128(lo: usize, hi: usize) -> u128 {
+    let below = |n: usize| {
+        if n >= 128 {
+            u128::MAX
+        } else {
+            (1u128 << n) - 1
+        }
+    };
+    below(hi) & !below(lo)
+}
+
 impl SmallRoot {
     /// Takes the references of `w` (at most [`MAX_SMALL`]) and their boxes from its
     /// events, in the order of its first list; `slot` is scratch indexed by triangle id.
@@ -110,6 +137,7 @@ impl SmallRoot {
     /// positions at a time.
     fn axis(&mut self, k: usize, list: &[u64], slot: &[u8]) {
         let everyone = all(self.n);
+        self.bound_groups[k][..self.n].fill(0);
         let (mut started, mut ended) = (0u64, 0u64);
         let (mut i, mut g) = (0, 0);
         while i < list.len() {
@@ -128,6 +156,9 @@ impl SmallRoot {
                 i += 1;
             }
             ended |= highs;
+            for j in bits(lows | highs) {
+                self.bound_groups[k][j] |= 1 << g;
+            }
             self.pos[k][g] = ev_pos(list[i - 1]);
             self.below[k][g] = started;
             self.above[k][g] = everyone & !ended;
@@ -184,12 +215,12 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
         let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
             continue;
         };
+        // the groups inside the cell with a bound of the node's references, in order
+        // (a deep node has few references among its small root's many groups)
         let (lo, hi) = it.groups[k];
-        for g in lo as usize..hi as usize {
+        let with_bounds = bits(it.set).fold(0u128, |m, j| m | r.bound_groups[k][j]);
+        for g in bits128(with_bounds & range128(lo as usize, hi as usize)) {
             let (lm, hm) = (it.set & r.lows[k][g], it.set & r.highs[k][g]);
-            if lm | hm == 0 {
-                continue; // no bound of the node's references
-            }
             // the node's references flat here (`SmallRoot::flat`)
             let np = (lm & hm).count_ones() as usize;
             let (nl, nr) = (count(r.below[k][g]), count(r.above[k][g]));
@@ -384,6 +415,11 @@ mod tests {
                         assert_eq!(r.flat(k, g), want(&|b| b.min[k] == p && b.max[k] == p));
                         assert_eq!(r.lows[k][g], want(&|b| b.min[k] == p));
                         assert_eq!(r.highs[k][g], want(&|b| b.max[k] == p));
+                    }
+                    // each reference's bound groups: those of its two bounds
+                    for i in 0..n {
+                        let at = |x: f32| 1u128 << pos.iter().position(|&p| p == x).unwrap();
+                        assert_eq!(r.bound_groups[k][i], at(b(i).min[k]) | at(b(i).max[k]));
                     }
                 }
             }
