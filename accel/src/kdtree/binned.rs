@@ -130,7 +130,7 @@ impl Planes {
         };
         // (clamped first, so the cast cannot saturate; NaN, never a box bound, gives 0)
         let f = ((x - self.p[0]) * self.scale).clamp(0.0, BINS as f32);
-        let mut g = f as usize + 1;
+        let mut g = f as i32 as usize + 1; // (in 0..=BINS: one signed conversion)
         if self.one_off {
             // The count is g - 1, g or g + 1 (`one_off`); without branches, since which
             // one is not predictable.
