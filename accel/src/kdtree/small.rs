@@ -211,15 +211,21 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
     let mut best_cost = leaf;
     let mut best: Option<(Plane, u32)> = None;
     let count = |m: u64| (it.set & m).count_ones() as usize;
+    // per axis, the groups with a bound of the node's references (a deep node has few
+    // references among its small root's many groups)
+    let mut with_bounds = [0u128; 3];
+    for j in bits(it.set) {
+        for (m, g) in with_bounds.iter_mut().zip(&r.bound_groups) {
+            *m |= g[j];
+        }
+    }
     for k in 0..3 {
         let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
             continue;
         };
-        // the groups inside the cell with a bound of the node's references, in order
-        // (a deep node has few references among its small root's many groups)
+        // those groups inside the cell, in order
         let (lo, hi) = it.groups[k];
-        let with_bounds = bits(it.set).fold(0u128, |m, j| m | r.bound_groups[k][j]);
-        for g in bits128(with_bounds & range128(lo as usize, hi as usize)) {
+        for g in bits128(with_bounds[k] & range128(lo as usize, hi as usize)) {
             let (lm, hm) = (it.set & r.lows[k][g], it.set & r.highs[k][g]);
             // the node's references flat here (`SmallRoot::flat`)
             let np = (lm & hm).count_ones() as usize;
