@@ -20,6 +20,7 @@
 //! Serial or parallel (`parallel`), the passes cut the list into the same chunks and
 //! keep their order, so the tree does not depend on it or on the thread count.
 
+use super::bin_slots_avx2::{self, Grid};
 use super::clip::clipped_bounds_pair;
 use super::events::{axis_events, cut, Events};
 use super::sah::AxisCost;
@@ -29,8 +30,10 @@ use crate::geom::{Aabb, Triangles};
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Candidate planes per axis, less one.
+/// Candidate planes per axis, less one (a power of two: [`bin_slots_avx2`] divides by
+/// it exactly).
 pub(super) const BINS: usize = 256;
+const _: () = assert!(BINS.is_power_of_two());
 /// References per parallel chunk of a pass.
 const CHUNK: usize = 1 << 14;
 
@@ -91,6 +94,10 @@ struct Planes {
     /// units of the spacing, stay below a quarter.
     one_off: bool,
     p: [f32; BINS + 1],
+    /// The construction's f64 start and width (`p[j]` is `(lo + width * (j / BINS)) as
+    /// f32`).
+    lo: f64,
+    width: f64,
 }
 
 impl Planes {
@@ -114,7 +121,13 @@ impl Planes {
         let ulp = (lo.abs().max(hi.abs()) as f64) * f64::powi(2.0, -23);
         let err = ulp * BINS as f64 / w + (BINS + 1) as f64 * 4.0 * f64::powi(2.0, -24);
         let one_off = scale.is_finite() && w <= f32::MAX as f64 && err < 0.25;
-        Some(Planes { scale, one_off, p })
+        Some(Planes {
+            scale,
+            one_off,
+            p,
+            lo: lo64,
+            width: w,
+        })
     }
 
     /// How many planes lie below `x` (`strict`) or at or below it: a guess from the
@@ -163,10 +176,34 @@ fn slots(planes: &Planes, lo: f32, hi: f32) -> (usize, usize) {
     (s, e)
 }
 
-/// The histograms of `refs` on the axes that have planes.
-fn histogram<'a>(refs: impl Iterator<Item = &'a Ref>, planes: &[(usize, Planes)]) -> Box<Hist> {
+/// The histograms of every `stride`th reference of `refs` on the axes that have planes:
+/// eight lanes at once ([`bin_slots_avx2`]) where every axis has planes with a guess at
+/// most one off and the CPU has AVX2, the same counts.
+fn histogram(refs: &[Ref], stride: usize, planes: &[(usize, Planes)]) -> Box<Hist> {
+    histogram_by(refs, stride, planes, bin_slots_avx2::available())
+}
+
+/// [`histogram`], with the eight lanes only where `lanes` allows them.
+fn histogram_by(refs: &[Ref], stride: usize, planes: &[(usize, Planes)], lanes: bool) -> Box<Hist> {
     let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
-    for r in refs {
+    #[cfg(target_arch = "x86_64")]
+    if let [(0, x), (1, y), (2, z)] = planes {
+        if x.one_off && y.one_off && z.one_off && lanes {
+            let axes = [x, y, z];
+            let grid = Grid {
+                lo: axes.map(|a| a.lo),
+                width: axes.map(|a| a.width),
+                first: axes.map(|a| a.p[0]),
+                scale: axes.map(|a| a.scale),
+            };
+            let records: &[[u32; 7]] = bytemuck::cast_slice(refs);
+            // SAFETY: AVX2 is there (`lanes` is only true then), BINS is a power of two, the
+            // histogram has 2 * SLOTS entries per axis, and every axis is `one_off`.
+            unsafe { bin_slots_avx2::add_slots(records, stride, &grid, BINS, &mut h) };
+            return h;
+        }
+    }
+    for r in refs.iter().step_by(stride) {
         for (k, pl) in planes {
             let (s, e) = slots(pl, r.min[*k], r.max[*k]);
             h[*k][s] += 1;
@@ -193,13 +230,13 @@ fn node_histogram(
         a
     };
     // (a chunk's length is a multiple of the stride, so the sample is the same)
-    let sample = |c: &[Ref]| histogram(c.iter().step_by(stride), planes);
+    let sample = |c: &[Ref]| histogram(c, stride, planes);
     let h = if parallel {
         refs.par_chunks(CHUNK).map(sample).reduce_with(add)
     } else {
         refs.chunks(CHUNK).map(sample).reduce(add)
     };
-    h.unwrap_or_else(|| histogram([].iter(), planes))
+    h.unwrap_or_else(|| histogram(&[], 1, planes))
 }
 
 /// Nodes with more references bin every [`STRIDE`]th one only (see [`find_split`]).
@@ -538,7 +575,7 @@ mod tests {
             refs.push(Ref::new(&Aabb::new(v, w), i));
         }
         let planes = [(0, pl)];
-        let h = histogram(refs.iter(), &planes);
+        let h = histogram(&refs, 1, &planes);
         let pl = &planes[0].1;
         let (mut started, mut ended) = (0usize, 0usize);
         for j in 0..=BINS {
@@ -553,6 +590,68 @@ mod tests {
             assert_eq!(ended, left, "plane {j}");
             assert_eq!(refs.len() - started, right, "plane {j}");
         }
+    }
+
+    /// The eight-lane histogram is the scalar one, count for count, over grids from a few
+    /// ulps to 1e30 wide and far from the origin, for boxes with bounds on the planes,
+    /// one ulp off them, between them, outside the range and flat on an axis, with and
+    /// without a sampling stride.
+    #[test]
+    fn lanes_count_as_the_scalar_histogram() {
+        if !bin_slots_avx2::available() {
+            eprintln!("no AVX2 here: nothing to compare");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let ranges = [
+            (0.0f32, 1.0f32),
+            (-3.7, 1.0e-3),
+            (1.0e6, 1.0e6 + 0.5),
+            (-1.0e30, 1.0e30),
+            (1.0, 1.0 + 2.0e-4),
+            (-1.0 - 1.3e-4, -1.0),
+            (-7.5e3, -7.4e3),
+        ];
+        let mut compared = 0;
+        for axes in 0..ranges.len() {
+            // three axes of different ranges
+            let pick = |k: usize| ranges[(axes + 2 * k) % ranges.len()];
+            let planes: Vec<(usize, Planes)> = (0..3)
+                .map(|k| (k, Planes::new(pick(k).0, pick(k).1).unwrap()))
+                .collect();
+            if !planes.iter().all(|(_, p)| p.one_off) {
+                continue;
+            }
+            let probe: Vec<Vec<f32>> = planes.iter().map(|(_, p)| probes(p, &mut rng)).collect();
+            let refs: Vec<Ref> = (0..5000u32)
+                .map(|i| {
+                    let mut bound = |k: usize| {
+                        let (a, b) = (
+                            probe[k][rng.gen_range(0..probe[k].len())],
+                            probe[k][rng.gen_range(0..probe[k].len())],
+                        );
+                        if i % 7 == k as u32 {
+                            (a, a) // flat on axis k
+                        } else {
+                            (a.min(b), a.max(b))
+                        }
+                    };
+                    let (x, y, z) = (bound(0), bound(1), bound(2));
+                    let b = Aabb::new(Vec3::new(x.0, y.0, z.0), Vec3::new(x.1, y.1, z.1));
+                    Ref::new(&b, i)
+                })
+                .collect();
+            for stride in [1, 3, STRIDE] {
+                let lanes = histogram_by(&refs, stride, &planes, true);
+                let scalar = histogram_by(&refs, stride, &planes, false);
+                assert!(
+                    lanes[..] == scalar[..],
+                    "ranges from {axes}, stride {stride}"
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared >= 12, "{compared} grids compared");
     }
 
     /// On a node of several chunks: the parallel histogram is the serial one, and the
@@ -573,10 +672,11 @@ mod tests {
             node_histogram(&refs, &planes, false, 1),
         );
         assert!(hp[..] == hs[..]);
-        assert!(hs[..] == histogram(refs.iter(), &planes)[..]);
+        assert!(hs[..] == histogram(&refs, 1, &planes)[..]);
         let sampled = |parallel| node_histogram(&refs, &planes, parallel, STRIDE);
         assert!(sampled(true)[..] == sampled(false)[..]);
-        let every = histogram(refs.iter().step_by(STRIDE), &planes);
+        let every: Vec<Ref> = refs.iter().step_by(STRIDE).copied().collect();
+        let every = histogram(&every, 1, &planes);
         assert!(sampled(true)[..] == every[..]);
         let prm = KdTreeParams::default();
         let leaf = prm.intersect_cost * refs.len() as f32;

@@ -113,6 +113,7 @@
 //! triangles; `small` the small nodes' subtrees on bit sets; `node_record` the nodes
 //! both builders write; `work` the work item, plane and side they pass around.
 
+mod bin_slots_avx2;
 mod binned;
 mod build;
 mod chunked;

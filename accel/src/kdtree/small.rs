@@ -219,13 +219,13 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
             *m |= g[j];
         }
     }
-    for k in 0..3 {
+    for (k, with_bounds) in with_bounds.into_iter().enumerate() {
         let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
             continue;
         };
         // those groups inside the cell, in order
         let (lo, hi) = it.groups[k];
-        for g in bits128(with_bounds[k] & range128(lo as usize, hi as usize)) {
+        for g in bits128(with_bounds & range128(lo as usize, hi as usize)) {
             let (lm, hm) = (it.set & r.lows[k][g], it.set & r.highs[k][g]);
             // the node's references flat here (`SmallRoot::flat`)
             let np = (lm & hm).count_ones() as usize;
