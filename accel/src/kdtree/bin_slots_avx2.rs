@@ -16,6 +16,7 @@ use std::arch::x86_64::*;
 /// Three axes' evenly spaced planes: plane `j` of axis `k` is
 /// `(lo[k] + width[k] * (j / bins)) as f32`, its first `first[k]`, the guess's scale
 /// `scale[k]`.
+#[cfg(target_arch = "x86_64")]
 pub(super) struct Grid {
     pub(super) lo: [f64; 3],
     pub(super) width: [f64; 3],

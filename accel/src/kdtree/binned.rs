@@ -20,7 +20,7 @@
 //! Serial or parallel (`parallel`), the passes cut the list into the same chunks and
 //! keep their order, so the tree does not depend on it or on the thread count.
 
-use super::bin_slots_avx2::{self, Grid};
+use super::bin_slots_avx2;
 use super::clip::clipped_bounds_pair;
 use super::events::{axis_events, cut, Events};
 use super::sah::AxisCost;
@@ -95,8 +95,10 @@ struct Planes {
     one_off: bool,
     p: [f32; BINS + 1],
     /// The construction's f64 start and width (`p[j]` is `(lo + width * (j / BINS)) as
-    /// f32`).
+    /// f32`), for the eight lanes.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     lo: f64,
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     width: f64,
 }
 
@@ -186,11 +188,13 @@ fn histogram(refs: &[Ref], stride: usize, planes: &[(usize, Planes)]) -> Box<His
 /// [`histogram`], with the eight lanes only where `lanes` allows them.
 fn histogram_by(refs: &[Ref], stride: usize, planes: &[(usize, Planes)], lanes: bool) -> Box<Hist> {
     let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = lanes; // (no lanes but x86-64's)
     #[cfg(target_arch = "x86_64")]
     if let [(0, x), (1, y), (2, z)] = planes {
         if x.one_off && y.one_off && z.one_off && lanes {
             let axes = [x, y, z];
-            let grid = Grid {
+            let grid = bin_slots_avx2::Grid {
                 lo: axes.map(|a| a.lo),
                 width: axes.map(|a| a.width),
                 first: axes.map(|a| a.p[0]),
