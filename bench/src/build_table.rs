@@ -163,14 +163,22 @@ pub fn check_names(only: &[String]) -> Result<()> {
 }
 
 /// Embree's row, then the rows of `only` (every structure when empty; each name must
-/// be one of [`structure_names`]), as a table or as JSON.
-pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
+/// be one of [`structure_names`]), as a table or as JSON. With `warm`, each row's build
+/// is timed after one untimed build of the same structure: a process's first large
+/// build faults its memory in (on the device's VM and the dev machine, about 2 ms a 2 MiB
+/// page, 7% of a 10^7-triangle kd-tree build on 2 threads; NOTES.md v40), and the
+/// allocator keeps it for the next, so without the warm-up a row's time depended on the
+/// rows before it (the kd-tree, first, paid for the BVH after it).
+pub fn print(scene: &render::Scene, json: bool, only: &[String], warm: bool) -> Result<()> {
     check_names(only)?;
     let tris = scene.triangles();
     let n = tris.len();
     let rays = frame_rays(scene);
     let mut rows = Vec::new();
     // Embree first: `rtcCommitScene` alone, with the reference renderer's flags.
+    if warm {
+        drop(render::embree::EmbreeScene::new(scene, true)?);
+    }
     let embree = render::embree::EmbreeScene::new(scene, true)?;
     rows.push(Row {
         structure: "embree".into(),
@@ -184,6 +192,13 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
         let name = e.name();
         if !(only.is_empty() || only.contains(&name)) {
             continue;
+        }
+        if warm {
+            match e {
+                Entry::Kind(kind) => drop(build(kind, &tris)),
+                Entry::Preset(p) => drop(Bvh::build_with(&tris, &BvhParams::preset(p))),
+                Entry::Gpu => {} // (its row makes its own warm-up build)
+            }
         }
         let t0 = Instant::now();
         match e {
@@ -241,7 +256,8 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
         println!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
-                "scene": scene.name, "triangles": n, "threads": rayon::current_num_threads(), "rows": v
+                "scene": scene.name, "triangles": n, "threads": rayon::current_num_threads(),
+                "warm_up_build": warm, "rows": v
             }))?
         );
         return Ok(());
@@ -306,9 +322,14 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String]) -> Result<()> {
         "(x embr = Embree's build time over this one, i.e. the build rate relative to Embree's; trace = Mrays/s of one thread over one 320x180 frame of \
          primary rays, base view, best of 3; embree = rtcCommitScene \
          with the reference's robust flag; bvh = the {} preset; bvh-gpubuild = the LBVH built on the GPU, timed by its clock; SAH cost relative to the root box, traversal 1, \
-         intersection 1; refs = primitive references in leaves; {} threads)",
+         intersection 1; refs = primitive references in leaves; {} threads; {})",
         DEFAULT_PRESET.name(),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        if warm {
+            "each row's second build timed, after an untimed one"
+        } else {
+            "each row's first build timed (--cold)"
+        }
     );
     Ok(())
 }

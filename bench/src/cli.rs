@@ -122,6 +122,11 @@ enum Cmd {
         /// every structure. `bench build --structures help` lists the names.
         #[arg(long, value_delimiter = ',')]
         structures: Vec<String>,
+        /// Time each row's first build. By default every row (Embree's too) is timed on
+        /// its second build, after an untimed one, so no row pays for memory that the
+        /// rows before it leave faulted in.
+        #[arg(long)]
+        cold: bool,
     },
 }
 
@@ -166,6 +171,7 @@ pub fn run() -> Result<()> {
             obj,
             json,
             structures,
+            cold,
         } => {
             if structures.iter().any(|s| s == "help") {
                 println!("{}", crate::build_table::structure_names().join("\n"));
@@ -181,7 +187,7 @@ pub fn run() -> Result<()> {
                 None => load_scene(&scene, assets)?,
             };
             eprintln!("{}", scene.summary());
-            crate::build_table::print(&scene, json, &structures)?;
+            crate::build_table::print(&scene, json, &structures, !cold)?;
         }
         Cmd::Report(args) => {
             let command = std::env::args()

@@ -1,5 +1,6 @@
-//! `bench build --structures`: Embree's row then exactly the rows asked for, in JSON;
-//! an unknown name is refused with the list of known ones.
+//! `bench build --structures`: Embree's row then exactly the rows asked for, in JSON,
+//! timed after a warm-up build unless `--cold`; an unknown name is refused with the list
+//! of known ones.
 
 use std::process::Command;
 
@@ -39,6 +40,27 @@ fn build_rows_are_embree_then_the_ones_asked_for() {
         assert_eq!(r["validate"], "ok", "{}", r["structure"]);
         assert!(r["build_ms"].as_f64().unwrap() > 0.0);
     }
+    // timed after a warm-up build by default; `--cold` times the first, of the same trees
+    assert_eq!(v["warm_up_build"], true);
+    let cold = bench(&[
+        "build",
+        "--scene",
+        "sphere:2000",
+        "--structures",
+        "kdtree,bvh:fast",
+        "--json",
+        "--cold",
+    ]);
+    assert!(cold.status.success());
+    let c: serde_json::Value = serde_json::from_slice(&cold.stdout).unwrap();
+    assert_eq!(c["warm_up_build"], false);
+    let trees = |v: &serde_json::Value| -> Vec<(serde_json::Value, serde_json::Value)> {
+        let rows = v["rows"].as_array().unwrap();
+        rows.iter()
+            .map(|r| (r["nodes"].clone(), r["sah"].clone()))
+            .collect()
+    };
+    assert_eq!(trees(&v), trees(&c));
 }
 
 #[test]
