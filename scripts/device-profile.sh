@@ -117,6 +117,9 @@ if step build; then
     for n in 1000000 10000000; do
       timeout -k 10 60 $b/bench build --scene "sphere:$n" --structures bvh:fast,kdtree > "$out/build_${n}_$r.txt" 2>&1
       echo "build $n run $r rc $?" >> "$log"
+      # each row's first build too (no warm-up: what a fresh process pays)
+      timeout -k 10 60 $b/bench build --scene "sphere:$n" --structures bvh:fast,kdtree --cold > "$out/build_cold_${n}_$r.txt" 2>&1
+      echo "build cold $n run $r rc $?" >> "$log"
       if [ -x $b/bench_old ]; then
         timeout -k 10 30 $b/bench_old build --scene "sphere:$n" --structures bvh:fast > "$out/build_old_${n}_$r.txt" 2>&1
         echo "build_old $n run $r rc $?" >> "$log"
