@@ -9,7 +9,8 @@
 # tail count).
 #   here:   bash scripts/device-profile.sh pack      (everything it needs, in .prof/)
 #   there:  bash scripts/device-profile.sh run OUTDIR   (carry .prof and .gl)
-# AB_KINDS and AB_WORKLOADS (defaults bvh8,bvh8-packet and primary,diffuse) pick the ab
+# AB_KINDS, AB_WORKLOADS and AB_CHUNKS (defaults bvh8,bvh8-packet, primary,diffuse and
+# "65536 4096 65536") pick the ab
 # step's structures and rays.
 # STEPS (default "kd perf build ab"; "kdpar" alternates the kd-tree's chunked top levels,
 # KDPAR_CHUNKS, at all threads; "kdbin" its binned top levels, KDBIN) picks the steps.
@@ -128,7 +129,7 @@ if step build; then
   done
 fi
 if step ab; then
-  for c in 65536 4096 65536; do
+  for c in ${AB_CHUNKS:-65536 4096 65536}; do
     timeout -k 5 60 $b/cpu_trace_ab --scenes dragon,elephant --size 1920x1080 --threads "$all" \
       --chunk $c --kinds "${AB_KINDS:-bvh8,bvh8-packet}" --workloads "${AB_WORKLOADS:-primary,diffuse}" >> "$out/cpu_trace_ab_chunk_$c.txt" 2>&1
     echo "ab chunk $c rc $?" >> "$log"
