@@ -78,12 +78,15 @@ fn structure_row(
 }
 
 /// The GPU LBVH (`render::gpu::build`): its build time by the GPU's clock (timestamps,
-/// or the wall clock around submit and wait on lavapipe), after one warm-up build; the
-/// tree read back for its statistics and the CPU trace rate (`accel::lbvh::intersect`).
-fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray]) -> Result<Row> {
+/// or the wall clock around submit and wait on lavapipe), after one warm-up build where
+/// `warm`; the tree read back for its statistics and the CPU trace rate
+/// (`accel::lbvh::intersect`).
+fn gpu_lbvh_row(tris: &accel::Triangles, rays: &[accel::Ray], warm: bool) -> Result<Row> {
     let buf = render::gpu::build::upload_triangles(tris)?;
     let b = render::gpu::build::GpuLbvh::new(&buf, tris.len() as u32)?;
-    b.build()?;
+    if warm {
+        b.build()?;
+    }
     let t = b.build()?;
     let tree = b.download()?;
     let mut stats = BuildStats::from_tree(&tree, t.ms());
@@ -197,7 +200,7 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String], warm: bool) -> 
             match e {
                 Entry::Kind(kind) => drop(build(kind, &tris)),
                 Entry::Preset(p) => drop(Bvh::build_with(&tris, &BvhParams::preset(p))),
-                Entry::Gpu => {} // (its row makes its own warm-up build)
+                Entry::Gpu => {} // (its row makes its own warm-up build, on the GPU)
             }
         }
         let t0 = Instant::now();
@@ -213,7 +216,7 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String], warm: bool) -> 
                 rows.push(structure_row(name, &b, wall, &tris, &rays));
             }
             // `gpu-cast:bvh-gpubuild`'s tree, where an adapter opens
-            Entry::Gpu => match gpu_lbvh_row(&tris, &rays) {
+            Entry::Gpu => match gpu_lbvh_row(&tris, &rays, warm) {
                 Ok(r) => rows.push(r),
                 Err(e) => eprintln!("{GPU_ROW}: not run: {e:#}"),
             },

@@ -44,8 +44,9 @@ pub(super) fn available() -> bool {
 /// unless its box is flat on the axis) and `e` those below its maximum.
 ///
 /// # Safety
-/// Call only where [`available`] says so, with `bins` a power of two, `N >= 2 * (bins +
-/// 2)`, and a grid whose guess is at most one plane off on every axis.
+/// Call only where [`available`] says so, with `bins` a power of two, `N == 2 * (bins +
+/// 2)` (start slots, then end slots), and a grid whose guess is at most one plane off on
+/// every axis.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn add_slots<const N: usize>(
@@ -55,7 +56,7 @@ pub(super) unsafe fn add_slots<const N: usize>(
     bins: usize,
     h: &mut [[u32; N]; 3],
 ) {
-    debug_assert!(bins.is_power_of_two() && N >= 2 * (bins + 2));
+    debug_assert!(bins.is_power_of_two() && N == 2 * (bins + 2));
     // lanes 0..3: the three minima; 3..6: the three maxima; 6, 7: unused (zero)
     let lanes = |a: [f32; 3]| _mm256_setr_ps(a[0], a[1], a[2], a[0], a[1], a[2], 0.0, 0.0);
     let c = Consts {

@@ -185,14 +185,15 @@ fn histogram(refs: &[Ref], stride: usize, planes: &[(usize, Planes)]) -> Box<His
     histogram_by(refs, stride, planes, bin_slots_avx2::available())
 }
 
-/// [`histogram`], with the eight lanes only where `lanes` allows them.
+/// [`histogram`], with the eight lanes only where `lanes` allows them (and the CPU has
+/// them).
 fn histogram_by(refs: &[Ref], stride: usize, planes: &[(usize, Planes)], lanes: bool) -> Box<Hist> {
     let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
     #[cfg(not(target_arch = "x86_64"))]
     let _ = lanes; // (no lanes but x86-64's)
     #[cfg(target_arch = "x86_64")]
     if let [(0, x), (1, y), (2, z)] = planes {
-        if x.one_off && y.one_off && z.one_off && lanes {
+        if x.one_off && y.one_off && z.one_off && lanes && bin_slots_avx2::available() {
             let axes = [x, y, z];
             let grid = bin_slots_avx2::Grid {
                 lo: axes.map(|a| a.lo),
@@ -201,7 +202,7 @@ fn histogram_by(refs: &[Ref], stride: usize, planes: &[(usize, Planes)], lanes: 
                 scale: axes.map(|a| a.scale),
             };
             let records: &[[u32; 7]] = bytemuck::cast_slice(refs);
-            // SAFETY: AVX2 is there (`lanes` is only true then), BINS is a power of two, the
+            // SAFETY: AVX2 is there (`available`), BINS is a power of two, the
             // histogram has 2 * SLOTS entries per axis, and every axis is `one_off`.
             unsafe { bin_slots_avx2::add_slots(records, stride, &grid, BINS, &mut h) };
             return h;
