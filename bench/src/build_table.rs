@@ -191,32 +191,30 @@ pub fn print(scene: &render::Scene, json: bool, only: &[String], warm: bool) -> 
         trace_mrays: trace_rate(&rays, |r| embree.intersect(r).is_hit()),
     });
     drop(embree);
+    // a CPU row's structure (`None` for the GPU's, whose row builds its own)
+    let cpu_build = |e: Entry| -> Option<Box<dyn Accel>> {
+        match e {
+            Entry::Kind(kind) => Some(build(kind, &tris)),
+            Entry::Preset(p) => Some(Box::new(Bvh::build_with(&tris, &BvhParams::preset(p)))),
+            Entry::Gpu => None,
+        }
+    };
     for e in entries() {
         let name = e.name();
         if !(only.is_empty() || only.contains(&name)) {
             continue;
         }
         if warm {
-            match e {
-                Entry::Kind(kind) => drop(build(kind, &tris)),
-                Entry::Preset(p) => drop(Bvh::build_with(&tris, &BvhParams::preset(p))),
-                Entry::Gpu => {} // (its row makes its own warm-up build, on the GPU)
-            }
+            drop(cpu_build(e));
         }
         let t0 = Instant::now();
-        match e {
-            Entry::Kind(kind) => {
-                let a = build(kind, &tris);
+        match cpu_build(e) {
+            Some(a) => {
                 let wall = t0.elapsed().as_secs_f64() * 1e3;
                 rows.push(structure_row(name, a.as_ref(), wall, &tris, &rays));
             }
-            Entry::Preset(p) => {
-                let b = Bvh::build_with(&tris, &BvhParams::preset(p));
-                let wall = t0.elapsed().as_secs_f64() * 1e3;
-                rows.push(structure_row(name, &b, wall, &tris, &rays));
-            }
             // `gpu-cast:bvh-gpubuild`'s tree, where an adapter opens
-            Entry::Gpu => match gpu_lbvh_row(&tris, &rays, warm) {
+            None => match gpu_lbvh_row(&tris, &rays, warm) {
                 Ok(r) => rows.push(r),
                 Err(e) => eprintln!("{GPU_ROW}: not run: {e:#}"),
             },

@@ -182,11 +182,11 @@ fn slots(planes: &Planes, lo: f32, hi: f32) -> (usize, usize) {
 /// eight lanes at once ([`bin_slots_avx2`]) where every axis has planes with a guess at
 /// most one off and the CPU has AVX2, the same counts.
 fn histogram(refs: &[Ref], stride: usize, planes: &[(usize, Planes)]) -> Box<Hist> {
-    histogram_by(refs, stride, planes, bin_slots_avx2::available())
+    histogram_by(refs, stride, planes, true)
 }
 
 /// [`histogram`], with the eight lanes only where `lanes` allows them (and the CPU has
-/// them).
+/// them: checked here).
 fn histogram_by(refs: &[Ref], stride: usize, planes: &[(usize, Planes)], lanes: bool) -> Box<Hist> {
     let mut h: Box<Hist> = Box::new([[0; 2 * SLOTS]; 3]);
     #[cfg(not(target_arch = "x86_64"))]
