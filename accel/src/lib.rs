@@ -22,6 +22,7 @@ pub mod octree_build;
 pub mod octree_seed;
 pub mod oracle;
 pub mod registry;
+mod simd_switch;
 pub mod stack;
 pub mod stats;
 pub mod structure;

@@ -25,14 +25,11 @@ pub(super) struct Grid {
 }
 
 /// Whether [`add_slots`] may run here: the CPU has AVX2 and `ACCEL_NO_AVX` is not set
-/// (the switch the wide BVHs' AVX path reads too; checked once per process).
+/// (the switch the wide BVHs' AVX path reads too: [`crate::simd_switch`]).
 pub(super) fn available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        static OK: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        *OK.get_or_init(|| {
-            is_x86_feature_detected!("avx2") && std::env::var_os("ACCEL_NO_AVX").is_none()
-        })
+        is_x86_feature_detected!("avx2") && crate::simd_switch::avx_allowed()
     }
     #[cfg(not(target_arch = "x86_64"))]
     false

@@ -19,15 +19,11 @@ use super::packet::PacketTest;
 use crate::intersect::{Hit, Ray, SLAB_GAMMA3};
 use ::wide::f32x8;
 use std::arch::x86_64::*;
-use std::sync::OnceLock;
 
-/// Whether this CPU runs AVX (checked once), unless `ACCEL_NO_AVX` is set (to time the
-/// portable path on the same machine).
+/// Whether this CPU runs AVX, unless `ACCEL_NO_AVX` is set (to time the portable path on
+/// the same machine: [`crate::simd_switch`]).
 pub fn available() -> bool {
-    static AVX: OnceLock<bool> = OnceLock::new();
-    *AVX.get_or_init(|| {
-        is_x86_feature_detected!("avx") && std::env::var_os("ACCEL_NO_AVX").is_none()
-    })
+    is_x86_feature_detected!("avx") && crate::simd_switch::avx_allowed()
 }
 
 /// The AVX box test ([`BoxTest`] for 8-wide nodes); only reached through [`trace8`].
