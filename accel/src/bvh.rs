@@ -478,7 +478,7 @@ impl Bvh {
             && (params.hierarchy == Hierarchy::Morton
                 || b.reinsertion_batch_ratio * b.post_collapse_reinsertion_batch_ratio_multiplier
                     == 0.0);
-        let mut obvhs_params = params.build.clone();
+        let mut obvhs_params = params.build;
         if late_collapse {
             obvhs_params.max_prims_per_leaf = 1;
         }

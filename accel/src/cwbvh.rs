@@ -347,7 +347,7 @@ impl Cwbvh {
             Candidate {
                 kids: n.kids,
                 node_cost: area * C_NODE,
-                leaf_cost: (n.count <= MAX_LEAF_TRIS).then(|| area * C_TRI * n.count as f32),
+                leaf_cost: (n.count <= MAX_LEAF_TRIS).then_some(area * C_TRI * n.count as f32),
             }
         });
         let mut em = Emit {

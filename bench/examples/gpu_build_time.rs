@@ -154,7 +154,7 @@ fn main() -> Result<()> {
         ctx.limits.max_storage_buffer_binding_size / 1048576
     );
     println!(
-        "{:<16} {:>9} {:<18} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>7} {:>7} {:>8} {:>8}  {}",
+        "{:<16} {:>9} {:<18} {:>10} {:>9} {:>8} {:>6} {:>8} {:>10} {:>7} {:>7} {:>8} {:>8}  check",
         "scene",
         "tris",
         "tree",
@@ -167,8 +167,7 @@ fn main() -> Result<()> {
         "x fast",
         "x qual",
         "nodes/r",
-        "tris/r",
-        "check"
+        "tris/r"
     );
     let mut rows = Vec::new();
     for spec in &scenes {

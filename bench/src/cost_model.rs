@@ -71,6 +71,8 @@ fn solve(mut m: Vec<Vec<f64>>, mut v: Vec<f64>) -> Option<Vec<f64>> {
         v.swap(col, piv);
         for row in col + 1..n {
             let f = m[row][col] / m[col][col];
+            // `k` indexes two rows of `m`, one of them written
+            #[allow(clippy::needless_range_loop)]
             for k in col..n {
                 m[row][k] -= f * m[col][k];
             }

@@ -58,6 +58,8 @@ pub struct Comparison {
 }
 
 impl Comparison {
+    // not `> tolerance`: a NaN difference fails too
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn failing(&self, tolerance: f64) -> Vec<&Pair> {
         self.pairs
             .iter()
@@ -191,6 +193,8 @@ fn load(p: &Path) -> Result<Results> {
 
 /// Runs the command; returns whether every GPU row is within the tolerance.
 pub fn run(args: &ReproArgs) -> Result<bool> {
+    // not `< 0.0`: a NaN tolerance is rejected too
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(args.tolerance >= 0.0) {
         anyhow::bail!("--tolerance {}: must be 0 or more", args.tolerance);
     }

@@ -254,6 +254,8 @@ impl EmbreeScene {
         // SAFETY: both structs are 32-byte aligned and laid out as Embree 4.4 reads
         // them (with spare room); the scene is committed.
         unsafe { rtcIntersect8(valid.0.as_ptr(), self.scene, &mut p, null_mut()) };
+        // `i` is the lane of the packet's arrays as well as the slot of `out`
+        #[allow(clippy::needless_range_loop)]
         for i in 0..rays.len() {
             out[i] = if p.geom_id[i] != sys::RTC_INVALID_GEOMETRY_ID {
                 accel::Hit {

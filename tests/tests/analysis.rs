@@ -219,7 +219,7 @@ fn huge_triangle_is_larger_than_a_bin_and_covers_the_image() {
     .unwrap();
     let a = SceneAnalysis::of(&s, &far_camera());
     eprintln!("{}", a.summary());
-    assert!(W > BIN_SIZE);
+    const { assert!(W > BIN_SIZE) };
     assert_eq!(a.sizes.larger_than_bin, 1);
     assert_eq!(a.sizes.max, (W * H) as f64);
     assert!(a.coverage > 0.999, "{}", a.coverage);

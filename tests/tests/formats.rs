@@ -158,7 +158,7 @@ fn ply_bad_inputs_are_errors_naming_the_file() {
             {
                 let t = ply_ascii(&v, &faces);
                 let cut = t.trim_end().rfind('\n').unwrap();
-                t[..cut].as_bytes().to_vec()
+                t.as_bytes()[..cut].to_vec()
             },
             "truncated",
         ),
@@ -265,11 +265,11 @@ fn gltf_json(
 
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();

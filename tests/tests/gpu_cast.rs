@@ -364,7 +364,7 @@ fn resolution_changes_and_oversized_buffers() {
     // 16384 x 16384 x 16 bytes of hits is 4 GiB: over lavapipe's 128 MiB binding limit
     let ctx = render::gpu::GpuContext::shared().unwrap();
     let cam = camera_for(&scene, View::Base, 16384, 16384);
-    if 16384u64 * 16384 * 16 > ctx.limits.max_storage_buffer_binding_size as u64 {
+    if 16384u64 * 16384 * 16 > ctx.limits.max_storage_buffer_binding_size {
         let e = g.render(&cam).unwrap_err().to_string();
         assert!(e.contains("max_storage_buffer_binding_size"), "{e}");
     }

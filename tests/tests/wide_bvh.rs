@@ -34,7 +34,7 @@ fn check_cams(
             let mut hbs = Vec::new();
             for ((view, cam), reference) in cams.iter().zip(&refs) {
                 let hb = r.render(cam).unwrap();
-                let d = hb.bit_differences(&reference);
+                let d = hb.bit_differences(reference);
                 assert_eq!(
                     d,
                     0,

@@ -345,7 +345,7 @@ fn generation_is_deterministic() {
         let b = generate(&scene, &cam, wl, SEED).unwrap();
         assert_eq!(a.rays.bytes(), b.rays.bytes(), "{}", wl.name());
         assert_eq!((&a.pixel, &a.origin_prim), (&b.pixel, &b.origin_prim));
-        assert!(a.len() > 0, "{}", wl.name());
+        assert!(!a.is_empty(), "{}", wl.name());
         if wl != Workload::Primary {
             let c = generate(&scene, &cam, wl, SEED + 1).unwrap();
             assert_ne!(

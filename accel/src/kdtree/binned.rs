@@ -588,6 +588,8 @@ mod tests {
             ended += h[0][SLOTS + j] as usize;
             let p = pl.p[j];
             let left = refs.iter().filter(|r| r.max[0] <= p).count();
+            // not `max > p`: the complement of the left rule, so a NaN bound is not left
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             let right = refs
                 .iter()
                 .filter(|r| !(r.max[0] <= p) && r.min[0] >= p)
@@ -693,6 +695,8 @@ mod tests {
             .iter()
             .filter(|r| !(r.min[k] >= p && r.max[k] > p))
             .count();
+        // not `max > p`: the complement of the left rule, so a NaN bound is not left
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let nr = refs.iter().filter(|r| !(r.max[k] <= p)).count();
         let (l, r) = split(&tris, node(), &s, true);
         let (l2, r2) = split(&tris, node(), &s, false);

@@ -411,8 +411,7 @@ mod tests {
                     for i in 0..n {
                         assert!(pos.contains(&b(i).min[k]) && pos.contains(&b(i).max[k]));
                     }
-                    for g in 0..groups {
-                        let p = pos[g];
+                    for (g, &p) in pos.iter().enumerate() {
                         let want = |f: &dyn Fn(&Aabb) -> bool| {
                             (0..n).filter(|&i| f(b(i))).fold(0u64, |m, i| m | 1 << i)
                         };

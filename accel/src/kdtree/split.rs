@@ -101,10 +101,8 @@ pub(super) fn split_node(
         let side = &sc.side;
         // one axis: its events split by side, the straddlers' new ones merged in (the
         // new lists' push order does not matter: they are sorted, and keys are distinct)
-        let distribute = |((v, r), (new_l, new_r)): (
-            (&mut Vec<u64>, &mut Vec<u64>),
-            (&mut Vec<u64>, &mut Vec<u64>),
-        )| {
+        type ListPair<'a> = (&'a mut Vec<u64>, &'a mut Vec<u64>);
+        let distribute = |((v, r), (new_l, new_r)): (ListPair<'_>, ListPair<'_>)| {
             // At most two events per reference; one spare slot, written but not kept.
             r.clear();
             r.reserve_exact(2 * nr_only + 1 + new_r.len());

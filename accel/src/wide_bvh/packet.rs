@@ -199,7 +199,7 @@ impl PacketTest for MollerTrumbore4 {
         let sz = self.o[2] - p.v0[2];
         let u = (sx * px + sy * py + sz * pz) * inv;
         let ok = ok_det & u.simd_ge(f32x4::ZERO) & u.simd_le(f32x4::ONE);
-        if ok.to_bitmask() as u32 & p.valid_mask() == 0 {
+        if ok.to_bitmask() & p.valid_mask() == 0 {
             return;
         }
         // q = cross(s, e1)
@@ -211,7 +211,7 @@ impl PacketTest for MollerTrumbore4 {
         let t = (e2x * qx + e2y * qy + e2z * qz) * inv;
         // the scalar `t > 0.0 && t > ray.t_min && t.is_finite()` (NaN `t_min`: no lane)
         let ok = ok & t.simd_gt(f32x4::ZERO) & t.simd_gt(self.t_min) & finite(t);
-        keep(ok.to_bitmask() as u32 & p.valid_mask(), p, t, u, v, best);
+        keep(ok.to_bitmask() & p.valid_mask(), p, t, u, v, best);
     }
 }
 
@@ -274,12 +274,12 @@ impl PacketTest for Watertight4 {
         let z = f32x4::ZERO;
         let valid = p.valid_mask();
         // Lanes with an exactly-zero edge value: the scalar test (f64 recomputation).
-        let zero = (u.simd_eq(z) | v.simd_eq(z) | w.simd_eq(z)).to_bitmask() as u32 & valid;
+        let zero = (u.simd_eq(z) | v.simd_eq(z) | w.simd_eq(z)).to_bitmask() & valid;
         let neg = u.simd_lt(z) | v.simd_lt(z) | w.simd_lt(z);
         let pos = u.simd_gt(z) | v.simd_gt(z) | w.simd_gt(z);
         let det = u + v + w;
         let ok = !(neg & pos) & det.simd_ne(z) & finite(det);
-        let lanes = ok.to_bitmask() as u32 & valid & !zero;
+        let lanes = ok.to_bitmask() & valid & !zero;
         if lanes != 0 {
             let (az, bz, cz) = (sz * a[kz], sz * b[kz], sz * c[kz]);
             let t_scaled = u * az + v * bz + w * cz;
@@ -290,7 +290,7 @@ impl PacketTest for Watertight4 {
             let dt = t_error([ax, bx, cx], [ay, by, cy], h, [az, bz, cz], [u, v, w], rcp);
             // the scalar `t > dt && t > ray.t_min && t.is_finite()`, then finite weights
             let ok = t.simd_gt(dt) & t.simd_gt(self.t_min) & finite(t) & finite(bu) & finite(bv);
-            keep(ok.to_bitmask() as u32 & lanes, p, t, bu, bv, best);
+            keep(ok.to_bitmask() & lanes, p, t, bu, bv, best);
         }
         let mut zero = zero;
         while zero != 0 {

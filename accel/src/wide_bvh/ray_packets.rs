@@ -120,7 +120,7 @@ impl Bounds {
             exit = exit.fast_min((f32x8::splat(far) - o) * inv);
         }
         let exit = exit * f32x8::splat(1.0 + 2.0 * SLAB_GAMMA3);
-        enter.simd_le(exit).to_bitmask() as u32
+        enter.simd_le(exit).to_bitmask()
     }
 
     /// [`L8::splat_ray`] of a ray of the packet, without its checks: a packable ray has
@@ -219,7 +219,7 @@ fn interval_hit(b: &Bounds, lo: &[f32x8; 3], hi: &[f32x8; 3], t_max: f32) -> (u3
         exit = exit.fast_min((df * i0).fast_max(df * i1));
     }
     let exit = exit * f32x8::splat(1.0 + 2.0 * SLAB_GAMMA3);
-    (enter.simd_le(exit).to_bitmask() as u32, enter)
+    (enter.simd_le(exit).to_bitmask(), enter)
 }
 
 /// The octant of `ray` by the signs of `1/dir` (bit k: axis k's near plane is `hi`).
@@ -464,6 +464,7 @@ impl WideTree<L8> {
     /// with `ANY`, rays that find a hit leave `live`. Returns whether a ray's best hit
     /// changed (or a ray left).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn leaf<T: PacketTest, const ANY: bool>(
         &self,
         rays: &[Ray],

@@ -465,6 +465,7 @@ fn error_vs_time(res: &Results, path: &Path) -> Result<Option<(String, String)>>
 /// Draws the error-rate panel of one workload's points on `panel` (labels on `root`,
 /// in pixels); `methods` holds the legend's numbering, extended with this panel's new
 /// methods.
+#[allow(clippy::too_many_arguments)]
 fn error_rate_panel(
     root: &DrawingArea<SVGBackend, Shift>,
     panel: &DrawingArea<SVGBackend, Shift>,

@@ -53,6 +53,8 @@ pub const LONG_FRAME_MS: f64 = 100.0;
 /// (measured once before the rounds), given the `--warmup` and `--reps` asked for.
 pub fn frames_per_round(frame_ms: f64, warmup: usize, reps: usize) -> (usize, usize) {
     let reps = reps.max(1);
+    // not `<= 0.0`: a NaN frame time takes this branch too
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(frame_ms > 0.0) {
         return (warmup, reps);
     }

@@ -91,6 +91,7 @@ fn counts(c: &render::ray_compare::RayComparison) -> (usize, usize, usize) {
 /// `n_rounds` interleaved rounds. `reference` is Embree's trace of each workload;
 /// `oracle` (the f64 BVH oracle, `cpu-cast:bvh-f64`) traces them too, and every caster's
 /// answer (Embree's row included) is also compared with its.
+#[allow(clippy::too_many_arguments)]
 pub fn run_view(
     scene: &str,
     view: &str,

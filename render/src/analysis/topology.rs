@@ -89,6 +89,8 @@ impl MeshTopology {
             *comp_volume.entry(find(&mut parent, v)).or_insert(0.0) += tv;
         }
         let components = comp_volume.len();
+        // not `v <= 0.0`: a component of NaN volume counts as inward too
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let inward_components = comp_volume.values().filter(|&&v| !(v > 0.0)).count();
         edges.sort_unstable();
         let (mut boundary, mut non_manifold, mut inconsistent, mut unique) = (0, 0, 0, 0);

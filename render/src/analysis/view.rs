@@ -211,8 +211,8 @@ impl SceneAnalysis {
                 continue;
             }
             inside += c.inside as usize;
-            for k in 0..6 {
-                planes_crossed[k] += c.crossed[k] as usize;
+            for (n, &crossed) in planes_crossed.iter_mut().zip(&c.crossed) {
+                *n += crossed as usize;
             }
             let Some(fp) = c.footprint else {
                 continue;

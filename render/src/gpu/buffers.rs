@@ -70,7 +70,7 @@ pub fn storage(
 }
 
 pub fn check_size(ctx: &GpuContext, label: &str, size: u64) -> Result<()> {
-    let bind = ctx.limits.max_storage_buffer_binding_size as u64;
+    let bind = ctx.limits.max_storage_buffer_binding_size;
     let buf = ctx.limits.max_buffer_size;
     if size > bind {
         bail!(

@@ -113,7 +113,7 @@ impl KeyMode {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GpuTriangleOptions {
     /// `None`: the best the adapter supports. `Some(TwoPass32)` tests the fallback.
     pub key_mode: Option<KeyMode>,
@@ -122,16 +122,6 @@ pub struct GpuTriangleOptions {
     /// Invocations per triangle, each taking every `bands`-th pixel row of it; `None`:
     /// [`default_bands`].
     pub bands: Option<u32>,
-}
-
-impl Default for GpuTriangleOptions {
-    fn default() -> Self {
-        GpuTriangleOptions {
-            key_mode: None,
-            workgroup: None,
-            bands: None,
-        }
-    }
 }
 
 /// Workgroups the default aims for at least (where the scene has enough triangles).

@@ -276,6 +276,8 @@ impl ScreenTri {
         }
         let (mut lo, mut hi) = (self.rect.x0 as f32, self.rect.x1 as f32);
         for e in &self.edges {
+            // not `<`: an edge whose slope test is NaN is skipped too
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(e.dy.abs() >= ROW_SPAN_MIN_SLOPE * e.dx.abs()) || e.dy == 0.0 {
                 continue;
             }
@@ -291,7 +293,7 @@ impl ScreenTri {
                 hi = hi.min(ceil(px) + ROW_SPAN_MARGIN);
             }
         }
-        (lo <= hi).then(|| (lo as u32, hi as u32))
+        (lo <= hi).then_some((lo as u32, hi as u32))
     }
 
     /// Coverage of the sample at NDC `(sx, sy)` with the top-left rule: the three edge
@@ -336,6 +338,8 @@ impl ScreenTri {
 /// in setup and row spans); the same value for every finite input.
 #[inline(always)]
 fn floor(x: f32) -> f32 {
+    // not `>=`: NaN must take this branch
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(x.abs() < 8_388_608.0) {
         return x; // |x| >= 2^23 is integral already (or NaN, passed on)
     }

@@ -71,7 +71,7 @@ impl GpuCastRenderer {
     /// `CastOptions::max_rays_per_dispatch`), a multiple of the workgroup size.
     pub fn rays_per_dispatch(&self) -> u32 {
         let lim = &self.ctx.limits;
-        let bytes = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        let bytes = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         let by_limit = (bytes / std::mem::size_of::<RayEntry>() as u64).min(u32::MAX as u64) as u32;
         let n = self
             .opts
