@@ -27,12 +27,7 @@ pub(super) struct Grid {
 /// Whether [`add_slots`] may run here: the CPU has AVX2 and `ACCEL_NO_AVX` is not set
 /// (the switch the wide BVHs' AVX path reads too: [`crate::simd_switch`]).
 pub(super) fn available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx2") && crate::simd_switch::avx_allowed()
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
+    crate::simd_switch::avx2()
 }
 
 /// Adds every `stride`th reference of `refs` (each `[min; 3], [max; 3], id` as bits) to

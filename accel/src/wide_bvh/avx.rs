@@ -23,7 +23,7 @@ use std::arch::x86_64::*;
 /// Whether this CPU runs AVX, unless `ACCEL_NO_AVX` is set (to time the portable path on
 /// the same machine: [`crate::simd_switch`]).
 pub fn available() -> bool {
-    is_x86_feature_detected!("avx") && crate::simd_switch::avx_allowed()
+    crate::simd_switch::avx()
 }
 
 /// The AVX box test ([`BoxTest`] for 8-wide nodes); only reached through [`trace8`].
