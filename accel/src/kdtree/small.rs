@@ -81,23 +81,35 @@ fn all(n: usize) -> u64 {
     }
 }
 
-/// The bits of `m`, lowest first.
-fn bits(mut m: u64) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        (m != 0).then(|| {
-            let i = m.trailing_zeros() as usize;
-            m &= m - 1;
-            i
-        })
-    })
+/// A mask whose set bits [`bits`] walks (`u64` and `u128` masks).
+trait Mask: Copy + PartialEq + std::ops::BitAnd<Output = Self> + std::ops::Sub<Output = Self> {
+    const ZERO: Self;
+    const ONE: Self;
+    fn lowest(self) -> usize;
+}
+impl Mask for u64 {
+    const ZERO: Self = 0;
+    const ONE: Self = 1;
+    #[inline(always)]
+    fn lowest(self) -> usize {
+        self.trailing_zeros() as usize
+    }
+}
+impl Mask for u128 {
+    const ZERO: Self = 0;
+    const ONE: Self = 1;
+    #[inline(always)]
+    fn lowest(self) -> usize {
+        self.trailing_zeros() as usize
+    }
 }
 
 /// The bits of `m`, lowest first.
-fn bits128(mut m: u128) -> impl Iterator<Item = usize> {
+fn bits<M: Mask>(mut m: M) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
-        (m != 0).then(|| {
-            let i = m.trailing_zeros() as usize;
-            m &= m - 1;
+        (m != M::ZERO).then(|| {
+            let i = m.lowest();
+            m = m & (m - M::ONE);
             i
         })
     })
@@ -225,7 +237,7 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
         };
         // those groups inside the cell, in order
         let (lo, hi) = it.groups[k];
-        for g in bits128(with_bounds & range128(lo as usize, hi as usize)) {
+        for g in bits(with_bounds & range128(lo as usize, hi as usize)) {
             let (lm, hm) = (it.set & r.lows[k][g], it.set & r.highs[k][g]);
             // the node's references flat here (`SmallRoot::flat`)
             let np = (lm & hm).count_ones() as usize;
