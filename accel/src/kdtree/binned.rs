@@ -367,6 +367,26 @@ pub(super) fn split(
 ) -> (BinNode, BinNode) {
     let (k, p) = (s.axis, s.pos);
     let (lcell, rcell) = s.cells(&node.cell);
+    let child = |cell, bounds, refs, budget| BinNode {
+        cell,
+        bounds,
+        refs,
+        depth: node.depth + 1,
+        budget,
+    };
+    if let Some(side) = one_side(&node, s, parallel) {
+        // an empty-space cut: every reference, unclipped and in order, to one child
+        // (what the pass below gives it), with the node's bounds; none to the other
+        let n = node.refs.len();
+        let (nl, nr) = if side == Side::Left { (n, 0) } else { (0, n) };
+        let (bl, br) = child_budgets(node.budget, n, nl, nr);
+        let none = || (Aabb::EMPTY, Vec::new());
+        let ((lb, l), (rb, r)) = match side {
+            Side::Left => ((node.bounds, node.refs), none()),
+            _ => (none(), (node.bounds, node.refs)),
+        };
+        return (child(lcell, lb, l, bl), child(rcell, rb, r, br));
+    }
     let part = |c: &[Ref]| {
         let mut h = Halves {
             l: Vec::with_capacity(c.len()),
@@ -415,14 +435,31 @@ pub(super) fn split(
         (concat(&l, false), concat(&r, false))
     };
     let (bl, br) = child_budgets(node.budget, n, l.len(), r.len());
-    let child = |cell, bounds, refs, budget| BinNode {
-        cell,
-        bounds,
-        refs,
-        depth: node.depth + 1,
-        budget,
-    };
     (child(lcell, lb, l, bl), child(rcell, rb, r, br))
+}
+
+/// The side every reference of `node` goes to for `s` ([`Ref::side`]), if they all go
+/// to one: from the bounds, and where the plane is their lower end, a scan for boxes
+/// flat in it (those go left).
+fn one_side(node: &BinNode, s: &Split, parallel: bool) -> Option<Side> {
+    let (k, p) = (s.axis, s.pos);
+    let (lo, hi) = (node.bounds.min[k], node.bounds.max[k]);
+    if hi <= p {
+        return Some(Side::Left);
+    }
+    if lo > p {
+        return Some(Side::Right);
+    }
+    if lo == p {
+        let flat = |r: &Ref| r.max[k] <= p;
+        let any = if parallel {
+            node.refs.par_iter().any(flat)
+        } else {
+            node.refs.iter().any(flat)
+        };
+        return (!any).then_some(Side::Right);
+    }
+    None
 }
 
 /// The parts one after the other (copied in parallel or not).

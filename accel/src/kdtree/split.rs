@@ -66,6 +66,32 @@ pub(super) fn split_node(
         _ => classify(list, s, side, &mut sc.straddlers),
     };
 
+    let depth = w.depth + 1;
+    let child = |node, cell, n, budget, ev| Work {
+        node,
+        cell,
+        depth,
+        n,
+        budget,
+        ev,
+    };
+    if sc.straddlers.is_empty() && (nl == 0 || nr == 0) {
+        // An empty-space cut (over half the splits of a typical tree, a third of its
+        // references' levels; NOTES.md v43): one child gets every reference, its events
+        // unchanged, which is what the distribution below gives them; the other none.
+        let (bl, br) = child_budgets(w.budget, w.n, nl, nr);
+        let empty: Events = [sc.take_list(), sc.take_list(), sc.take_list()];
+        let (lev, rev) = if nr == 0 {
+            (w.ev, empty)
+        } else {
+            (empty, w.ev)
+        };
+        return (
+            child(first, lcell, nl, bl, lev),
+            child(first + 1, rcell, nr, br, rev),
+        );
+    }
+
     let nr_only = nr;
     for a in 0..3 {
         sc.new_l[a].clear();
@@ -143,25 +169,10 @@ pub(super) fn split_node(
         }
         rev
     };
-    let depth = w.depth + 1;
     let (bl, br) = child_budgets(w.budget, w.n, nl, nr);
     (
-        Work {
-            node: first,
-            cell: lcell,
-            depth,
-            n: nl,
-            budget: bl,
-            ev: lev,
-        },
-        Work {
-            node: first + 1,
-            cell: rcell,
-            depth,
-            n: nr,
-            budget: br,
-            ev: rev,
-        },
+        child(first, lcell, nl, bl, lev),
+        child(first + 1, rcell, nr, br, rev),
     )
 }
 
