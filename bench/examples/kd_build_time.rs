@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
-//!     [--reps 3] [--cost 0.5] [--tasks-above 16384] [--chunks-above max,131072]
+//!     [--reps 3] [--cost 0.5] [--tasks-above 4096] [--chunks-above max,131072]
 //!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--trace 960x540]
 //!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
@@ -13,7 +13,9 @@
 //! CPU time over the build (user plus system, in ms, and the system part) and its minor
 //! page faults in thousands (from `/proc/self/stat`, 10 ms ticks: CPU time near threads
 //! times wall time means busy threads, far below it idle ones), and the build's stages
-//! (`BuildStats::stages`: root events, splits, assembly). The parallel
+//! (`BuildStats::stages`: root events, splits, assembly), then the subtrees it built
+//! serially (`KdTree::serial_pieces`: how many, the sum of their times and the largest,
+//! in ms: at many threads the largest is the build's tail). The parallel
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
@@ -156,7 +158,7 @@ fn main() -> Result<()> {
             t.prims.hash(&mut h);
             let above = label(par.chunks_above);
             println!(
-                "{:<16} {:>13} {:>12} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}  {}",
+                "{:<16} {:>13} {:>12} {:>10.1} {:>8} {:>7} {:>7} {:>9} {:>9} {:>6} {:>8.3}  {:016x}  {}; serial pieces {}, sum {:.1}, largest {:.1}",
                 scene.name,
                 above,
                 tree_labels[i],
@@ -174,7 +176,10 @@ fn main() -> Result<()> {
                     .iter()
                     .map(|(name, ms)| format!("{name} {ms:.1}"))
                     .collect::<Vec<_>>()
-                    .join(", ")
+                    .join(", "),
+                kd.serial_pieces().count,
+                kd.serial_pieces().sum_ms,
+                kd.serial_pieces().largest_ms,
             );
             last[i] = Some(kd);
         }

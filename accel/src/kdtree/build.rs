@@ -11,7 +11,7 @@ use super::sah::{find_split, split_bar};
 use super::small::{self, MAX_SMALL};
 use super::split::{split_node, Scratch};
 use super::work::{Split, Work};
-use super::{KdParallel, KdTreeParams, MAX_TRIANGLES};
+use super::{KdParallel, KdTreeParams, SerialPieces, MAX_TRIANGLES};
 use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
 use glam::Vec3;
@@ -25,18 +25,20 @@ pub(super) fn build_tree(
     prm: &KdTreeParams,
     par: &KdParallel,
 ) -> (FlatTree, u32) {
-    build_timed(tris, prm, par, &mut Vec::new())
+    let (tree, depth, _) = build_timed(tris, prm, par, &mut Vec::new());
+    (tree, depth)
 }
 
 /// [`build_tree`], with the time of each stage pushed to `stages` (ms): the root's
 /// references ("root refs", with binned top levels) or its sorted events ("root
 /// events"), each with the triangle boxes; the splits; the assembly of the pieces.
+/// Also returns the tree's depth and its serially built pieces' times.
 pub(super) fn build_timed(
     tris: &Triangles,
     prm: &KdTreeParams,
     par: &KdParallel,
     stages: &mut Vec<(&'static str, f64)>,
-) -> (FlatTree, u32) {
+) -> (FlatTree, u32, SerialPieces) {
     let t0 = std::time::Instant::now();
     let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
     let n = tris.len();
@@ -52,6 +54,7 @@ pub(super) fn build_timed(
                 prims: Vec::new(),
             },
             0,
+            SerialPieces::default(),
         );
     }
 
@@ -106,10 +109,12 @@ pub(super) fn build_timed(
         piece
     };
     let max_depth = piece.depth() as u32;
+    let mut pieces = SerialPieces::default();
+    piece.add_serial(&mut pieces);
     let t2 = std::time::Instant::now();
     let (nodes, prims) = piece.assemble();
     stages.push(("assemble", ms(t2)));
-    (FlatTree { nodes, prims }, max_depth)
+    (FlatTree { nodes, prims }, max_depth, pieces)
 }
 
 /// The root cell of the triangles' boxes `items` (each read by `aabb`): the union of
@@ -207,11 +212,13 @@ impl Builder<'_> {
             self.split_of(&w, par)
         };
         let Some(s) = split else {
+            let t0 = std::time::Instant::now();
             let (nodes, prims, depth) = self.with_scratch(|sc| self.subtree(w, sc));
             return Piece::Serial {
                 nodes,
                 prims,
                 depth,
+                ms: t0.elapsed().as_secs_f64() * 1e3,
             };
         };
         let cell = w.cell;
@@ -241,6 +248,7 @@ impl Builder<'_> {
                 nodes: vec![leaf_node(&node.cell, 0, n as u32)],
                 prims: node.refs.iter().map(Ref::tri).collect(),
                 depth: node.depth,
+                ms: 0.0,
             };
         };
         let Some(s) = binned::find_split(&node, self.prm, leaf, parallel) else {
@@ -319,6 +327,8 @@ pub(super) enum Piece {
         nodes: Vec<Node>,
         prims: Vec<u32>,
         depth: u32,
+        /// The wall time of its serial build (0 for a leaf made in place).
+        ms: f64,
     },
     Split {
         /// The split node; its `first` is set when placed.
@@ -359,6 +369,18 @@ impl Piece {
         match self {
             Piece::Serial { depth, .. } => *depth as usize,
             Piece::Split { sizes, .. } => sizes[2],
+        }
+    }
+
+    /// Adds this piece's serially built pieces to `p`.
+    fn add_serial(&self, p: &mut SerialPieces) {
+        match self {
+            Piece::Serial { ms, .. } => {
+                p.count += 1;
+                p.sum_ms += ms;
+                p.largest_ms = p.largest_ms.max(*ms);
+            }
+            Piece::Split { halves, .. } => halves.iter().for_each(|h| h.add_serial(p)),
         }
     }
 

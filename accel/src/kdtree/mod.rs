@@ -238,8 +238,11 @@ impl KdTreeParams {
 pub struct KdParallel {
     /// Nodes with more references are split on their own rayon task, their three axes
     /// and their straddlers' clipping as parallel tasks, and a binned node's passes run
-    /// in parallel chunks (default 16,384; `usize::MAX`: serial). Smaller subtrees are
-    /// built serially, many at once.
+    /// in parallel chunks (default 4,096; `usize::MAX`: serial). Smaller subtrees are
+    /// built serially, many at once. At 16,384 (the old default) the dragon was 9 such
+    /// subtrees, the largest 23 of its 170 ms on one thread, so 16 threads could not all
+    /// be busy; at 4,096 it is 47, the largest 5 ms, and the 10^6 sphere's largest 5 ms
+    /// in place of 22, at no cost on 2 threads (`kd_build_time` prints them; NOTES.md v43).
     pub tasks_above: usize,
     /// Nodes with more references (and more than `tasks_above`) also cut each axis'
     /// sweep, their classification and each axis' distribution into parallel chunks
@@ -257,11 +260,22 @@ pub struct KdParallel {
 impl Default for KdParallel {
     fn default() -> Self {
         KdParallel {
-            tasks_above: 16_384,
+            tasks_above: 4_096,
             chunks_above: usize::MAX,
             chunk_len: 32_768,
         }
     }
+}
+
+/// The subtrees a build made serially, one rayon task each (below
+/// [`KdParallel::tasks_above`]): how many, the sum of their wall times and the largest.
+/// At many threads the largest is the build's tail, and the sum against the build's
+/// CPU time says how much of the work ran outside them (the passes over big nodes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SerialPieces {
+    pub count: usize,
+    pub sum_ms: f64,
+    pub largest_ms: f64,
 }
 
 /// A built kd-tree.
@@ -269,6 +283,7 @@ pub struct KdTree {
     tree: FlatTree,
     stats: BuildStats,
     max_depth: u32,
+    pieces: SerialPieces,
 }
 
 impl KdTree {
@@ -288,7 +303,7 @@ impl KdTree {
     pub fn build_parallel(tris: &Triangles, params: &KdTreeParams, par: &KdParallel) -> KdTree {
         let t0 = Instant::now();
         let mut stages = Vec::new();
-        let (tree, max_depth) = build::build_timed(tris, params, par, &mut stages);
+        let (tree, max_depth, pieces) = build::build_timed(tris, params, par, &mut stages);
         let build_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut stats = BuildStats::from_tree(&tree, build_ms);
         stats.stages = stages;
@@ -296,11 +311,16 @@ impl KdTree {
             tree,
             stats,
             max_depth,
+            pieces,
         }
     }
 
     pub fn tree(&self) -> &FlatTree {
         &self.tree
+    }
+    /// The subtrees the build made serially ([`SerialPieces`]).
+    pub fn serial_pieces(&self) -> &SerialPieces {
+        &self.pieces
     }
     /// Depth of the deepest leaf (root = 0).
     pub fn max_depth(&self) -> u32 {
