@@ -22,7 +22,7 @@
 
 use super::bin_slots_avx2;
 use super::clip::clipped_bounds_pair;
-use super::events::{axis_events, cut, Events};
+use super::events::{axis_events, cut, radix_sort_serial, Events, TRI_BITS};
 use super::sah::AxisCost;
 use super::work::{child_budgets, Side, Split, Work};
 use super::KdTreeParams;
@@ -478,16 +478,20 @@ fn concat(parts: &[&[Ref]], parallel: bool) -> Vec<Ref> {
 
 /// The node as the event builder's work item (`node` 0): its references' events, each
 /// axis sorted (the three axes and big sorts in parallel, or not: keys are distinct,
-/// so the lists are the same).
+/// so the lists are the same). The references are in increasing triangle order (the
+/// root's are, and a split keeps their order), so the events of one position and kind
+/// are too, and a stable sort by position and kind ([`radix_sort_serial`]) sorts the
+/// whole keys.
 pub(super) fn into_work(b: BinNode, parallel: bool) -> Work {
     let mut ev: Events = Default::default();
+    debug_assert!(b.refs.windows(2).all(|w| w[0].tri < w[1].tri));
     let axis = |(k, list): (usize, &mut Vec<u64>)| {
         list.reserve_exact(2 * b.refs.len());
         list.extend(b.refs.iter().flat_map(|r| axis_events(&r.aabb(), k, r.tri)));
         if parallel && list.len() > 1 << 16 {
             list.par_sort_unstable();
         } else {
-            list.sort_unstable();
+            radix_sort_serial(list, TRI_BITS);
         }
     };
     if parallel {
@@ -749,6 +753,24 @@ mod tests {
         }
         assert_eq!(l.cell.max[k], p);
         assert_eq!(r.cell.min[k], p);
+        // each child's references stay in triangle order, so its events (sorted by
+        // position and kind only) are sorted by their whole keys, strictly
+        for c in [l, r] {
+            assert!(c.refs.windows(2).all(|w| w[0].tri < w[1].tri));
+            for parallel in [false, true] {
+                let w = into_work(
+                    BinNode {
+                        refs: c.refs.clone(),
+                        ..c
+                    },
+                    parallel,
+                );
+                for list in &w.ev {
+                    assert!(list.windows(2).all(|x| x[0] < x[1]));
+                    assert!(list.len() >= c.refs.len());
+                }
+            }
+        }
     }
 
     /// A node above `SAMPLED_ABOVE` references takes the plane of its sample where that

@@ -687,12 +687,12 @@ fn stages_are_timed() {
     assert_eq!(names, ["root refs", "splits", "assemble"]);
 }
 
-/// The radix sort is stable on the bits it sorts by, with every digit width it takes
-/// (keys that share digits, whole passes skipped), and the root's event lists are the
-/// events sorted by their whole key.
+/// The radix sorts (parallel and serial) are stable on the bits they sort by, with
+/// every digit width they take (keys that share digits, whole passes skipped), and the
+/// root's event lists are the events sorted by their whole key.
 #[test]
 fn radix_sort_is_stable_and_root_events_sorted() {
-    use super::events::{radix_sort_from_bit, TRI_BITS};
+    use super::events::{radix_sort_from_bit, radix_sort_serial, TRI_BITS};
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     // (a middle digit shared by every key; only the lowest sorted digit varying, so the
     // upper passes are skipped and most keys tie; the small-list path)
@@ -707,9 +707,17 @@ fn radix_sort_is_stable_and_root_events_sorted() {
             .collect();
         let mut want = list.clone();
         want.sort_by_key(|&e| e >> lo);
-        let mut got = list;
+        let mut got = list.clone();
         radix_sort_from_bit(&mut got, lo);
         assert!(got == want, "n {n}, lo {lo}");
+        let mut got = list;
+        radix_sort_serial(&mut got, lo);
+        assert!(got == want, "serial: n {n}, lo {lo}");
+    }
+    for n in [0, 1, 2] {
+        let mut v: Vec<u64> = (0..n).map(|i| (2 - i as u64) << 40).collect();
+        radix_sort_serial(&mut v, TRI_BITS);
+        assert!(v.windows(2).all(|w| w[0] <= w[1]), "n {n}");
     }
     let sphere = uv_sphere(Vec3::ZERO, 1.0, 150, 200, Quads::Abd);
     let copies = with_copies(soup(&mut rng, 40_000, 2.0, 0.05));
