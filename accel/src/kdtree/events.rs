@@ -238,7 +238,7 @@ pub(super) fn radix_sort_serial(list: &mut Vec<u64>, lo: u32) {
         for &e in list.iter() {
             h[digit(e)] += 1;
         }
-        if h.iter().any(|&c| c == n) {
+        if h.contains(&n) {
             shift += bits;
             continue;
         }
