@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
-//!     [--reps 3] [--cost 0.5] [--tasks-above 4096] [--chunks-above max,131072]
+//!     [--reps 3] [--cost 0.5] [--empty-bonus 0.8] [--tasks-above 4096] [--chunks-above max,131072]
 //!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--trace 960x540]
 //!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
@@ -19,8 +19,9 @@
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
-//! changes the tree, and so does `--binned-above` (`KdTreeParams::binned_above`, a list,
-//! `max` for never); every triple of the three lists is built in turn. With `--trace`,
+//! changes the tree, and so do `--binned-above` (`KdTreeParams::binned_above`, a list,
+//! `max` for never) and `--empty-bonus` (`KdTreeParams::empty_bonus`, a list; the tree's
+//! label shows it where it varies); every combination of the lists is built in turn. With `--trace`,
 //! each scene's trees (one per tree setting, labelled small/binned) then trace the
 //! workloads on one thread, in interleaved chunks of 4,096 rays (each tree traces a
 //! chunk, median of `--passes`, before any traces the next), with Möller–Trumbore; the
@@ -80,14 +81,20 @@ fn main() -> Result<()> {
         .split(',')
         .map(count_of("--binned-above"))
         .collect::<Result<Vec<usize>>>()?;
-    // the settings that change the tree: (small nodes, binned above)
-    let trees: Vec<(usize, usize)> = smalls
+    let bonuses: Vec<f32> = args.list("--empty-bonus", &base.empty_bonus.to_string())?;
+    // the settings that change the tree: (small nodes, binned above, empty bonus)
+    let trees: Vec<(usize, usize, f32)> = smalls
         .iter()
         .flat_map(|&s| binneds.iter().map(move |&b| (s, b)))
+        .flat_map(|(s, b)| bonuses.iter().map(move |&e| (s, b, e)))
         .collect();
+    // (the bonus in the label only where it varies)
     let tree_labels: Vec<String> = trees
         .iter()
-        .map(|&(s, b)| format!("{s}/{}", label(b)))
+        .map(|&(s, b, e)| match bonuses.len() {
+            1 => format!("{s}/{}", label(b)),
+            _ => format!("{s}/{}/{e}", label(b)),
+        })
         .collect();
     let d = KdParallel::default();
     let tasks_above: usize = args.parsed("--tasks-above", d.tasks_above)?;
@@ -132,11 +139,13 @@ fn main() -> Result<()> {
             .collect();
         // each setting's last tree, for `--trace` (the parallel settings build one tree)
         let mut last: Vec<Option<KdTree>> = trees.iter().map(|_| None).collect();
-        let params_of = |(small_nodes, binned_above): (usize, usize)| KdTreeParams {
-            small_nodes,
-            binned_above,
-            ..base.clone()
-        };
+        let params_of =
+            |(small_nodes, binned_above, empty_bonus): (usize, usize, f32)| KdTreeParams {
+                small_nodes,
+                binned_above,
+                empty_bonus,
+                ..base.clone()
+            };
         for &(i, t, par) in (0..reps).flat_map(|_| &configs) {
             let params = params_of(t);
             let p0 = common::ProcTimes::now();

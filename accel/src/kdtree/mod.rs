@@ -180,7 +180,11 @@ pub struct KdTreeParams {
     /// old default) 0.5 builds 20-25% faster, traces CPU rays as fast or up to 10% faster,
     /// and reads about the same bytes per ray on the GPU (fewer nodes, more triangles).
     pub intersect_cost: f32,
-    /// Factor applied to the cost of a split with an empty side (default 0.8).
+    /// Factor applied to the cost of a split with an empty side (default 0.9; it was
+    /// 0.8). Measured (NOTES.md v43, `kd_build_time --empty-bonus 0.8,0.85,0.9,0.95
+    /// --trace`): at 0.9 the dragon, the elephant and the 10^6 sphere have 20% fewer
+    /// nodes and build 10% faster, and their CPU rays (primary, diffuse, shadow) run 0-7%
+    /// faster than at 0.8; at 1.0 (no bonus) rays are up to 9% slower.
     pub empty_bonus: f32,
     /// Depth limit; `None` picks `8 + 1.3 * log2(n)`, at most `max_depth_cap`.
     pub max_depth: Option<u32>,
@@ -210,7 +214,7 @@ impl Default for KdTreeParams {
         KdTreeParams {
             traversal_cost: 1.0,
             intersect_cost: 0.5,
-            empty_bonus: 0.8,
+            empty_bonus: 0.9,
             max_depth: None,
             max_depth_cap: 40,
             leaf_size: 1,
