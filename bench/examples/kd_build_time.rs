@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
-//!     [--reps 3] [--cost 0.5] [--empty-bonus 0.8] [--tasks-above 4096] [--chunks-above max,131072]
+//!     [--reps 3] [--cost 0.5] [--empty-bonus 0.9] [--tasks-above 4096] [--chunks-above max,131072]
 //!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--trace 960x540]
 //!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
@@ -20,8 +20,9 @@
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
 //! changes the tree, and so do `--binned-above` (`KdTreeParams::binned_above`, a list,
-//! `max` for never) and `--empty-bonus` (`KdTreeParams::empty_bonus`, a list; the tree's
-//! label shows it where it varies); every combination of the lists is built in turn. With `--trace`,
+//! `max` for never), `--empty-bonus` (`KdTreeParams::empty_bonus`) and `--cost`
+//! (`KdTreeParams::intersect_cost`), lists too, which the tree's label shows where they
+//! vary; every combination of the lists is built in turn. With `--trace`,
 //! each scene's trees (one per tree setting, labelled small/binned) then trace the
 //! workloads on one thread, in interleaved chunks of 4,096 rays (each tree traces a
 //! chunk, median of `--passes`, before any traces the next), with Möller–Trumbore; the
@@ -56,10 +57,8 @@ fn main() -> Result<()> {
     if passes == 0 {
         bail!("--passes must be positive");
     }
-    let base = KdTreeParams {
-        intersect_cost: args.parsed("--cost", KdTreeParams::default().intersect_cost)?,
-        ..Default::default()
-    };
+    let base = KdTreeParams::default();
+    let costs: Vec<f32> = args.list("--cost", &base.intersect_cost.to_string())?;
     let smalls: Vec<usize> = args.list("--small-nodes", &base.small_nodes.to_string())?;
     let count_of = |flag: &'static str| {
         move |s: &str| -> Result<usize> {
@@ -82,20 +81,33 @@ fn main() -> Result<()> {
         .map(count_of("--binned-above"))
         .collect::<Result<Vec<usize>>>()?;
     let bonuses: Vec<f32> = args.list("--empty-bonus", &base.empty_bonus.to_string())?;
-    // the settings that change the tree: (small nodes, binned above, empty bonus)
-    let trees: Vec<(usize, usize, f32)> = smalls
-        .iter()
-        .flat_map(|&s| binneds.iter().map(move |&b| (s, b)))
-        .flat_map(|(s, b)| bonuses.iter().map(move |&e| (s, b, e)))
-        .collect();
-    // (the bonus in the label only where it varies)
-    let tree_labels: Vec<String> = trees
-        .iter()
-        .map(|&(s, b, e)| match bonuses.len() {
-            1 => format!("{s}/{}", label(b)),
-            _ => format!("{s}/{}/{e}", label(b)),
-        })
-        .collect();
+    // the settings that change the tree, each labelled small nodes/binned above, then the
+    // bonus and the cost where they vary
+    let mut trees: Vec<(String, KdTreeParams)> = Vec::new();
+    for &small_nodes in &smalls {
+        for &binned_above in &binneds {
+            for &empty_bonus in &bonuses {
+                for &intersect_cost in &costs {
+                    let mut l = format!("{small_nodes}/{}", label(binned_above));
+                    if bonuses.len() > 1 {
+                        l += &format!("/{empty_bonus}");
+                    }
+                    if costs.len() > 1 {
+                        l += &format!("/c{intersect_cost}");
+                    }
+                    let p = KdTreeParams {
+                        small_nodes,
+                        binned_above,
+                        empty_bonus,
+                        intersect_cost,
+                        ..base.clone()
+                    };
+                    trees.push((l, p));
+                }
+            }
+        }
+    }
+    let tree_labels: Vec<String> = trees.iter().map(|t| t.0.clone()).collect();
     let d = KdParallel::default();
     let tasks_above: usize = args.parsed("--tasks-above", d.tasks_above)?;
     let chunk_len: usize = args.parsed("--chunk-len", d.chunk_len)?;
@@ -132,25 +144,16 @@ fn main() -> Result<()> {
     for spec in scenes.split(',') {
         let scene = render::load_scene(spec, None)?;
         let tris = scene.triangles();
-        let configs: Vec<_> = trees
-            .iter()
-            .enumerate()
-            .flat_map(|(i, &t)| pars.iter().map(move |p| (i, t, p)))
+        let configs: Vec<_> = (0..trees.len())
+            .flat_map(|i| pars.iter().map(move |p| (i, p)))
             .collect();
         // each setting's last tree, for `--trace` (the parallel settings build one tree)
         let mut last: Vec<Option<KdTree>> = trees.iter().map(|_| None).collect();
-        let params_of =
-            |(small_nodes, binned_above, empty_bonus): (usize, usize, f32)| KdTreeParams {
-                small_nodes,
-                binned_above,
-                empty_bonus,
-                ..base.clone()
-            };
-        for &(i, t, par) in (0..reps).flat_map(|_| &configs) {
-            let params = params_of(t);
+        for &(i, par) in (0..reps).flat_map(|_| &configs) {
+            let params = &trees[i].1;
             let p0 = common::ProcTimes::now();
             let t0 = Instant::now();
-            let kd = KdTree::build_parallel(&tris, &params, par);
+            let kd = KdTree::build_parallel(&tris, params, par);
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             let used = common::ProcTimes::now().zip(p0).map(|(b, a)| b.since(&a));
             let (cpu, sys, faults) = match used {
@@ -196,7 +199,7 @@ fn main() -> Result<()> {
             let built: Vec<KdTree> = last
                 .into_iter()
                 .zip(&trees)
-                .map(|(kd, &t)| kd.unwrap_or_else(|| KdTree::build_with(&tris, &params_of(t))))
+                .map(|(kd, t)| kd.unwrap_or_else(|| KdTree::build_with(&tris, &t.1)))
                 .collect();
             trace_trees(
                 &scene,
