@@ -87,22 +87,20 @@ trait Mask: Copy + PartialEq + std::ops::BitAnd<Output = Self> + std::ops::Sub<O
     const ONE: Self;
     fn lowest(self) -> usize;
 }
-impl Mask for u64 {
-    const ZERO: Self = 0;
-    const ONE: Self = 1;
-    #[inline(always)]
-    fn lowest(self) -> usize {
-        self.trailing_zeros() as usize
-    }
+macro_rules! mask {
+    ($t:ty) => {
+        impl Mask for $t {
+            const ZERO: Self = 0;
+            const ONE: Self = 1;
+            #[inline(always)]
+            fn lowest(self) -> usize {
+                self.trailing_zeros() as usize
+            }
+        }
+    };
 }
-impl Mask for u128 {
-    const ZERO: Self = 0;
-    const ONE: Self = 1;
-    #[inline(always)]
-    fn lowest(self) -> usize {
-        self.trailing_zeros() as usize
-    }
-}
+mask!(u64);
+mask!(u128);
 
 /// The bits of `m`, lowest first.
 fn bits<M: Mask>(mut m: M) -> impl Iterator<Item = usize> {
