@@ -152,13 +152,16 @@ pub(super) fn cut<'a, T>(mut out: &'a mut [T], sizes: &[usize]) -> Vec<&'a mut [
 /// Sorts `list` by its bits from `lo` up, stably (keys equal there keep their order):
 /// parallel LSD radix passes of at most 12 bits (three for an event's 34 bits of
 /// position and kind), each a histogram per chunk, then every chunk scattering its keys
-/// to their places; a digit that every key shares is skipped. Small lists are sorted by
-/// the standard library's stable sort. It needs a second buffer of the list's length
-/// (at the root of a 10^7-triangle build, 160 MB an axis for the sort's duration).
+/// to their places; a digit that every key shares is skipped. Lists of up to about
+/// 2^15 keys are one chunk. Lists under 2^12 keys are sorted by the standard library's
+/// stable sort. The radix passes win from the lists of a node leaving the binned levels
+/// (about 2^15-2^16 events an axis: a quarter less time than `sort_unstable`, NOTES.md
+/// v43) up to the root's. It needs a second buffer of the list's length (at the root of
+/// a 10^7-triangle build, 160 MB an axis for the sort's duration).
 pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
     debug_assert!(lo < 64);
     let n = list.len();
-    if n < 1 << 16 {
+    if n < 1 << 12 {
         list.sort_by_key(|&e| e >> lo);
         return;
     }
@@ -216,43 +219,3 @@ pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
 struct Slots(*mut u64);
 // SAFETY: see `radix_sort_from_bit`: every index is written by one task only.
 unsafe impl Sync for Slots {}
-
-/// Sorts `list` by its bits from `lo` up, stably, on this thread: LSD radix passes of at
-/// most 12 bits (three for an event's 34 bits of position and kind) into a second
-/// buffer; a digit that every key shares is skipped. For the lists of a node leaving the
-/// binned levels (up to about 2^16 events an axis), where it takes three quarters of the
-/// time of `sort_unstable` on the whole key (NOTES.md v43).
-pub(super) fn radix_sort_serial(list: &mut Vec<u64>, lo: u32) {
-    const MAX_BITS: u32 = 12;
-    let n = list.len();
-    let passes = (64 - lo).div_ceil(MAX_BITS);
-    let mut buf = vec![0u64; n];
-    let mut h = [0usize; 1 << MAX_BITS];
-    let mut shift = lo;
-    for p in 0..passes {
-        let bits = (64 - shift).div_ceil(passes - p);
-        let mask = (1u64 << bits) - 1;
-        let digit = |e: u64| ((e >> shift) & mask) as usize;
-        let h = &mut h[..1 << bits];
-        h.fill(0);
-        for &e in list.iter() {
-            h[digit(e)] += 1;
-        }
-        if h.contains(&n) {
-            shift += bits;
-            continue;
-        }
-        // each digit's first slot: the count of the keys of lower digits
-        let mut sum = 0;
-        for c in h.iter_mut() {
-            (*c, sum) = (sum, sum + *c);
-        }
-        for &e in list.iter() {
-            let d = digit(e);
-            buf[h[d]] = e;
-            h[d] += 1;
-        }
-        std::mem::swap(list, &mut buf);
-        shift += bits;
-    }
-}

@@ -687,12 +687,12 @@ fn stages_are_timed() {
     assert_eq!(names, ["root refs", "splits", "assemble"]);
 }
 
-/// The radix sorts (parallel and serial) are stable on the bits they sort by, with
-/// every digit width they take (keys that share digits, whole passes skipped), and the
-/// root's event lists are the events sorted by their whole key.
+/// The radix sort is stable on the bits it sorts by, with every digit width it takes
+/// (keys that share digits, whole passes skipped), in one chunk or many, and the root's
+/// event lists are the events sorted by their whole key.
 #[test]
 fn radix_sort_is_stable_and_root_events_sorted() {
-    use super::events::{radix_sort_from_bit, radix_sort_serial, TRI_BITS};
+    use super::events::{radix_sort_from_bit, TRI_BITS};
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     // (a middle digit shared by every key; only the lowest sorted digit varying, so the
     // upper passes are skipped and most keys tie; the small-list path)
@@ -701,23 +701,18 @@ fn radix_sort_is_stable_and_root_events_sorted() {
         (70_000, 20, 0xffff_0000_0000_0000),
         (70_000, TRI_BITS, 0),
         (1_000, TRI_BITS, 0xff << 40),
+        // one chunk
+        (30_000, TRI_BITS, u64::MAX),
+        (5_000, TRI_BITS, 0xfff << 40),
     ] {
         let list: Vec<u64> = (0..n)
             .map(|_| rng.gen::<u64>() & (spread | 0x3_ffff_ffff))
             .collect();
         let mut want = list.clone();
         want.sort_by_key(|&e| e >> lo);
-        let mut got = list.clone();
+        let mut got = list;
         radix_sort_from_bit(&mut got, lo);
         assert!(got == want, "n {n}, lo {lo}");
-        let mut got = list;
-        radix_sort_serial(&mut got, lo);
-        assert!(got == want, "serial: n {n}, lo {lo}");
-    }
-    for n in [0, 1, 2] {
-        let mut v: Vec<u64> = (0..n).map(|i| (2 - i as u64) << 40).collect();
-        radix_sort_serial(&mut v, TRI_BITS);
-        assert!(v.windows(2).all(|w| w[0] <= w[1]), "n {n}");
     }
     let sphere = uv_sphere(Vec3::ZERO, 1.0, 150, 200, Quads::Abd);
     let copies = with_copies(soup(&mut rng, 40_000, 2.0, 0.05));
