@@ -22,7 +22,7 @@
 
 use super::bin_slots_avx2;
 use super::clip::clipped_bounds_pair;
-use super::events::{axis_events, cut, radix_sort_from_bit, Events, TRI_BITS};
+use super::events::{axis_events, bucket_sort, cut, Events};
 use super::sah::AxisCost;
 use super::work::{child_budgets, Side, Split, Work};
 use super::KdTreeParams;
@@ -477,18 +477,18 @@ fn concat(parts: &[&[Ref]], parallel: bool) -> Vec<Ref> {
 }
 
 /// The node as the event builder's work item (`node` 0): its references' events, each
-/// axis sorted (the three axes in parallel, or not: keys are distinct, so the lists are
-/// the same). The references are in increasing triangle order (the root's are, and a
-/// split keeps their order), so the events of one position and kind are too, and a
-/// stable sort by position and kind ([`radix_sort_from_bit`], as for the root's events)
-/// sorts the whole keys.
+/// axis sorted by [`bucket_sort`] over the node's bounds (the three axes in parallel, or
+/// not: keys are distinct, so the lists are the same). The biggest lists go to its
+/// radix sort, which is stable by position and kind; the references are in increasing
+/// triangle order (the root's are, and a split keeps their order), so the events of one
+/// position and kind are too, and that sorts the whole keys.
 pub(super) fn into_work(b: BinNode, parallel: bool) -> Work {
     let mut ev: Events = Default::default();
     debug_assert!(b.refs.windows(2).all(|w| w[0].tri < w[1].tri));
     let axis = |(k, list): (usize, &mut Vec<u64>)| {
         list.reserve_exact(2 * b.refs.len());
         list.extend(b.refs.iter().flat_map(|r| axis_events(&r.aabb(), k, r.tri)));
-        radix_sort_from_bit(list, TRI_BITS);
+        bucket_sort(list, b.bounds.min[k], b.bounds.max[k]);
     };
     if parallel {
         ev.par_iter_mut().enumerate().for_each(axis);

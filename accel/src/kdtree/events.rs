@@ -215,6 +215,68 @@ pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
     }
 }
 
+/// Sorts the distinct event keys `list`, whose positions are finite (the builder's
+/// boxes are) and lie in `lo..=hi` (keys outside are only slower), by their whole key:
+/// one counting pass over `n / 4` buckets evenly spaced over the range, each key
+/// scattered to its bucket, then each bucket sorted (an insertion sort for the few keys
+/// a bucket mostly has). A position's bucket never decreases with it (a difference, a
+/// product and a saturating cast, each monotone), so the buckets in order are the keys
+/// in order. For a node's lists (thousands to a few hundred thousand keys, in cache):
+/// one scatter where the radix sort takes three. The biggest lists still get
+/// [`radix_sort_from_bit`], which runs in parallel.
+pub(super) fn bucket_sort(list: &mut Vec<u64>, lo: f32, hi: f32) {
+    let n = list.len();
+    if n < 1 << 10 {
+        list.sort_unstable();
+        return;
+    }
+    if n > 1 << 18 {
+        radix_sort_from_bit(list, TRI_BITS);
+        return;
+    }
+    debug_assert!(list.iter().all(|&e| ev_pos(e).is_finite()));
+    let buckets = n / 4;
+    let (lo, width) = (lo as f64, hi as f64 - lo as f64);
+    // (a range of zero width, or a NaN one: every key in bucket 0, sorted there)
+    let scale = if width > 0.0 {
+        buckets as f64 / width
+    } else {
+        0.0
+    };
+    let bucket = |e: u64| (((ev_pos(e) as f64 - lo) * scale) as usize).min(buckets - 1);
+    // each bucket's first slot, from a count per bucket
+    let mut at = vec![0u32; buckets + 1];
+    for &e in list.iter() {
+        at[bucket(e) + 1] += 1;
+    }
+    for b in 0..buckets {
+        at[b + 1] += at[b];
+    }
+    let mut out = bytemuck::zeroed_vec::<u64>(n);
+    let mut next = at.clone();
+    for &e in list.iter() {
+        let b = bucket(e);
+        out[next[b] as usize] = e;
+        next[b] += 1;
+    }
+    for b in at.windows(2) {
+        let part = &mut out[b[0] as usize..b[1] as usize];
+        if part.len() > 16 {
+            part.sort_unstable();
+            continue;
+        }
+        for i in 1..part.len() {
+            let (e, mut j) = (part[i], i);
+            while j > 0 && part[j - 1] > e {
+                part[j] = part[j - 1];
+                j -= 1;
+            }
+            part[j] = e;
+        }
+    }
+    *list = out;
+}
+
 /// The output of a radix pass, written by parallel chunks at disjoint indices.
 struct Slots(*mut u64);
 // SAFETY: see `radix_sort_from_bit`: every index is written by one task only.

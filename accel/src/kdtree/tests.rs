@@ -687,6 +687,52 @@ fn stages_are_timed() {
     assert_eq!(names, ["root refs", "splits", "assemble"]);
 }
 
+/// The bucket sort gives the whole keys' order: positions spread over the range,
+/// clustered on a few values (many keys a bucket), all equal (a range of zero width),
+/// outside the range it is given, one ulp apart, and lists of every size it takes
+/// (below its insertion-sort buckets' use, its buckets, above them: the radix path).
+#[test]
+fn bucket_sort_gives_the_whole_keys_order() {
+    use super::events::{bucket_sort, END, START};
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    let spread = |rng: &mut ChaCha8Rng| rng.gen_range(-3.0f32..5.0);
+    let few = |rng: &mut ChaCha8Rng| [-3.0f32, 0.0, 0.5, 5.0][rng.gen_range(0..4)];
+    let ulps = |rng: &mut ChaCha8Rng| {
+        let mut x = 1.0f32;
+        for _ in 0..rng.gen_range(0..3000) {
+            x = x.next_up();
+        }
+        x
+    };
+    type Gen = fn(&mut ChaCha8Rng) -> f32;
+    let cases: [(&str, usize, Gen, (f32, f32)); 8] = [
+        ("spread", 900, spread, (-3.0, 5.0)),
+        ("spread", 20_000, spread, (-3.0, 5.0)),
+        ("spread", 300_000, spread, (-3.0, 5.0)),
+        ("clustered", 20_000, few, (-3.0, 5.0)),
+        ("equal", 5_000, |_| 2.0, (2.0, 2.0)),
+        ("outside", 20_000, spread, (-1.0, 0.5)),
+        ("ulps", 20_000, ulps, (1.0, 1.0001)),
+        (
+            "huge",
+            20_000,
+            |r| (r.gen_range(-3e38f64..3e38)) as f32,
+            (-3e38, 3e38),
+        ),
+    ];
+    for (what, n, pos, (lo, hi)) in cases {
+        // distinct keys, in triangle order (the radix path's precondition)
+        let list: Vec<u64> = (0..n as u32)
+            .map(|t| event(pos(&mut rng), [END, PLANAR, START][t as usize % 3], t))
+            .collect();
+        let mut want = list.clone();
+        want.sort_unstable();
+        let mut got = list;
+        bucket_sort(&mut got, lo, hi);
+        assert!(got == want, "{what}, {n} keys");
+    }
+}
+
 /// The radix sort is stable on the bits it sorts by, with every digit width it takes
 /// (keys that share digits, whole passes skipped), in one chunk or many, and the root's
 /// event lists are the events sorted by their whole key.
