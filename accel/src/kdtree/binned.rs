@@ -29,6 +29,7 @@ use super::KdTreeParams;
 use crate::geom::{Aabb, Triangles};
 use glam::Vec3;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Candidate planes per axis, less one (a power of two: [`bin_slots_avx2`] divides by
 /// it exactly).
@@ -280,6 +281,12 @@ pub(super) fn find_split(
 /// The references that go left and right of `s` (both for a straddler, [`Ref::side`]):
 /// counted exactly.
 fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
+    let sides = chunk_sides(refs, s, parallel);
+    sides.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+}
+
+/// [`side_counts`] of each chunk of `refs`, in order.
+fn chunk_sides(refs: &[Ref], s: &Split, parallel: bool) -> Vec<(usize, usize)> {
     let (k, p) = (s.axis, s.pos);
     let count = |c: &[Ref]| {
         let (mut l, mut r) = (0, 0);
@@ -290,11 +297,10 @@ fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
         }
         (l, r)
     };
-    let sum = |a: (usize, usize), b: (usize, usize)| (a.0 + b.0, a.1 + b.1);
     if parallel {
-        refs.par_chunks(CHUNK).map(count).reduce(|| (0, 0), sum)
+        refs.par_chunks(CHUNK).map(count).collect()
     } else {
-        refs.chunks(CHUNK).map(count).fold((0, 0), sum)
+        refs.chunks(CHUNK).map(count).collect()
     }
 }
 
@@ -348,17 +354,24 @@ fn find_split_sampled(
     best.map(|(_, s)| s)
 }
 
-/// One chunk's share of a split: its left and right references and their bounds.
-struct Halves {
-    l: Vec<Ref>,
-    r: Vec<Ref>,
+/// A chunk's part of a child's list, to write.
+type Slots<'a> = &'a mut [MaybeUninit<Ref>];
+
+/// What one chunk wrote of a split: how many references to each child, and their
+/// bounds.
+struct Share {
+    nl: usize,
+    nr: usize,
     lb: Aabb,
     rb: Aabb,
 }
 
 /// Splits `node` at `s` (found by [`find_split`]): each reference goes to the side(s)
 /// its box reaches, by the rule of [`slots`], a straddling triangle clipped to each
-/// child cell as in the event builder. The children keep the chunks' order.
+/// child cell as in the event builder. The children keep the chunks' order. Each
+/// chunk's references are counted first ([`chunk_sides`]) and then written straight
+/// into the children's lists (each chunk into its own part), not into lists of its own
+/// that are then copied again.
 pub(super) fn split(
     tris: &Triangles,
     node: BinNode,
@@ -387,55 +400,91 @@ pub(super) fn split(
         };
         return (child(lcell, lb, l, bl), child(rcell, rb, r, br));
     }
-    let part = |c: &[Ref]| {
-        let mut h = Halves {
-            l: Vec::with_capacity(c.len()),
-            r: Vec::with_capacity(c.len()),
+    // A straddler is counted on both sides; its clip to a child can still come out
+    // empty, and then its chunk writes fewer references than it counted.
+    let sides = chunk_sides(&node.refs, s, parallel);
+    let (nl, nr) = sides.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let (mut l, mut r) = (Vec::<Ref>::with_capacity(nl), Vec::<Ref>::with_capacity(nr));
+    let (lsizes, rsizes): (Vec<usize>, Vec<usize>) = sides.iter().copied().unzip();
+    let lparts = cut(&mut l.spare_capacity_mut()[..nl], &lsizes);
+    let rparts = cut(&mut r.spare_capacity_mut()[..nr], &rsizes);
+    let part = |(c, (lo, ro)): (&[Ref], (Slots, Slots))| {
+        let mut h = Share {
+            nl: 0,
+            nr: 0,
             lb: Aabb::EMPTY,
             rb: Aabb::EMPTY,
         };
-        for r in c {
-            match r.side(k, p) {
-                Side::Left => {
-                    h.l.push(*r);
-                    h.lb = h.lb.union(&r.aabb());
-                }
-                Side::Right => {
-                    h.r.push(*r);
-                    h.rb = h.rb.union(&r.aabb());
-                }
+        let mut left = |x: Ref, b: &Aabb| {
+            lo[h.nl].write(x);
+            h.nl += 1;
+            h.lb = h.lb.union(b);
+        };
+        let mut right = |x: Ref, b: &Aabb| {
+            ro[h.nr].write(x);
+            h.nr += 1;
+            h.rb = h.rb.union(b);
+        };
+        for x in c {
+            match x.side(k, p) {
+                Side::Left => left(*x, &x.aabb()),
+                Side::Right => right(*x, &x.aabb()),
                 Side::Both => {
-                    let (cl, cr) = clipped_bounds_pair(tris, r.tri as usize, &lcell, &rcell);
+                    let (cl, cr) = clipped_bounds_pair(tris, x.tri as usize, &lcell, &rcell);
                     if let Some(b) = cl {
-                        h.l.push(Ref::new(&b, r.tri));
-                        h.lb = h.lb.union(&b);
+                        left(Ref::new(&b, x.tri), &b);
                     }
                     if let Some(b) = cr {
-                        h.r.push(Ref::new(&b, r.tri));
-                        h.rb = h.rb.union(&b);
+                        right(Ref::new(&b, x.tri), &b);
                     }
                 }
             }
         }
         h
     };
-    let parts: Vec<Halves> = if parallel {
-        node.refs.par_chunks(CHUNK).map(part).collect()
+    let shares: Vec<Share> = if parallel {
+        let parts = lparts.into_par_iter().zip(rparts);
+        node.refs.par_chunks(CHUNK).zip(parts).map(part).collect()
     } else {
-        node.refs.chunks(CHUNK).map(part).collect()
+        let parts = lparts.into_iter().zip(rparts);
+        node.refs.chunks(CHUNK).zip(parts).map(part).collect()
     };
     let n = node.refs.len();
     drop(node.refs);
-    let lb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.lb));
-    let rb = parts.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.rb));
-    let (l, r): (Vec<&[Ref]>, Vec<&[Ref]>) = parts.iter().map(|h| (&h.l[..], &h.r[..])).unzip();
-    let (l, r) = if parallel {
-        rayon::join(|| concat(&l, true), || concat(&r, true))
-    } else {
-        (concat(&l, false), concat(&r, false))
+    let lb = shares.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.lb));
+    let rb = shares.iter().fold(Aabb::EMPTY, |a, h| a.union(&h.rb));
+    let wrote = |sizes: &[usize], f: fn(&Share) -> usize| {
+        sizes
+            .iter()
+            .zip(&shares)
+            .map(|(&c, h)| (c, f(h)))
+            .collect::<Vec<_>>()
     };
+    close_gaps(&mut l, &wrote(&lsizes, |h| h.nl));
+    close_gaps(&mut r, &wrote(&rsizes, |h| h.nr));
     let (bl, br) = child_budgets(node.budget, n, l.len(), r.len());
     (child(lcell, lb, l, bl), child(rcell, rb, r, br))
+}
+
+/// Moves each part of `v`'s spare capacity (`(counted, written)`, in order: its first
+/// `written` slots written) down to follow the one before, then takes them all as the
+/// list's contents. Parts are full but where a straddler's clip came out empty, so the
+/// moves are rare.
+fn close_gaps(v: &mut Vec<Ref>, parts: &[(usize, usize)]) {
+    debug_assert!(v.is_empty());
+    let spare = v.spare_capacity_mut();
+    let (mut from, mut to) = (0, 0);
+    for &(counted, written) in parts {
+        debug_assert!(written <= counted);
+        if from != to {
+            spare.copy_within(from..from + written, to);
+        }
+        from += counted;
+        to += written;
+    }
+    // SAFETY: every part's first `written` slots were written (`split`'s chunks), and
+    // the moves above made them the first `to` slots of the spare capacity, in order.
+    unsafe { v.set_len(to) };
 }
 
 /// The side every reference of `node` goes to for `s` ([`Ref::side`]), if they all go
@@ -460,20 +509,6 @@ fn one_side(node: &BinNode, s: &Split, parallel: bool) -> Option<Side> {
         return (!any).then_some(Side::Right);
     }
     None
-}
-
-/// The parts one after the other (copied in parallel or not).
-fn concat(parts: &[&[Ref]], parallel: bool) -> Vec<Ref> {
-    if !parallel {
-        return parts.concat();
-    }
-    let sizes: Vec<usize> = parts.iter().map(|p| p.len()).collect();
-    let mut out = bytemuck::zeroed_vec::<Ref>(sizes.iter().sum());
-    cut(&mut out, &sizes)
-        .into_par_iter()
-        .zip(parts)
-        .for_each(|(o, p)| o.copy_from_slice(p));
-    out
 }
 
 /// The node as the event builder's work item (`node` 0): its references' events, each
@@ -696,6 +731,35 @@ mod tests {
             }
         }
         assert!(compared >= 12, "{compared} grids compared");
+    }
+
+    /// The gaps a split's chunks leave where a straddler's clip came out empty close up,
+    /// the written references kept in order: gaps in the first, a middle and the last
+    /// part, an empty part, and none at all.
+    #[test]
+    fn gaps_close_in_order() {
+        let at = |t: u32| Ref::new(&Aabb::new(Vec3::splat(t as f32), Vec3::splat(t as f32)), t);
+        for parts in [
+            vec![(3, 1), (4, 4), (2, 0), (0, 0), (5, 3), (3, 2)],
+            vec![(2, 2), (3, 3)],
+            vec![(4, 0)],
+            vec![],
+        ] {
+            let counted: usize = parts.iter().map(|p| p.0).sum();
+            let mut v = Vec::with_capacity(counted);
+            let (mut from, mut want) = (0, Vec::new());
+            for &(c, w) in &parts {
+                for i in 0..w {
+                    let t = (from + i) as u32;
+                    v.spare_capacity_mut()[from + i].write(at(t));
+                    want.push(t);
+                }
+                from += c;
+            }
+            close_gaps(&mut v, &parts);
+            let got: Vec<u32> = v.iter().map(Ref::tri).collect();
+            assert_eq!(got, want, "{parts:?}");
+        }
     }
 
     /// On a node of several chunks: the parallel histogram is the serial one, and the
