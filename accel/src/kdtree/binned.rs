@@ -513,10 +513,10 @@ fn one_side(node: &BinNode, s: &Split, parallel: bool) -> Option<Side> {
 
 /// The node as the event builder's work item (`node` 0): its references' events, each
 /// axis sorted by [`bucket_sort`] over the node's bounds (the three axes in parallel, or
-/// not: keys are distinct, so the lists are the same). The biggest lists go to its
-/// radix sort, which is stable by position and kind; the references are in increasing
-/// triangle order (the root's are, and a split keeps their order), so the events of one
-/// position and kind are too, and that sorts the whole keys.
+/// not: keys are distinct, so the lists are the same). `bucket_sort` hands the biggest
+/// lists to the radix sort, which is stable by position and kind; the references are in
+/// increasing triangle order (the root's are, and a split keeps their order), so the
+/// events of one position and kind are too, and that sorts the whole keys.
 pub(super) fn into_work(b: BinNode, parallel: bool) -> Work {
     let mut ev: Events = Default::default();
     debug_assert!(b.refs.windows(2).all(|w| w[0].tri < w[1].tri));
