@@ -4,7 +4,8 @@
 //! ```text
 //! cargo run --release -p bench --example kd_build_time -- [--scenes sphere:1000000,dragon]
 //!     [--reps 3] [--cost 0.5] [--empty-bonus 0.9] [--tasks-above 4096] [--chunks-above max,131072]
-//!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--trace 960x540]
+//!     [--chunk-len 32768] [--small-nodes 0,64] [--binned-above max,32768] [--sampled-from 65536]
+//!     [--trace 960x540]
 //!     [--workloads primary,diffuse,shadow] [--passes 3]
 //! ```
 //! Per scene and build: the wall time of `KdTree::build_parallel` (`RAYON_NUM_THREADS`
@@ -20,7 +21,8 @@
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
 //! changes the tree, and so do `--binned-above` (`KdTreeParams::binned_above`, a list,
-//! `max` for never), `--empty-bonus` (`KdTreeParams::empty_bonus`) and `--cost`
+//! `max` for never), `--sampled-from` (`KdTreeParams::sampled_from`, `max` for never),
+//! `--empty-bonus` (`KdTreeParams::empty_bonus`) and `--cost`
 //! (`KdTreeParams::intersect_cost`), lists too, which the tree's label shows where they
 //! vary; every combination of the lists is built in turn. With `--trace`,
 //! each scene's trees (one per tree setting, labelled small/binned) then trace the
@@ -81,6 +83,12 @@ fn main() -> Result<()> {
         .map(count_of("--binned-above"))
         .collect::<Result<Vec<usize>>>()?;
     let bonuses: Vec<f32> = args.list("--empty-bonus", &base.empty_bonus.to_string())?;
+    let sampleds = args
+        .value("--sampled-from")
+        .unwrap_or_else(|| label(base.sampled_from))
+        .split(',')
+        .map(count_of("--sampled-from"))
+        .collect::<Result<Vec<usize>>>()?;
     // the settings that change the tree, each labelled small nodes/binned above, then the
     // bonus and the cost where they vary
     let mut trees: Vec<(String, KdTreeParams)> = Vec::new();
@@ -88,21 +96,27 @@ fn main() -> Result<()> {
         for &binned_above in &binneds {
             for &empty_bonus in &bonuses {
                 for &intersect_cost in &costs {
-                    let mut l = format!("{small_nodes}/{}", label(binned_above));
-                    if bonuses.len() > 1 {
-                        l += &format!("/{empty_bonus}");
+                    for &sampled_from in &sampleds {
+                        let mut l = format!("{small_nodes}/{}", label(binned_above));
+                        if bonuses.len() > 1 {
+                            l += &format!("/{empty_bonus}");
+                        }
+                        if costs.len() > 1 {
+                            l += &format!("/c{intersect_cost}");
+                        }
+                        if sampleds.len() > 1 {
+                            l += &format!("/s{}", label(sampled_from));
+                        }
+                        let p = KdTreeParams {
+                            small_nodes,
+                            binned_above,
+                            empty_bonus,
+                            intersect_cost,
+                            sampled_from,
+                            ..base.clone()
+                        };
+                        trees.push((l, p));
                     }
-                    if costs.len() > 1 {
-                        l += &format!("/c{intersect_cost}");
-                    }
-                    let p = KdTreeParams {
-                        small_nodes,
-                        binned_above,
-                        empty_bonus,
-                        intersect_cost,
-                        ..base.clone()
-                    };
-                    trees.push((l, p));
                 }
             }
         }

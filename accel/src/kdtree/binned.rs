@@ -4,11 +4,12 @@
 //! their clipped boxes ([`Ref`]), not as sorted events. Its plane is the cheapest of
 //! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
 //! bounds themselves included, so empty space is cut off exactly), counted exactly at
-//! each candidate, so the duplication budget holds as in the sweep. Only the biggest
-//! nodes (above `SAMPLED_ABOVE`, 2^18 references) estimate the counts, from every 8th
-//! reference, and then count the chosen plane exactly, binning in full where that split
-//! would break the budget or not beat a leaf: so the budget still holds, for an eighth
-//! of the binning (on a 10^7 sphere, SAH 107.690 → 107.670; NOTES.md v38). The one
+//! each candidate, so the duplication budget holds as in the sweep. Nodes of 2^16
+//! references and more (`KdTreeParams::sampled_from`) estimate the counts, from every 2nd, 4th or 8th reference (a
+//! sample of at least 2^15), and then count the chosen plane exactly, binning in full
+//! where that split would break the budget or not beat a leaf: so the budget still
+//! holds, for a half to an eighth of the binning (on a 10^7 sphere, SAH 107.690 →
+//! 107.670 with every 8th above 2^18; NOTES.md v38 and v44). The one
 //! difference in the cost: references lying flat in a candidate plane always go below
 //! it here, where the sweep sends them to the cheaper side. A level is then one
 //! parallel pass that bins and one that distributes: no sort of the root's 6n events
@@ -245,17 +246,37 @@ fn node_histogram(
     h.unwrap_or_else(|| histogram(&[], 1, planes))
 }
 
-/// Nodes with more references bin every [`STRIDE`]th one only (see [`find_split`]).
-const SAMPLED_ABOVE: usize = 1 << 18;
-/// The sampling stride of the biggest nodes.
+/// The fewest references a sampled node bins (see [`find_split`]).
+const SAMPLE: usize = 1 << 15;
+/// The largest sampling stride (the biggest nodes').
 const STRIDE: usize = 8;
 
+/// The sampling stride of a node of `n` references: the largest power of two, up to
+/// [`STRIDE`], that leaves at least [`SAMPLE`] references in the sample (1, no
+/// sampling, below `2 * SAMPLE`). A power of two divides the chunks' length.
+fn stride(n: usize) -> usize {
+    match n / SAMPLE {
+        0 | 1 => 1,
+        q => (1 << q.ilog2()).min(STRIDE),
+    }
+}
+
+/// The stride of `node`: [`stride`] from `prm.sampled_from` references up, else 1.
+fn node_stride(node: &BinNode, prm: &KdTreeParams) -> usize {
+    let n = node.refs.len();
+    if n >= prm.sampled_from {
+        stride(n)
+    } else {
+        1
+    }
+}
+
 /// The cheapest candidate plane of `node` below the cost `leaf`, if any (the first of
-/// the cheapest: by axis, then by position). Above [`SAMPLED_ABOVE`] references the
-/// counts are estimated from every [`STRIDE`]th reference (with more than 32,768 of
-/// them in the sample, the plane is the whole list's to within the noise of its cost),
-/// then counted exactly at the chosen plane: if that split would duplicate more than
-/// the node's budget, or with its exact counts costs no less than a leaf, the node is
+/// the cheapest: by axis, then by position). From `prm.sampled_from` references up
+/// (and `2 * SAMPLE`), the counts are estimated from every [`stride`]th reference (with at least 32,768 of them
+/// in the sample, the plane is the whole list's to within the noise of its cost), then
+/// counted exactly at the chosen plane: if that split would duplicate more than the
+/// node's budget, or with its exact counts costs no less than a leaf, the node is
 /// binned again in full. So the budget holds as for exact counts.
 pub(super) fn find_split(
     node: &BinNode,
@@ -264,8 +285,9 @@ pub(super) fn find_split(
     parallel: bool,
 ) -> Option<Split> {
     let n = node.refs.len();
-    if n > SAMPLED_ABOVE {
-        if let Some(s) = find_split_sampled(node, prm, leaf, parallel, STRIDE) {
+    let stride = node_stride(node, prm);
+    if stride > 1 {
+        if let Some(s) = find_split_sampled(node, prm, leaf, parallel, stride) {
             // the exact counts: within the budget, and still cheaper than a leaf
             let (l, r) = side_counts(&node.refs, &s, parallel);
             let exact = AxisCost::new(&node.cell, s.axis, prm, n, node.budget)
@@ -833,13 +855,42 @@ mod tests {
         }
     }
 
-    /// A node above `SAMPLED_ABOVE` references takes the plane of its sample where that
+    /// The stride leaves at least `SAMPLE` references in the sample, doubling at each
+    /// power of two up to `STRIDE`, and divides a chunk.
+    #[test]
+    fn strides_keep_a_full_sample() {
+        for n in [
+            0,
+            1,
+            SAMPLE,
+            2 * SAMPLE - 1,
+            2 * SAMPLE,
+            4 * SAMPLE - 1,
+            4 * SAMPLE,
+            8 * SAMPLE - 1,
+            8 * SAMPLE,
+            100 * SAMPLE,
+        ] {
+            let s = stride(n);
+            assert!(
+                s.is_power_of_two() && s <= STRIDE && CHUNK.is_multiple_of(s),
+                "{n}: {s}"
+            );
+            assert!(s == 1 || n / s >= SAMPLE, "{n}: {s}");
+            // the largest such stride
+            assert!(s == STRIDE || n / (2 * s) < SAMPLE, "{n}: {s}");
+        }
+        assert_eq!(stride(2 * SAMPLE), 2);
+        assert_eq!(stride(8 * SAMPLE), STRIDE);
+    }
+
+    /// A node of the largest stride takes the plane of its sample where that
     /// split fits its budget, and otherwise the exact counts' plane, which fits it.
     #[test]
     fn sampled_planes_keep_the_budget() {
         let (tris, refs) = sphere(Vec3::ZERO, 380, 380);
         let n = refs.len();
-        assert!(n > SAMPLED_ABOVE);
+        assert_eq!(stride(n), STRIDE);
         let prm = KdTreeParams::default();
         let leaf = prm.intersect_cost * n as f32;
         let node = |budget| root(&tris, &refs, budget);

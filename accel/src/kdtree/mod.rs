@@ -19,9 +19,10 @@
 //! references as a list of triangles with their clipped boxes, its plane is the cheapest
 //! of 257 evenly spaced candidates per axis over the references' bounds, with the exact
 //! counts there (so the same budget, and the sweep's cost at those planes, except that
-//! references flat in a candidate plane always go below it; nodes above 2^18 references
-//! estimate the counts from every 8th and count the chosen plane exactly, falling back
-//! to all of them where it would break the budget), and a split is one parallel pass
+//! references flat in a candidate plane always go below it; nodes of
+//! [`KdTreeParams::sampled_from`] references and more estimate the counts from every
+//! 2nd, 4th or 8th and count the chosen plane exactly, falling back to all of them where
+//! it would break the budget), and a split is one parallel pass
 //! over the list, with the same clipping. So the root's 6n events are never sorted,
 //! and every pass of the top levels runs in parallel chunks. Below the threshold (or
 //! where no candidate beats a leaf) a node's events are made and sorted and the sweep
@@ -207,6 +208,11 @@ pub struct KdTreeParams {
     /// (*Build* in the module docs; default 32,768; `usize::MAX`: never, every node by
     /// the event sweep). It changes the tree's top planes, not its bounds.
     pub binned_above: usize,
+    /// Binned nodes with at least this many references estimate their planes' counts
+    /// from a sample (every 2nd, 4th or 8th reference, at least 32,768 of them), then
+    /// count the chosen plane exactly (*Build* in the module docs; default 2^16;
+    /// `usize::MAX`: never). Below 2^16 nothing is sampled whatever it says.
+    pub sampled_from: usize,
 }
 
 impl Default for KdTreeParams {
@@ -221,6 +227,7 @@ impl Default for KdTreeParams {
             dup_budget: 3.0,
             small_nodes: 64,
             binned_above: 1 << 15,
+            sampled_from: 1 << 16,
         }
     }
 }
