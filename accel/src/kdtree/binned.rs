@@ -5,13 +5,13 @@
 //! [`BINS`]` + 1` evenly spaced candidates per axis over its references' bounds (the
 //! bounds themselves included, so empty space is cut off exactly), counted exactly at
 //! each candidate, so the duplication budget holds as in the sweep. Nodes of 2^16
-//! references and more (`KdTreeParams::sampled_from`) estimate the counts, from every 2nd, 4th or 8th reference (a
-//! sample of at least 2^15), and then count the chosen plane exactly, binning in full
-//! where that split would break the budget or not beat a leaf: so the budget still
-//! holds, for a half to an eighth of the binning (on a 10^7 sphere, SAH 107.690 →
-//! 107.670 with every 8th above 2^18; NOTES.md v38 and v44). The one
-//! difference in the cost: references lying flat in a candidate plane always go below
-//! it here, where the sweep sends them to the cheaper side. A level is then one
+//! references and more (`KdTreeParams::sampled_from`) estimate the counts, from every
+//! 2nd, 4th or 8th reference (a sample of at least 2^15), and then count the chosen
+//! plane exactly, binning in full where that split would break the budget or not beat
+//! a leaf: so the budget still holds, for a half to an eighth of the binning (on a 10^7
+//! sphere, SAH 107.690 → 107.670 with every 8th above 2^18; NOTES.md v38 and v44).
+//! The one difference in the cost: references lying flat in a candidate plane always go
+//! below it here, where the sweep sends them to the cheaper side. A level is then one
 //! parallel pass that bins and one that distributes: no sort of the root's 6n events
 //! and no serial pass on the critical path. Below the threshold a node's events are
 //! made and sorted ([`into_work`]) and the sweep takes over; so does a node where no
@@ -273,11 +273,11 @@ fn node_stride(node: &BinNode, prm: &KdTreeParams) -> usize {
 
 /// The cheapest candidate plane of `node` below the cost `leaf`, if any (the first of
 /// the cheapest: by axis, then by position). From `prm.sampled_from` references up
-/// (and `2 * SAMPLE`), the counts are estimated from every [`stride`]th reference (with at least 32,768 of them
-/// in the sample, the plane is the whole list's to within the noise of its cost), then
-/// counted exactly at the chosen plane: if that split would duplicate more than the
-/// node's budget, or with its exact counts costs no less than a leaf, the node is
-/// binned again in full. So the budget holds as for exact counts.
+/// (and `2 * SAMPLE`), the counts are estimated from every [`stride`]th reference (with
+/// at least 32,768 of them in the sample, the plane is the whole list's to within the
+/// noise of its cost), then counted exactly at the chosen plane: if that split would
+/// duplicate more than the node's budget, or with its exact counts costs no less than
+/// a leaf, the node is binned again in full. So the budget holds as for exact counts.
 pub(super) fn find_split(
     node: &BinNode,
     prm: &KdTreeParams,
@@ -903,6 +903,13 @@ mod tests {
             &find_split_sampled(&big, &prm, leaf, false, STRIDE).unwrap()
         ));
         assert!(same(&s, &find_split(&big, &prm, leaf, false).unwrap()));
+        // never sampled: the exact counts' plane
+        let never = KdTreeParams {
+            sampled_from: usize::MAX,
+            ..prm.clone()
+        };
+        let exact = find_split_sampled(&big, &prm, leaf, true, 1).unwrap();
+        assert!(same(&exact, &find_split(&big, &never, leaf, true).unwrap()));
         let (l, r) = side_counts(&refs, &s, true);
         assert_eq!((l, r), side_counts(&refs, &s, false));
         // a budget just under that plane's duplicates: another plane, within it
