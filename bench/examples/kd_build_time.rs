@@ -76,19 +76,17 @@ fn main() -> Result<()> {
         usize::MAX => "max".to_string(),
         n => n.to_string(),
     };
-    let binneds = args
-        .value("--binned-above")
-        .unwrap_or_else(|| label(base.binned_above))
-        .split(',')
-        .map(count_of("--binned-above"))
-        .collect::<Result<Vec<usize>>>()?;
+    // a list of reference counts (`max` for never), the default's label if not given
+    let counts = |flag: &'static str, default: usize| {
+        args.value(flag)
+            .unwrap_or_else(|| label(default))
+            .split(',')
+            .map(count_of(flag))
+            .collect::<Result<Vec<usize>>>()
+    };
+    let binneds = counts("--binned-above", base.binned_above)?;
     let bonuses: Vec<f32> = args.list("--empty-bonus", &base.empty_bonus.to_string())?;
-    let sampleds = args
-        .value("--sampled-from")
-        .unwrap_or_else(|| label(base.sampled_from))
-        .split(',')
-        .map(count_of("--sampled-from"))
-        .collect::<Result<Vec<usize>>>()?;
+    let sampleds = counts("--sampled-from", base.sampled_from)?;
     // the settings that change the tree, each labelled small nodes/binned above, then the
     // bonus and the cost where they vary
     let mut trees: Vec<(String, KdTreeParams)> = Vec::new();
