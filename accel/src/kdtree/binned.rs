@@ -303,8 +303,7 @@ pub(super) fn find_split(
 /// The references that go left and right of `s` (both for a straddler, [`Ref::side`]):
 /// counted exactly.
 fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
-    let sides = chunk_sides(refs, s, parallel);
-    sides.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    total(&chunk_sides(refs, s, parallel))
 }
 
 /// [`side_counts`] of each chunk of `refs`, in order.
@@ -409,7 +408,18 @@ pub(super) fn split(
         depth: node.depth + 1,
         budget,
     };
-    if let Some(side) = one_side(&node, s, parallel) {
+    // A straddler is counted on both sides; its clip to a child can still come out
+    // empty, and then its chunk writes fewer references than it counted.
+    let mut sides = Vec::new();
+    let side = one_side(&node, s).or_else(|| {
+        sides = chunk_sides(&node.refs, s, parallel);
+        match total(&sides) {
+            (_, 0) => Some(Side::Left),
+            (0, _) => Some(Side::Right),
+            _ => None,
+        }
+    });
+    if let Some(side) = side {
         // an empty-space cut: every reference, unclipped and in order, to one child
         // (what the pass below gives it), with the node's bounds; none to the other
         let n = node.refs.len();
@@ -422,10 +432,7 @@ pub(super) fn split(
         };
         return (child(lcell, lb, l, bl), child(rcell, rb, r, br));
     }
-    // A straddler is counted on both sides; its clip to a child can still come out
-    // empty, and then its chunk writes fewer references than it counted.
-    let sides = chunk_sides(&node.refs, s, parallel);
-    let (nl, nr) = sides.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let (nl, nr) = total(&sides);
     let (mut l, mut r) = (Vec::<Ref>::with_capacity(nl), Vec::<Ref>::with_capacity(nr));
     let (lsizes, rsizes): (Vec<usize>, Vec<usize>) = sides.iter().copied().unzip();
     let lparts = cut(&mut l.spare_capacity_mut()[..nl], &lsizes);
@@ -509,28 +516,24 @@ fn close_gaps(v: &mut Vec<Ref>, parts: &[(usize, usize)]) {
     unsafe { v.set_len(to) };
 }
 
-/// The side every reference of `node` goes to for `s` ([`Ref::side`]), if they all go
-/// to one: from the bounds, and where the plane is their lower end, a scan for boxes
-/// flat in it (those go left).
-fn one_side(node: &BinNode, s: &Split, parallel: bool) -> Option<Side> {
+/// The side every reference of `node` goes to for `s` ([`Ref::side`]), if their bounds
+/// say they all go to one (where the plane is their lower end, the counts tell:
+/// [`split`]).
+fn one_side(node: &BinNode, s: &Split) -> Option<Side> {
     let (k, p) = (s.axis, s.pos);
     let (lo, hi) = (node.bounds.min[k], node.bounds.max[k]);
     if hi <= p {
-        return Some(Side::Left);
+        Some(Side::Left)
+    } else if lo > p {
+        Some(Side::Right)
+    } else {
+        None
     }
-    if lo > p {
-        return Some(Side::Right);
-    }
-    if lo == p {
-        let flat = |r: &Ref| r.max[k] <= p;
-        let any = if parallel {
-            node.refs.par_iter().any(flat)
-        } else {
-            node.refs.iter().any(flat)
-        };
-        return (!any).then_some(Side::Right);
-    }
-    None
+}
+
+/// The sums of per-chunk counts ([`chunk_sides`]).
+fn total(sides: &[(usize, usize)]) -> (usize, usize) {
+    sides.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// The node as the event builder's work item (`node` 0): its references' events, each

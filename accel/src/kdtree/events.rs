@@ -154,10 +154,9 @@ pub(super) fn cut<'a, T>(mut out: &'a mut [T], sizes: &[usize]) -> Vec<&'a mut [
 /// position and kind), each a histogram per chunk, then every chunk scattering its keys
 /// to their places; a digit that every key shares is skipped. Lists of up to about
 /// 2^15 keys are one chunk. Lists under 2^12 keys are sorted by the standard library's
-/// stable sort. The radix passes win from the lists of a node leaving the binned levels
-/// (about 2^15-2^16 events an axis: a quarter less time than `sort_unstable`, NOTES.md
-/// v43) up to the root's. It needs a second buffer of the list's length (at the root of
-/// a 10^7-triangle build, 160 MB an axis for the sort's duration).
+/// stable sort. For the root's lists and the biggest node lists ([`bucket_sort`] takes
+/// the others). It needs a second buffer of the list's length (at the root of a
+/// 10^7-triangle build, 160 MB an axis for the sort's duration).
 pub(super) fn radix_sort_from_bit(list: &mut Vec<u64>, lo: u32) {
     debug_assert!(lo < 64);
     let n = list.len();
