@@ -163,6 +163,9 @@ fn main() -> Result<()> {
         let mut last: Vec<Option<KdTree>> = trees.iter().map(|_| None).collect();
         for &(i, par) in (0..reps).flat_map(|_| &configs) {
             let params = &trees[i].1;
+            // the setting's last tree freed first, as `bench build` frees its warm-up
+            // build's: the allocator reuses its memory, no fresh pages to fault in
+            drop(last[i].take());
             let p0 = common::ProcTimes::now();
             let t0 = Instant::now();
             let kd = KdTree::build_parallel(&tris, params, par);

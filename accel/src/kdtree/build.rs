@@ -16,6 +16,7 @@ use crate::geom::{Aabb, Triangles};
 use crate::layout::{FlatTree, Node, NodeKind};
 use glam::Vec3;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// The tree for `tris`, run in parallel where `par` says (the same tree whatever it
 /// says).
@@ -384,12 +385,24 @@ impl Piece {
         }
     }
 
-    /// The whole tree's arrays in the serial builder's depth-first order.
+    /// The whole tree's arrays in the serial builder's depth-first order. They are
+    /// written once, in parallel, into uninitialised arrays: a zeroed one was a serial
+    /// fill of the whole tree (410 MB of nodes at 10^7 triangles) before the copy.
     fn assemble(self) -> (Vec<Node>, Vec<u32>) {
-        let mut nodes = bytemuck::zeroed_vec::<Node>(self.nodes());
-        let mut prims = bytemuck::zeroed_vec::<u32>(self.prims());
-        let (root, desc) = nodes.split_first_mut().expect("a tree has a root");
-        self.place(root, desc, 1, &mut prims, 0);
+        let (n_nodes, n_prims) = (self.nodes(), self.prims());
+        let mut nodes = Vec::<Node>::with_capacity(n_nodes);
+        let mut prims = Vec::<u32>::with_capacity(n_prims);
+        let (root, desc) = nodes.spare_capacity_mut()[..n_nodes]
+            .split_first_mut()
+            .expect("a tree has a root");
+        self.place(root, desc, 1, &mut prims.spare_capacity_mut()[..n_prims], 0);
+        // SAFETY: `place` writes every node and reference slot it is given (it asserts
+        // that each serial piece fills its slice exactly), and the root's two slices
+        // above are the whole of the first `n_nodes` and `n_prims`.
+        unsafe {
+            nodes.set_len(n_nodes);
+            prims.set_len(n_prims);
+        }
         (nodes, prims)
     }
 
@@ -400,10 +413,10 @@ impl Piece {
     /// right's); its references go to `prims`, starting at global index `prims_at`.
     fn place(
         self,
-        root: &mut Node,
-        desc: &mut [Node],
+        root: &mut MaybeUninit<Node>,
+        desc: &mut [MaybeUninit<Node>],
         desc_at: u32,
-        prims: &mut [u32],
+        prims: &mut [MaybeUninit<u32>],
         prims_at: u32,
     ) {
         match self {
@@ -419,11 +432,15 @@ impl Piece {
                     }
                     n
                 };
-                *root = moved(&nodes[0]);
+                assert!(
+                    desc.len() + 1 == nodes.len() && prims.len() == p.len(),
+                    "a serial piece fills its slots exactly"
+                );
+                root.write(moved(&nodes[0]));
                 for (d, n) in desc.iter_mut().zip(&nodes[1..]) {
-                    *d = moved(n);
+                    d.write(moved(n));
                 }
-                prims.copy_from_slice(&p);
+                prims.write_copy_of_slice(&p);
             }
             Piece::Split {
                 root: mut node,
@@ -431,7 +448,7 @@ impl Piece {
                 ..
             } => {
                 node.first = desc_at;
-                *root = node;
+                root.write(node);
                 let [left, right] = *halves;
                 let (heads, rest) = desc.split_at_mut(2);
                 let (lroot, rroot) = heads.split_at_mut(1);
