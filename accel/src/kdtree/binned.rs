@@ -283,25 +283,42 @@ pub(super) fn find_split(
     prm: &KdTreeParams,
     leaf: f32,
     parallel: bool,
-) -> Option<Split> {
+) -> Option<Chosen> {
     let n = node.refs.len();
     let stride = node_stride(node, prm);
     if stride > 1 {
         if let Some(s) = find_split_sampled(node, prm, leaf, parallel, stride) {
             // the exact counts: within the budget, and still cheaper than a leaf
-            let (l, r) = side_counts(&node.refs, &s, parallel);
+            let sides = chunk_sides(&node.refs, &s, parallel);
+            let (l, r) = total(&sides);
             let exact = AxisCost::new(&node.cell, s.axis, prm, n, node.budget)
                 .and_then(|c| c.eval(s.pos, l, r, 0));
             if exact.is_some_and(|(c, _)| c < leaf) {
-                return Some(s);
+                return Some(Chosen {
+                    split: s,
+                    sides: Some(sides),
+                });
             }
         }
     }
-    find_split_sampled(node, prm, leaf, parallel, 1)
+    let s = find_split_sampled(node, prm, leaf, parallel, 1)?;
+    Some(Chosen {
+        split: s,
+        sides: None,
+    })
+}
+
+/// A binned node's plane ([`find_split`]), with each chunk's counts of its two sides
+/// ([`chunk_sides`]) where the search made them (a sampled node counts its plane
+/// exactly), so that [`split`] need not count them again.
+pub(super) struct Chosen {
+    pub(super) split: Split,
+    sides: Option<Vec<(usize, usize)>>,
 }
 
 /// The references that go left and right of `s` (both for a straddler, [`Ref::side`]):
 /// counted exactly.
+#[cfg(test)]
 fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
     total(&chunk_sides(refs, s, parallel))
 }
@@ -387,18 +404,19 @@ struct Share {
     rb: Aabb,
 }
 
-/// Splits `node` at `s` (found by [`find_split`]): each reference goes to the side(s)
-/// its box reaches, by the rule of [`slots`], a straddling triangle clipped to each
-/// child cell as in the event builder. The children keep the chunks' order. Each
-/// chunk's references are counted first ([`chunk_sides`]) and then written straight
-/// into the children's lists (each chunk into its own part), not into lists of its own
-/// that are then copied again.
+/// Splits `node` at its plane `c` (found by [`find_split`]): each reference goes to the
+/// side(s) its box reaches, by the rule of [`slots`], a straddling triangle clipped to
+/// each child cell as in the event builder. The children keep the chunks' order. Each
+/// chunk's references are counted first ([`chunk_sides`], unless the search did) and
+/// then written straight into the children's lists (each chunk into its own part), not
+/// into lists of its own that are then copied again.
 pub(super) fn split(
     tris: &Triangles,
     node: BinNode,
-    s: &Split,
+    c: Chosen,
     parallel: bool,
 ) -> (BinNode, BinNode) {
+    let s = &c.split;
     let (k, p) = (s.axis, s.pos);
     let (lcell, rcell) = s.cells(&node.cell);
     let child = |cell, bounds, refs, budget| BinNode {
@@ -412,7 +430,9 @@ pub(super) fn split(
     // empty, and then its chunk writes fewer references than it counted.
     let mut sides = Vec::new();
     let side = one_side(&node, s).or_else(|| {
-        sides = chunk_sides(&node.refs, s, parallel);
+        sides = c
+            .sides
+            .unwrap_or_else(|| chunk_sides(&node.refs, s, parallel));
         match total(&sides) {
             (_, 0) => Some(Side::Left),
             (0, _) => Some(Side::Right),
@@ -813,8 +833,9 @@ mod tests {
         assert!(sampled(true)[..] == every[..]);
         let prm = KdTreeParams::default();
         let leaf = prm.intersect_cost * refs.len() as f32;
-        let s = find_split(&node(), &prm, leaf, true).expect("a sphere splits");
-        let s2 = find_split(&node(), &prm, leaf, false).unwrap();
+        let c = find_split(&node(), &prm, leaf, true).expect("a sphere splits");
+        let s = c.split;
+        let s2 = find_split(&node(), &prm, leaf, false).unwrap().split;
         assert_eq!((s.axis, s.pos.to_bits()), (s2.axis, s2.pos.to_bits()));
         let (k, p) = (s.axis, s.pos);
         let nl = refs
@@ -824,8 +845,13 @@ mod tests {
         // not `max > p`: the complement of the left rule, so a NaN bound is not left
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let nr = refs.iter().filter(|r| !(r.max[k] <= p)).count();
-        let (l, r) = split(&tris, node(), &s, true);
-        let (l2, r2) = split(&tris, node(), &s, false);
+        let (l, r) = split(&tris, node(), c, true);
+        // the counts handed over by a sampled node's search: the same children
+        let counted = Chosen {
+            split: s,
+            sides: Some(chunk_sides(&refs, &s, false)),
+        };
+        let (l2, r2) = split(&tris, node(), counted, false);
         assert!(l.refs.len() <= nl && r.refs.len() <= nr);
         assert!(l.refs.len() + r.refs.len() > refs.len());
         for (a, b) in [(&l, &l2), (&r, &r2)] {
@@ -900,24 +926,33 @@ mod tests {
         let same = |a: &Split, b: &Split| (a.axis, a.pos.to_bits()) == (b.axis, b.pos.to_bits());
         // a roomy budget: the sample's plane, the same in parallel
         let big = node(n);
-        let s = find_split(&big, &prm, leaf, true).unwrap();
+        let c = find_split(&big, &prm, leaf, true).unwrap();
+        let s = c.split;
+        // the exact counts it made, handed to the split: each chunk's, as it counts them
+        assert_eq!(c.sides, Some(chunk_sides(&refs, &s, false)));
         assert!(same(
             &s,
             &find_split_sampled(&big, &prm, leaf, false, STRIDE).unwrap()
         ));
-        assert!(same(&s, &find_split(&big, &prm, leaf, false).unwrap()));
+        assert!(same(
+            &s,
+            &find_split(&big, &prm, leaf, false).unwrap().split
+        ));
         // never sampled: the exact counts' plane
         let never = KdTreeParams {
             sampled_from: usize::MAX,
             ..prm.clone()
         };
         let exact = find_split_sampled(&big, &prm, leaf, true, 1).unwrap();
-        assert!(same(&exact, &find_split(&big, &never, leaf, true).unwrap()));
+        assert!(same(
+            &exact,
+            &find_split(&big, &never, leaf, true).unwrap().split
+        ));
         let (l, r) = side_counts(&refs, &s, true);
         assert_eq!((l, r), side_counts(&refs, &s, false));
         // a budget just under that plane's duplicates: another plane, within it
         let tight = node(l + r - n - 1);
-        let t = find_split(&tight, &prm, leaf, true).unwrap();
+        let t = find_split(&tight, &prm, leaf, true).unwrap().split;
         let (tl, tr) = side_counts(&refs, &t, false);
         assert!(tl + tr - n < l + r - n, "{tl} {tr} against {l} {r}");
         assert!(same(
@@ -925,7 +960,7 @@ mod tests {
             &find_split_sampled(&tight, &prm, leaf, true, 1).unwrap()
         ));
         // no budget: a plane that cuts no reference, or none
-        if let Some(z) = find_split(&node(0), &prm, leaf, true) {
+        if let Some(z) = find_split(&node(0), &prm, leaf, true).map(|c| c.split) {
             let (zl, zr) = side_counts(&refs, &z, true);
             assert_eq!(zl + zr, n);
         }

@@ -252,11 +252,11 @@ impl Builder<'_> {
                 ms: 0.0,
             };
         };
-        let Some(s) = binned::find_split(&node, self.prm, leaf, parallel) else {
+        let Some(c) = binned::find_split(&node, self.prm, leaf, parallel) else {
             return self.subtree_parallel(binned::into_work(node, parallel));
         };
-        let cell = node.cell;
-        let (left, right) = binned::split(self.tris, node, &s, parallel);
+        let (cell, axis) = (node.cell, c.split.axis);
+        let (left, right) = binned::split(self.tris, node, c, parallel);
         let halves = if parallel {
             rayon::join(
                 || self.binned_parallel(left),
@@ -265,7 +265,7 @@ impl Builder<'_> {
         } else {
             (self.binned_parallel(left), self.binned_parallel(right))
         };
-        Piece::split(&cell, s.axis, halves)
+        Piece::split(&cell, axis, halves)
     }
 
     /// The subtree of `w` (whose `node` is ignored) built serially, root at index 0.
