@@ -16,7 +16,9 @@
 //! times wall time means busy threads, far below it idle ones), and the build's stages
 //! (`BuildStats::stages`: root events, splits, assembly), then the subtrees it built
 //! serially (`KdTree::serial_pieces`: how many, the sum of their times and the largest,
-//! in ms: at many threads the largest is the build's tail). The parallel
+//! in ms: at many threads the largest is the build's tail). A setting's last tree is
+//! freed before its next build, as `bench build` frees its warm-up build's, so the
+//! first build of a process faults its memory in and the later ones reuse it. The parallel
 //! settings are `KdParallel`'s (defaults as shown; `max` for never); with several
 //! `--chunks-above` values the builds alternate between them, so their times come from
 //! the same minutes. `--small-nodes` (a list too) sets `KdTreeParams::small_nodes`, which
