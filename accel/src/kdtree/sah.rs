@@ -87,6 +87,30 @@ impl<'a> AxisCost<'a> {
         n: usize,
         budget: usize,
     ) -> Option<Self> {
+        Self::with_inv_area(cell, k, prm, n, budget, 1.0 / cell.area())
+    }
+
+    /// [`Self::new`] for each axis, the cell's area divided once.
+    #[inline(always)]
+    pub(super) fn axes(
+        cell: &Aabb,
+        prm: &'a KdTreeParams,
+        n: usize,
+        budget: usize,
+    ) -> [Option<Self>; 3] {
+        let inv_sa = 1.0 / cell.area();
+        std::array::from_fn(|k| Self::with_inv_area(cell, k, prm, n, budget, inv_sa))
+    }
+
+    #[inline(always)]
+    fn with_inv_area(
+        cell: &Aabb,
+        k: usize,
+        prm: &'a KdTreeParams,
+        n: usize,
+        budget: usize,
+        inv_sa: f32,
+    ) -> Option<Self> {
         let (lo, hi) = (cell.min[k], cell.max[k]);
         // not `lo >= hi`: a NaN bound must give no planes too
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -101,7 +125,7 @@ impl<'a> AxisCost<'a> {
             hi,
             face: 2.0 * e1 * e2,
             girth: 2.0 * (e1 + e2),
-            inv_sa: 1.0 / cell.area(),
+            inv_sa,
             n,
             budget,
         })

@@ -229,8 +229,9 @@ fn find_plane(r: &SmallRoot, it: &Item, prm: &KdTreeParams, leaf: f32) -> Option
             *m |= g[j];
         }
     }
-    for (k, with_bounds) in with_bounds.into_iter().enumerate() {
-        let Some(cost) = AxisCost::new(&it.cell, k, prm, it.n, it.budget) else {
+    let costs = AxisCost::axes(&it.cell, prm, it.n, it.budget);
+    for (k, (with_bounds, cost)) in with_bounds.into_iter().zip(costs).enumerate() {
+        let Some(cost) = cost else {
             continue;
         };
         // those groups inside the cell, in order
