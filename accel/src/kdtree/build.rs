@@ -123,26 +123,39 @@ pub(super) fn build_timed(
 /// a point at the origin where there are none. Triangles with a non-finite coordinate
 /// can never pass the triangle test (their determinant is NaN or infinite); `set` gives
 /// them a point box at the root's minimum.
-fn sanitize<T: Send + Sync>(
+pub(super) fn sanitize<T: Send + Sync>(
     items: &mut [T],
     aabb: impl Fn(&T) -> Aabb + Sync + Send,
     set: impl Fn(&mut T, Aabb) + Sync + Send,
 ) -> Aabb {
     let finite = |b: &Aabb| b.min.is_finite() && b.max.is_finite();
-    let root = items
+    // one pass for the union and whether any box is not finite (rare: the fix-up pass
+    // below runs only then)
+    let (root, any_bad) = items
         .par_iter()
-        .map(&aabb)
-        .filter(finite)
-        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
+        .map(|t| {
+            let b = aabb(t);
+            if finite(&b) {
+                (b, false)
+            } else {
+                (Aabb::EMPTY, true)
+            }
+        })
+        .reduce(
+            || (Aabb::EMPTY, false),
+            |(a, x), (b, y)| (a.union(&b), x | y),
+        );
     let root = if root.is_empty() {
         Aabb::new(Vec3::ZERO, Vec3::ZERO)
     } else {
         root
     };
-    items
-        .par_iter_mut()
-        .filter(|t| !finite(&aabb(t)))
-        .for_each(|t| set(t, Aabb::new(root.min, root.min)));
+    if any_bad {
+        items
+            .par_iter_mut()
+            .filter(|t| !finite(&aabb(t)))
+            .for_each(|t| set(t, Aabb::new(root.min, root.min)));
+    }
     root
 }
 

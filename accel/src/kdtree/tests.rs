@@ -1,7 +1,7 @@
 //! Tests of the kd-tree: build invariants, traversal against brute force, degenerate
 //! inputs, the parallel build, the event key.
 
-use super::build::build_tree;
+use super::build::{build_tree, sanitize};
 use super::clip::clip_triangle_bounds;
 use super::events::{
     axis_events, ev_kind, ev_pos, ev_tri, event, from_ord, ord_bits, root_events, PLANAR,
@@ -767,4 +767,44 @@ fn radix_sort_is_stable_and_root_events_sorted() {
         assert!(2 * tris.len() > 1 << 16);
         assert_root_events_sorted(&tris.boxes(), what);
     }
+}
+
+/// The root cell is the union of the finite boxes, and each box with a non-finite bound
+/// becomes the point at the root's minimum (the others unchanged); with none finite, the
+/// root is the origin's point.
+#[test]
+fn sanitize_puts_bad_boxes_at_the_root_minimum() {
+    let b = |lo: [f32; 3], hi: [f32; 3]| Aabb::new(Vec3::from(lo), Vec3::from(hi));
+    let good = [
+        b([0.0, 1.0, 2.0], [1.0, 2.0, 3.0]),
+        b([-1.0, 0.5, 2.5], [0.5, 4.0, 2.5]),
+    ];
+    let bad = [
+        b([f32::NAN, 0.0, 0.0], [1.0, 1.0, 1.0]),
+        b([0.0, 0.0, 0.0], [f32::INFINITY, 1.0, 1.0]),
+        b([0.0, f32::NEG_INFINITY, 0.0], [1.0, 1.0, 1.0]),
+    ];
+    let mut boxes: Vec<Aabb> = (0..4000)
+        .map(|i| {
+            if i % 997 == 5 {
+                bad[i % 3]
+            } else {
+                good[i % 2]
+            }
+        })
+        .collect();
+    let before = boxes.clone();
+    let root = sanitize(&mut boxes, |x| *x, |x, p| *x = p);
+    assert_eq!(root, good[0].union(&good[1]));
+    for (i, (a, was)) in boxes.iter().zip(&before).enumerate() {
+        if i % 997 == 5 {
+            assert_eq!(*a, Aabb::new(root.min, root.min), "box {i}");
+        } else {
+            assert_eq!(a, was, "box {i}");
+        }
+    }
+    let mut none_finite = vec![bad[0]; 3];
+    let root = sanitize(&mut none_finite, |x| *x, |x, p| *x = p);
+    assert_eq!(root, Aabb::new(Vec3::ZERO, Vec3::ZERO));
+    assert!(none_finite.iter().all(|x| *x == root));
 }
