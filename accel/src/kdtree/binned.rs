@@ -23,7 +23,7 @@
 
 use super::bin_slots_avx2;
 use super::clip::clipped_bounds_pair;
-use super::events::{bucket_sort, cut, event, Events, END, PLANAR, START};
+use super::events::{bucket_sort, cut, push_axis_events, Events};
 use super::sah::AxisCost;
 use super::work::{child_budgets, Side, Split, Work};
 use super::KdTreeParams;
@@ -567,16 +567,8 @@ pub(super) fn into_work(b: BinNode, parallel: bool) -> Work {
     debug_assert!(b.refs.windows(2).all(|w| w[0].tri < w[1].tri));
     let axis = |(k, list): (usize, &mut Vec<u64>)| {
         list.reserve_exact(2 * b.refs.len());
-        // (a plain loop: `extend` over the one-or-two-event iterators pushed one at a
-        // time, with a capacity check each)
         for r in &b.refs {
-            let (lo, hi) = (r.min[k], r.max[k]);
-            if lo == hi {
-                list.push(event(lo, PLANAR, r.tri));
-            } else {
-                list.push(event(lo, START, r.tri));
-                list.push(event(hi, END, r.tri));
-            }
+            push_axis_events(list, r.min[k], r.max[k], r.tri);
         }
         bucket_sort(list, b.bounds.min[k], b.bounds.max[k]);
     };

@@ -71,20 +71,37 @@ pub(super) type Events = [Vec<u64>; 3];
 
 pub(super) fn push_events(b: &Aabb, tri: u32, ev: &mut Events) {
     for (k, list) in ev.iter_mut().enumerate() {
-        list.extend(axis_events(b, k, tri));
+        push_axis_events(list, b.min[k], b.max[k], tri);
     }
 }
 
-/// The events of box `b` on axis `k`: one planar event, or a start and an end.
+/// The events of a box from `lo` to `hi` on one axis: one planar event, or a start and
+/// an end.
 #[inline(always)]
-pub(super) fn axis_events(b: &Aabb, k: usize, tri: u32) -> impl Iterator<Item = u64> {
-    let (lo, hi) = (b.min[k], b.max[k]);
-    let (first, second) = if lo == hi {
+fn box_events(lo: f32, hi: f32, tri: u32) -> (u64, Option<u64>) {
+    if lo == hi {
         (event(lo, PLANAR, tri), None)
     } else {
         (event(lo, START, tri), Some(event(hi, END, tri)))
-    };
+    }
+}
+
+/// The events of box `b` on axis `k` ([`box_events`]).
+#[inline(always)]
+pub(super) fn axis_events(b: &Aabb, k: usize, tri: u32) -> impl Iterator<Item = u64> {
+    let (first, second) = box_events(b.min[k], b.max[k], tri);
     std::iter::once(first).chain(second)
+}
+
+/// Appends the events of a box from `lo` to `hi` on one axis to `list` ([`box_events`];
+/// pushed, not `extend`ed from [`axis_events`], which checks the capacity per event).
+#[inline(always)]
+pub(super) fn push_axis_events(list: &mut Vec<u64>, lo: f32, hi: f32, tri: u32) {
+    let (first, second) = box_events(lo, hi, tri);
+    list.push(first);
+    if let Some(e) = second {
+        list.push(e);
+    }
 }
 
 /// Merges the sorted `b` into the sorted `v`, from the back, in place.
