@@ -316,14 +316,8 @@ pub(super) struct Chosen {
     sides: Option<Vec<(usize, usize)>>,
 }
 
-/// The references that go left and right of `s` (both for a straddler, [`Ref::side`]):
-/// counted exactly.
-#[cfg(test)]
-fn side_counts(refs: &[Ref], s: &Split, parallel: bool) -> (usize, usize) {
-    total(&chunk_sides(refs, s, parallel))
-}
-
-/// [`side_counts`] of each chunk of `refs`, in order.
+/// The references that go left and right of `s` (both for a straddler, [`Ref::side`]),
+/// counted exactly in each chunk of `refs`, in order ([`total`] sums them).
 fn chunk_sides(refs: &[Ref], s: &Split, parallel: bool) -> Vec<(usize, usize)> {
     let (k, p) = (s.axis, s.pos);
     let count = |c: &[Ref]| {
@@ -426,18 +420,22 @@ pub(super) fn split(
         depth: node.depth + 1,
         budget,
     };
-    // A straddler is counted on both sides; its clip to a child can still come out
-    // empty, and then its chunk writes fewer references than it counted.
-    let mut sides = Vec::new();
-    let side = one_side(&node, s).or_else(|| {
-        sides = c
-            .sides
-            .unwrap_or_else(|| chunk_sides(&node.refs, s, parallel));
-        match total(&sides) {
-            (_, 0) => Some(Side::Left),
-            (0, _) => Some(Side::Right),
-            _ => None,
-        }
+    // Each chunk's counts (the search's, where it made them), unless the bounds already
+    // say every reference goes to one side. A straddler is counted on both sides; its
+    // clip to a child can still come out empty, and then its chunk writes fewer
+    // references than it counted.
+    let by_bounds = one_side(&node, s);
+    let sides = match (by_bounds, c.sides) {
+        (Some(_), _) => Vec::new(),
+        (None, Some(sides)) => sides,
+        (None, None) => chunk_sides(&node.refs, s, parallel),
+    };
+    let (nl, nr) = total(&sides);
+    // else no reference on one side: all of them on the other
+    let side = by_bounds.or(match (nl, nr) {
+        (_, 0) => Some(Side::Left),
+        (0, _) => Some(Side::Right),
+        _ => None,
     });
     if let Some(side) = side {
         // an empty-space cut: every reference, unclipped and in order, to one child
@@ -452,7 +450,6 @@ pub(super) fn split(
         };
         return (child(lcell, lb, l, bl), child(rcell, rb, r, br));
     }
-    let (nl, nr) = total(&sides);
     let (mut l, mut r) = (Vec::<Ref>::with_capacity(nl), Vec::<Ref>::with_capacity(nr));
     let (lsizes, rsizes): (Vec<usize>, Vec<usize>) = sides.iter().copied().unzip();
     let lparts = cut(&mut l.spare_capacity_mut()[..nl], &lsizes);
@@ -926,6 +923,8 @@ mod tests {
         let leaf = prm.intersect_cost * n as f32;
         let node = |budget| root(&tris, &refs, budget);
         let same = |a: &Split, b: &Split| (a.axis, a.pos.to_bits()) == (b.axis, b.pos.to_bits());
+        let side_counts =
+            |refs: &[Ref], s: &Split, parallel| total(&chunk_sides(refs, s, parallel));
         // a roomy budget: the sample's plane, the same in parallel
         let big = node(n);
         let c = find_split(&big, &prm, leaf, true).unwrap();
